@@ -1,0 +1,476 @@
+"""Helpers for the FMU adapter scripts under ``fmus/<name>/<adapter>.py``.
+
+Only adapters (and :mod:`dualcrane.fmubuild`) import this module; the physics core never
+does. pythonfmu is imported lazily inside the functions, so the module itself imports
+without pythonfmu (the build tooling reads :data:`UNITS` from here).
+
+What it provides (each item works around a pythonfmu 0.7.0 behaviour, noted inline):
+
+* :func:`register` -- declare an FMI variable with its SI unit and description.
+  The unit/description map is recorded on the instance and read back by the build
+  step, which injects ``<UnitDefinitions>`` and ``unit=``/``displayUnit=`` into
+  modelDescription.xml (pythonfmu 0.7.0's ``Real`` has no unit support).
+* :class:`FmuStateMixin` -- deep-copying ``fmi2Get/SetFMUstate`` (and pickle-based
+  serialization) for adapters with internal (numpy) state.
+* :func:`fail`, :func:`discard`, :func:`check_parameter`, :func:`guarded` -- error
+  reporting that names the variable and the time.
+* :func:`bootstrap` -- sanity check of the vendored ``dualcrane`` copy when several
+  FMUs share one Python interpreter.
+
+Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
+
+    import math
+    import numpy as np
+    from pythonfmu import Fmi2Slave
+    from dualcrane import fmuvars
+
+    fmuvars.bootstrap(__file__)          # vendored-copy / version check
+
+    class Lag(fmuvars.FmuStateMixin, Fmi2Slave):   # mixin first
+        description = "First-order lag"
+        STATE_ATTRS = ("x",)             # internal state deep-copied by get/set FMU state
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.x = np.zeros(1)
+            self.t0 = 0.0
+            fmuvars.register(self, "tau", "parameter", "fixed", "s", "Time constant", 1.0)
+            fmuvars.register(self, "u", "input", "continuous", "m", "Set-point", 0.0)
+            fmuvars.register(self, "y", "output", "continuous", "m", "Lagged value",
+                             getter=lambda: float(self.x[0]), depends_on=())
+
+        def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+            self.t0 = start_time
+
+        @fmuvars.guarded
+        def exit_initialization_mode(self):
+            fmuvars.check_parameter(self, "tau", fmuvars.is_positive_finite,
+                                    "finite and > 0", time=self.t0)
+
+        @fmuvars.guarded
+        def do_step(self, current_time, step_size):
+            if not math.isfinite(self.u):
+                return fmuvars.discard(self, "input 'u' is not finite", time=current_time)
+            a = math.exp(-step_size / self.tau)
+            self.x[0] = self.u + (self.x[0] - self.u) * a
+            return True
+
+Rules: the adapter file name must be unique across all FMUs and not shadow a module
+(pythonfmu imports it by module name into the one shared interpreter); keep all model
+state on ``self`` (the module and class are shared by all instances in a process).
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import pickle
+import re
+from pathlib import Path
+from typing import Any, Callable, Iterable, NoReturn
+
+__all__ = [
+    "UNITS",
+    "FmuError",
+    "FmuStateMixin",
+    "register",
+    "metadata",
+    "fail",
+    "discard",
+    "check_parameter",
+    "is_positive_finite",
+    "is_finite",
+    "guarded",
+    "bootstrap",
+]
+
+# --------------------------------------------------------------------------------------
+# SI units: name -> (BaseUnit exponents, display units {name: (factor, offset)}, default
+# display unit or None). FMI 2.0: value_in_display_unit = factor * value + offset.
+# --------------------------------------------------------------------------------------
+_DEG = 180.0 / math.pi  # 57.29577951308232
+
+UNITS: dict[str, tuple[dict[str, int], dict[str, tuple[float, float]], str | None]] = {
+    "1": ({}, {}, None),
+    "m": ({"m": 1}, {}, None),
+    "rad": ({"rad": 1}, {"deg": (_DEG, 0.0)}, "deg"),
+    "s": ({"s": 1}, {}, None),
+    "kg": ({"kg": 1}, {}, None),
+    "m/s": ({"m": 1, "s": -1}, {}, None),
+    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": (_DEG, 0.0)}, "deg/s"),
+    "m/s2": ({"m": 1, "s": -2}, {}, None),
+    "rad/s2": ({"rad": 1, "s": -2}, {"deg/s2": (_DEG, 0.0)}, "deg/s2"),
+    "N": ({"kg": 1, "m": 1, "s": -2}, {}, None),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}, None),
+    "W": ({"kg": 1, "m": 2, "s": -3}, {}, None),
+    "kg.m2": ({"kg": 1, "m": 2}, {}, None),
+    # extras likely needed by crane/ship/actuator adapters
+    "1/s": ({"s": -1}, {}, None),
+    "m2": ({"m": 2}, {}, None),
+    "m3": ({"m": 3}, {}, None),
+    "m3/s": ({"m": 3, "s": -1}, {}, None),
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, {}, None),
+    "N/m": ({"kg": 1, "s": -2}, {}, None),
+    "N.s/m": ({"kg": 1, "s": -1}, {}, None),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, {}, None),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, {}, None),
+}
+
+# FMI 2.0 table of legal (causality, variability) -> (allowed initial values, default)
+_INITIAL: dict[tuple[str, str], tuple[frozenset, str | None]] = {
+    ("parameter", "fixed"): (frozenset({"exact"}), "exact"),
+    ("parameter", "tunable"): (frozenset({"exact"}), "exact"),
+    ("calculatedParameter", "fixed"): (frozenset({"calculated", "approx"}), "calculated"),
+    ("calculatedParameter", "tunable"): (frozenset({"calculated", "approx"}), "calculated"),
+    ("input", "discrete"): (frozenset(), None),
+    ("input", "continuous"): (frozenset(), None),
+    ("output", "constant"): (frozenset({"exact"}), "exact"),
+    ("output", "discrete"): (frozenset({"calculated", "exact", "approx"}), "calculated"),
+    ("output", "continuous"): (frozenset({"calculated", "exact", "approx"}), "calculated"),
+    ("local", "constant"): (frozenset({"exact"}), "exact"),
+    ("local", "fixed"): (frozenset({"calculated", "approx"}), "calculated"),
+    ("local", "tunable"): (frozenset({"calculated", "approx"}), "calculated"),
+    ("local", "discrete"): (frozenset({"calculated", "exact", "approx"}), "calculated"),
+    ("local", "continuous"): (frozenset({"calculated", "exact", "approx"}), "calculated"),
+}
+
+_META_ATTR = "_fmuvars_meta"
+_KINDS = ("Real", "Integer", "Boolean", "String")
+_DEFAULT_VALUE = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
+
+
+def default_initial(causality: str, variability: str) -> str | None:
+    """FMI 2.0 default of the ``initial`` attribute (None where it must be absent)."""
+    return _INITIAL[(causality, variability)][1]
+
+
+class FmuError(RuntimeError):
+    """Raised by :func:`fail`; pythonfmu 0.7.0 turns it into an fmi2Fatal return."""
+
+
+def _attr_name(name: str) -> str:
+    attr = re.sub(r"\W", "_", name)
+    if not attr.isidentifier():
+        attr = "v_" + attr
+    return attr
+
+
+def register(
+    fmu,
+    name: str,
+    causality: str,
+    variability: str | None,
+    unit: str | None,
+    description: str,
+    start: Any = None,
+    *,
+    kind: str = "Real",
+    initial: str | None = None,
+    display_unit: str | None = None,
+    attr: str | None = None,
+    getter: Callable[[], Any] | None = None,
+    setter: Callable[[Any], None] | None = None,
+    depends_on: Iterable[str] | None = None,
+):
+    """Register one FMI variable on ``fmu`` (a pythonfmu ``Fmi2Slave``) with unit metadata.
+
+    Args:
+        name: FMI variable name (structured naming, e.g. ``"crane1.luff"``).
+        causality: ``parameter | calculatedParameter | input | output | local``.
+        variability: ``constant | fixed | tunable | discrete | continuous``; None picks
+            ``fixed`` for parameters, ``continuous`` for Real, ``discrete`` otherwise.
+        unit: SI unit name, a key of :data:`UNITS` (required for Real, must be None for
+            Integer/Boolean/String, which have no unit in FMI 2.0).
+        description: non-empty human-readable description (required).
+        start: start value; written to the bound attribute when given.
+        kind: ``Real | Integer | Boolean | String``.
+        initial: FMI ``initial`` attribute (default: FMI 2.0 table).
+        display_unit: display unit name; default is the unit's default (``deg`` family for
+            angles); pass ``""`` for none.
+        attr: Python attribute bound to the variable (default: ``name`` with non-word
+            characters replaced by ``_``). Ignored when ``getter`` is given.
+        getter/setter: custom accessors (e.g. an output computed from internal state).
+        depends_on: for outputs, names of the inputs the output depends on *directly*
+            within a step (``()`` = no direct feed-through). None = unknown (depends on all).
+
+    Returns:
+        the pythonfmu ``ScalarVariable``.
+    """
+    import pythonfmu.variables as pv
+    from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
+
+    if kind not in _KINDS:
+        raise ValueError(f"{name}: kind must be one of {_KINDS}, not {kind!r}")
+    if not description or not str(description).strip():
+        raise ValueError(f"{name}: every FMU variable needs a description")
+    if variability is None:
+        variability = "fixed" if "arameter" in causality else (
+            "continuous" if kind == "Real" else "discrete")
+    if kind != "Real" and variability == "continuous":
+        raise ValueError(f"{name}: only Real variables can be continuous")
+    key = (causality, variability)
+    if key not in _INITIAL:
+        raise ValueError(f"{name}: illegal causality/variability combination {key}")
+    allowed, _ = _INITIAL[key]
+    if initial is not None and initial not in allowed:
+        raise ValueError(f"{name}: initial={initial!r} not allowed for {key} (allowed: {sorted(allowed)})")
+    if kind == "Real":
+        if unit not in UNITS:
+            raise ValueError(f"{name}: unit {unit!r} is not in fmuvars.UNITS ({sorted(UNITS)})")
+        displays, default_display = UNITS[unit][1], UNITS[unit][2]
+        if display_unit is None:
+            display_unit = default_display
+        elif display_unit == "":
+            display_unit = None
+        if display_unit is not None and display_unit not in displays:
+            raise ValueError(f"{name}: display unit {display_unit!r} not defined for {unit!r}")
+    elif unit is not None or display_unit:
+        raise ValueError(f"{name}: FMI 2.0 {kind} variables carry no unit")
+    if depends_on is not None:
+        if causality != "output":
+            raise ValueError(f"{name}: depends_on is only meaningful for outputs")
+        depends_on = list(depends_on)
+
+    meta = fmu.__dict__.setdefault(_META_ATTR, {})
+    if name in meta:
+        raise ValueError(f"{name}: registered twice")
+
+    if getter is None:
+        attr = attr or _attr_name(name)
+        if start is not None:
+            setattr(fmu, attr, start)
+        elif not hasattr(fmu, attr):
+            setattr(fmu, attr, _DEFAULT_VALUE[kind])
+        getter = lambda: getattr(fmu, attr)  # noqa: E731
+        if setter is None and variability != "constant":
+            setter = lambda v: setattr(fmu, attr, v)  # noqa: E731
+    else:
+        attr = None
+
+    cls = getattr(pv, kind)
+    var = cls(
+        name,
+        start=start,
+        causality=Fmi2Causality[causality],
+        variability=Fmi2Variability[variability],
+        initial=Fmi2Initial[initial] if initial else None,
+        description=description,
+        getter=getter,
+        setter=setter,
+    )
+    fmu.register_variable(var, nested=False)
+    meta[name] = {
+        "name": name,
+        "kind": kind,
+        "causality": causality,
+        "variability": variability,
+        "initial": initial,
+        "unit": unit,
+        "display_unit": display_unit,
+        "description": str(description),
+        "start": start,
+        "attr": attr,
+        "depends_on": depends_on,
+    }
+    return var
+
+
+def metadata(fmu) -> dict:
+    """What the build step needs: per-variable unit/description map plus model flags."""
+    cls = type(fmu)
+    doc = (cls.__doc__ or "").strip().splitlines()
+    variables = list(copy.deepcopy(fmu.__dict__.get(_META_ATTR, {})).values())
+    by_name = {v.name: v for v in getattr(fmu, "vars", {}).values()}
+    for m in variables:  # current value = what pythonfmu writes as start (16 digits only)
+        try:
+            m["value"] = by_name[m["name"]].getter()
+        except Exception:  # noqa: BLE001 - e.g. outputs not computable before initialization
+            m["value"] = None
+    return {
+        "class": cls.__name__,
+        "description": getattr(cls, "description", None) or (doc[0] if doc else None),
+        "state": isinstance(fmu, FmuStateMixin),
+        "variables": variables,
+    }
+
+
+# --------------------------------------------------------------------------------------
+# FMU state
+# --------------------------------------------------------------------------------------
+class FmuStateMixin:
+    """Deep-copying FMU state for pythonfmu 0.7.0 (put it *before* ``Fmi2Slave`` in the bases).
+
+    pythonfmu's C wrapper calls ``instance._get_fmu_state()`` for fmi2GetFMUstate and keeps
+    the returned Python object as the opaque ``fmi2FMUstate``; fmi2SetFMUstate calls
+    ``instance._set_fmu_state(obj)``; fmi2FreeFMUstate DECREFs it; (de)serialization calls
+    the *class* methods ``_fmu_state_to_bytes`` / ``_fmu_state_from_bytes``. The base
+    implementation stores only the getter values of registered variables (and JSON for
+    serialization, which fails for numpy arrays).
+
+    Here the state is ``{"variables": <attributes bound by register()>, "internal":
+    self.fmu_get_state()}``, deep-copied on save *and* on restore (so restoring the same
+    state twice works although the model mutates arrays in place). By default
+    ``fmu_get_state`` collects the attributes named in ``STATE_ATTRS``; override
+    ``fmu_get_state``/``fmu_set_state`` for anything else. Serialization uses pickle:
+    only deserialize states produced by the same FMU build.
+    """
+
+    STATE_ATTRS: tuple[str, ...] = ()
+
+    def fmu_get_state(self) -> dict:
+        return {a: getattr(self, a) for a in self.STATE_ATTRS}
+
+    def fmu_set_state(self, state: dict) -> None:
+        for a, v in state.items():
+            setattr(self, a, v)
+
+    def _get_fmu_state(self) -> dict:
+        meta = self.__dict__.get(_META_ATTR, {})
+        bound = {m["attr"]: getattr(self, m["attr"]) for m in meta.values() if m["attr"]}
+        return copy.deepcopy({"variables": bound, "internal": self.fmu_get_state()})
+
+    def _set_fmu_state(self, state: dict) -> None:
+        state = copy.deepcopy(state)
+        for a, v in state["variables"].items():
+            setattr(self, a, v)
+        self.fmu_set_state(state["internal"])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict:
+        return pickle.loads(data)
+
+
+# --------------------------------------------------------------------------------------
+# Errors
+# --------------------------------------------------------------------------------------
+# pythonfmu 0.7.0 bug: after a Python exception the C wrapper DECREFs the model class,
+# the instance and its log queue once in handle_py_exception() and once more in
+# fmi2FreeInstance -> use-after-free (segfault after ~3 failed instances in one process).
+# fail() compensates by keeping one extra reference to each (a small, deliberate leak).
+_KEEPALIVE: list = []
+
+
+def _format(fmu, message: str, time: float | None) -> str:
+    where = "initialization" if time is None else f"t={format(float(time), '.17g')}"
+    return f"{getattr(fmu, 'instance_name', '?')} ({type(fmu).__name__}) at {where}: {message}"
+
+
+def _log(fmu, text: str, status_name: str) -> None:
+    from pythonfmu.enums import Fmi2Status
+
+    status = Fmi2Status[status_name]
+    # FMI 2.0 loggers treat the message as a printf format string (pythonfmu passes it as
+    # such), so a literal '%' must be doubled.
+    fmu.log(text.replace("%", "%%"), status, f"logStatus{status_name.capitalize()}")
+
+
+def fail(fmu, message: str, *, time: float | None = None) -> NoReturn:
+    """Abort the current FMI call: log ``message`` with status fmi2Error, then raise.
+
+    With pythonfmu 0.7.0 every Python exception makes the FMI function return
+    **fmi2Fatal** (there is no path to fmi2Error) and the exception text itself is lost
+    ("unknown error"), so the message is logged first. Log messages reach the importer's
+    logger only when the FMU was instantiated with ``loggingOn=fmi2True``.
+    """
+    text = _format(fmu, message, time)
+    _log(fmu, text, "error")
+    _KEEPALIVE.append((type(fmu), fmu, getattr(fmu, "log_queue", None)))
+    raise FmuError(text)
+
+
+def discard(fmu, message: str, *, time: float | None = None) -> bool:
+    """For ``do_step``: log with status fmi2Discard and return False (``return discard(...)``).
+
+    pythonfmu maps a falsy ``do_step`` result to fmi2Discard (and fmi2Terminated=true in
+    fmi2GetBooleanStatus); the instance stays usable (e.g. restore a saved state).
+    """
+    _log(fmu, _format(fmu, message, time), "discard")
+    return False
+
+
+def is_finite(v) -> bool:
+    return math.isfinite(v)
+
+
+def is_positive_finite(v) -> bool:
+    return math.isfinite(v) and v > 0
+
+
+def _value(fmu, name: str):
+    for var in fmu.vars.values():
+        if var.name == name:
+            return var.getter()
+    raise KeyError(f"no FMU variable named {name!r}")
+
+
+def check_parameter(fmu, name: str, predicate: Callable[[Any], bool], requirement: str,
+                    *, time: float | None = None) -> None:
+    """``fail`` unless ``predicate(value of variable name)`` is true (exceptions count as false)."""
+    value = _value(fmu, name)
+    try:
+        ok = bool(predicate(value))
+    except Exception:  # noqa: BLE001
+        ok = False
+    if not ok:
+        fail(fmu, f"parameter '{name}' = {value!r} is invalid: must be {requirement}", time=time)
+
+
+def guarded(method):
+    """Decorator for adapter methods: any unexpected exception is logged (type, text,
+    method, time) through :func:`fail` so that the host sees the cause."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except FmuError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            time = args[0] if method.__name__ == "do_step" and args else None
+            fail(self, f"{method.__name__} raised {type(exc).__name__}: {exc}", time=time)
+
+    return wrapper
+
+
+# --------------------------------------------------------------------------------------
+# Vendored package sanity
+# --------------------------------------------------------------------------------------
+_VERSION_RE = re.compile(r"""^__version__\s*=\s*['"]([^'"]+)['"]""", re.M)
+
+
+def bootstrap(adapter_file: str) -> str:
+    """Call at the top of an adapter: ``fmuvars.bootstrap(__file__)``.
+
+    Inside an FMU the adapter lives in ``<unzip>/resources`` next to the vendored
+    ``dualcrane/``. All FMUs in one process share one interpreter and thus one
+    ``sys.modules['dualcrane']`` (the first FMU's copy, or the host's own). This
+    function refuses (ImportError -> fmi2Instantiate fails with a fatal log) if the
+    loaded dualcrane has a different ``__version__`` than the vendored one, and appends
+    the vendored directory to ``dualcrane.__path__`` so that later (lazy) submodule
+    imports still resolve after the first FMU's unzip directory is deleted.
+
+    Returns the directory the active ``dualcrane`` package was loaded from.
+    """
+    import dualcrane
+
+    loaded = str(Path(dualcrane.__file__).resolve().parent)
+    vendored = Path(adapter_file).resolve().parent / "dualcrane"
+    init = vendored / "__init__.py"
+    if init.is_file():
+        m = _VERSION_RE.search(init.read_text(encoding="utf-8"))
+        want = m.group(1) if m else None
+        have = getattr(dualcrane, "__version__", None)
+        if want != have:
+            raise ImportError(
+                f"FMU vendors dualcrane {want} ({vendored}) but dualcrane {have} is already "
+                f"loaded in this process from {loaded}; FMUs built from different dualcrane "
+                "versions cannot share one process"
+            )
+        if str(vendored) not in list(dualcrane.__path__):
+            dualcrane.__path__.append(str(vendored))
+    return loaded
