@@ -75,6 +75,9 @@ def run_scenario(name: str, control: str = "ik", duration: float = CLOSED_LOOP_D
         name=name if control == "ik" else f"{name}_off", plant=paper_plant(), height=float(height),
         rho_I=math.radians(rho), ship=ShipMotion(_components(excitation), CLOSED_LOOP_RAMP),
         control=control, W=run_weighting(name), actuator_bandwidth=bandwidth,
+        # The tables were made with the listing's J55/J56 (see ERRATA.md): identical to the
+        # derived row 3 for symmetric motion, but not for Runs 31-34 (one actuator held).
+        ik_row3="listing",
         duration=duration, output_step=0.01,
         description=f"Table 4 {name}: W {label}, rho {rho} deg, payload {height:+g} m, {desc}")
 
@@ -124,3 +127,217 @@ def compare_value(paper, ours):
 
 def max_of(v):
     return max(v) if isinstance(v, list) else v
+
+
+# --- reproduction of the tables -----------------------------------------------------------
+
+def reproduce_table2_row(row) -> dict:
+    """Run one Table 2 row on the reference model; returns our values (table units)."""
+    from .reference import simulate
+    T_F, rho = row[0], row[1]
+    sc = table2_scenario(T_F, rho)
+    res = simulate(sc)
+    out = {"T_F": T_F, "rho_deg": rho}
+    if res.error is not None:
+        out["error"] = str(res.error)
+        return out
+    out.update(table2_values(res.metrics(), sc))
+    out["wall_time_s"] = res.info["wall_time_s"]
+    return out
+
+
+def reproduce_run(name: str) -> dict:
+    """Run one Table 4 run (control on) on the reference model; our values in table units."""
+    from .reference import simulate
+    res = simulate(run_scenario(name))
+    if res.error is not None:
+        return {"error": str(res.error)}
+    out = run_values(res.metrics())
+    out["wall_time_s"] = res.info["wall_time_s"]
+    return out
+
+
+def calibration_values() -> dict:
+    """J_L+theta of the ship motion itself (L1486) for the closed-loop heave and combined
+    inputs, computed like a closed-loop run (100 s, 5 s ramp, sampled every 0.01 s).
+
+    The combined value is reproduced by the linear part only: the table's ship pitch
+    enters J_L+theta of the payload, not of the "input" (see the validation report)."""
+    import numpy as np
+
+    from .metrics import input_calibration
+    t = np.arange(0.0, CLOSED_LOOP_DURATION + 1e-9, 0.01)
+    out = {}
+    for key, exc, pitch in (("heave", [pd.H], False), ("combined", [pd.S, pd.H, pd.P], False),
+                            ("pitch", [("pitch", 5.0, 12.0)], True)):
+        ship = ShipMotion(_components(exc), CLOSED_LOOP_RAMP)
+        st = [ship.evaluate(tt) for tt in t]
+        out[key] = input_calibration(t, [s.x for s in st], [s.z for s in st], [s.theta for s in st],
+                                     CraneGeometry().payload_length, include_pitch=pitch)
+    return out
+
+
+TABLE2_KEYS = ("L_h", "X_max", "Z_max", "theta_max_deg", "J_l", "J_theta", "J_l_theta")
+RUN_KEYS = ("hoist_rate_max", "luff_rate_max_deg_s", "tension_max_kN", "torque_max_kNm", "power_max_kW",
+            "J_rate", "J_power_kW", "J_L_theta")
+
+
+def paper_table2_row(T_F: float, rho: float) -> dict:
+    for row in pd.TABLE2:
+        if row[0] == T_F and row[1] == rho:
+            return dict(zip(pd.TABLE2_FIELDS, row))
+    raise KeyError(f"no Table 2 row for T_F={T_F}, rho={rho}")
+
+
+def _task(task):
+    kind, key = task
+    if kind == "table2":
+        return task, reproduce_table2_row(key)
+    return task, reproduce_run(key)
+
+
+def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None) -> dict:
+    """Run Table 2 and the Table 4 runs (all by default) in ``jobs`` worker processes and
+    return the report dictionary (table units, per-crane values as [crane 1, crane 2])."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]
+    names = list(runs) if runs is not None else list(pd.TABLE4)
+    tasks = [("run", n) for n in names] + [("table2", r) for r in rows]
+    results = {}
+    if jobs <= 1:
+        for i, task in enumerate(tasks):
+            results[task] = _task(task)[1]
+            if progress:
+                progress(i + 1, len(tasks), task)
+    else:
+        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
+            futures = [ex.submit(_task, t) for t in tasks]
+            for i, fut in enumerate(cf.as_completed(futures)):
+                task, value = fut.result()
+                results[task] = value
+                if progress:
+                    progress(i + 1, len(tasks), task)
+    report = {"table2": [], "runs": {}, "calibration": {}}
+    for r in rows:
+        ours = results[("table2", r)]
+        report["table2"].append(ours)
+    for n in names:
+        report["runs"][n] = results[("run", n)]
+    report["calibration"] = calibration_values()
+    return report
+
+
+def _fmt(v, nd=4):
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x, nd) for x in v) + "]"
+    if v is None:
+        return "-"
+    return f"{v:.{nd}f}" if abs(v) < 1e4 else f"{v:.4g}"
+
+
+def _err(e):
+    if isinstance(e, list):
+        return "[" + ", ".join(_err(x) for x in e) + "]"
+    return "inf" if e == float("inf") else f"{100 * e:.2f} %"
+
+
+def compare_report(report: dict) -> dict:
+    """Relative errors of every reported value against the tables."""
+    import statistics
+    cmp = {"table2": [], "runs": {}, "summary": {}}
+    per_key = {k: [] for k in TABLE2_KEYS}
+    for ours in report["table2"]:
+        paper = paper_table2_row(ours["T_F"], ours["rho_deg"])
+        excluded = (ours["T_F"], ours["rho_deg"]) in pd.TABLE2_NOT_REPRODUCIBLE
+        row = {"T_F": ours["T_F"], "rho_deg": ours["rho_deg"], "excluded": excluded}
+        for k in TABLE2_KEYS:
+            if "error" in ours:
+                row[k] = math.inf
+                continue
+            p = paper[k]
+            # a printed 0 means |value| < half of the last printed digit (4 decimals)
+            row[k] = (0.0 if abs(ours[k]) < 5e-5 else math.inf) if p == 0.0 else abs(ours[k] - p) / abs(p)
+            if not excluded and p != 0.0:
+                per_key[k].append(row[k])
+        cmp["table2"].append(row)
+    cmp["summary"]["table2_median"] = {k: statistics.median(v) if v else None for k, v in per_key.items()}
+    cmp["summary"]["table2_max"] = {k: max(v) if v else None for k, v in per_key.items()}
+    for name, ours in report["runs"].items():
+        if "error" in ours:
+            cmp["runs"][name] = {"error": ours["error"]}
+            continue
+        paper = paper_run_values(name)
+        cmp["runs"][name] = {k: _compare_run_value(paper[k], ours[k]) for k in RUN_KEYS}
+    cal = report.get("calibration", {})
+    cmp["calibration"] = {k: abs(cal[k] - v) / v for k, v in pd.CALIBRATION.items() if k in cal}
+    return cmp
+
+
+def _compare_run_value(paper, ours):
+    if isinstance(paper, list):
+        return [(0.0 if abs(o) < 5e-5 else math.inf) if p == 0.0 else abs(o - p) / abs(p)
+                for p, o in zip(paper, ours)]
+    return compare_value(paper, ours)
+
+
+def write_report(report: dict, out_dir) -> tuple:
+    """Write report.json (our values) and report.md (paper, ours, relative error)."""
+    import json
+    from pathlib import Path
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cmp = compare_report(report)
+    clean = {"table2": [{k: v for k, v in r.items() if k != "wall_time_s"} for r in report["table2"]],
+             "runs": {n: {k: v for k, v in r.items() if k != "wall_time_s"} for n, r in report["runs"].items()},
+             "calibration": report.get("calibration", {})}
+    (out / "report.json").write_text(json.dumps(clean, indent=1, sort_keys=False) + "\n")
+    L = ["# Reproduction of the dissertation's tables", "",
+         "Generated by `dualcrane paper`. Settings: those of `../shared/seed/ERRATA.md` (jib 33.9411 m, "
+         "payload at rest in static equilibrium, quintic ramp-in of the ship motion over 3 s open loop / 5 s "
+         "closed loop, no damping, 1000 s open-loop and 100 s closed-loop runs, metrics as Euler sums over "
+         "0.01 s samples, x~ = x - x(0), jib inertia 5e6 kg m^2, the listing's constant power weights for the "
+         "runs labelled Identity from Run07J on). Each cell: paper / ours / relative error.", ""]
+    L += ["## Table 2 (open loop, 0.1 m surge)", "",
+          "| T_F (s) | rho (deg) | " + " | ".join(TABLE2_KEYS) + " |",
+          "|---|---|" + "---|" * len(TABLE2_KEYS)]
+    for ours, c in zip(report["table2"], cmp["table2"]):
+        paper = paper_table2_row(ours["T_F"], ours["rho_deg"])
+        if "error" in ours:
+            L.append(f"| {ours['T_F']} | {ours['rho_deg']} | error: {ours['error']} |")
+            continue
+        cells = [f"{paper[k]:.4f} / {ours[k]:.4f} / {_err(c[k])}" for k in TABLE2_KEYS]
+        mark = " (not reproducible, excluded)" if c["excluded"] else ""
+        L.append(f"| {ours['T_F']} | {ours['rho_deg']}{mark} | " + " | ".join(cells) + " |")
+    med, mx = cmp["summary"]["table2_median"], cmp["summary"]["table2_max"]
+    L += ["", "Median / maximum relative error over the reproducible rows (rows where the paper prints 0 are "
+          "compared absolutely and left out of the median):", "",
+          "| | " + " | ".join(TABLE2_KEYS) + " |", "|---|" + "---|" * len(TABLE2_KEYS),
+          "| median | " + " | ".join(_err(med[k]) if med[k] is not None else "-" for k in TABLE2_KEYS) + " |",
+          "| max | " + " | ".join(_err(mx[k]) if mx[k] is not None else "-" for k in TABLE2_KEYS) + " |", ""]
+    L += ["## Tables 4 and 5 (closed loop, IK control on)", "",
+          "Per-crane values are [crane 1, crane 2]; where the table prints one value it is compared with the "
+          "larger of our two cranes (ERRATA.md).", "",
+          "| run | W | " + " | ".join(RUN_KEYS) + " |", "|---|---|" + "---|" * len(RUN_KEYS)]
+    for name, ours in report["runs"].items():
+        if "error" in ours:
+            L.append(f"| {name} | | error: {ours['error']} |")
+            continue
+        paper = paper_run_values(name)
+        c = cmp["runs"][name]
+        cells = [f"{_fmt(paper[k])} / {_fmt(ours[k])} / {_err(c[k])}" for k in RUN_KEYS]
+        L.append(f"| {name} | {run_weighting(name)} | " + " | ".join(cells) + " |")
+    cal = report.get("calibration", {})
+    L += ["", "## Input calibration values (L1486)", "", "| input | paper | ours | rel. error |", "|---|---|---|---|"]
+    for k, v in pd.CALIBRATION.items():
+        if k in cal:
+            L.append(f"| {k} | {v:.4f} | {cal[k]:.4f} | {_err(cmp['calibration'][k])} |")
+    if "pitch" in cal:
+        L.append(f"| pitch 5 deg / 12 s (paper prints 0.0227, see ERRATA.md) | 0.0227 | {cal['pitch']:.4f} | - |")
+    L.append("")
+    notes = Path(__file__).with_name("paper_notes.md")
+    if notes.exists():
+        L += [notes.read_text()]
+    (out / "report.md").write_text("\n".join(L) + "\n")
+    return out / "report.md", out / "report.json"

@@ -95,7 +95,7 @@ class ClosedLoopModel(_Model):
         c = self.config
         self.ik = IKController(self.geom, None if sc.W == "dynamic_power" else sc.weighting(),
                                scheme="dynamic_power" if sc.W == "dynamic_power" else None,
-                               payload_sensing=sc.payload_sensing)
+                               payload_sensing=sc.payload_sensing, row3=sc.ik_row3)
         wn, z = sc.actuator_bandwidth, sc.actuator_damping
         self.a2, self.a3, self.bu = -wn * wn, -2.0 * z * wn, wn * wn
         self.y0 = np.array(self.payload0 + (c.beta1, 0, 0, c.beta2, 0, 0, c.Lh1, 0, 0, c.Lh2, 0, 0), dtype=float)

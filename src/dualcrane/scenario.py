@@ -28,6 +28,7 @@ class Scenario:
     rho_I2 is given).  control: "off" (cranes hold still) or "ik".  W: a scheme name of
     `dualcrane.ik.SCHEMES` or a 4x4 matrix; W_scale multiplies its diagonal.
     payload_sensing: "measured" (Appendix D) or "reference" (no payload sensor).
+    ik_row3: "derived" (the true derivative of Eq. IV.1) or "listing" (J55/J56 of Appendix D).
     """
 
     name: str = "custom"
@@ -41,6 +42,7 @@ class Scenario:
     W: object = "identity"
     W_scale: tuple | None = None
     payload_sensing: str = "measured"
+    ik_row3: str = "derived"
     x8_dot: float = 0.0
     z8_dot: float = 0.0
     actuator_bandwidth: float = DEFAULT_BANDWIDTH
