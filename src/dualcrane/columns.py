@@ -1,0 +1,37 @@
+"""Names of recorded signals: the core's short names and the ``instance.variable`` headers
+of result CSV files (the instance names of the shipped systems), both ways.
+
+A CSV written by the reference engine and one written by the FMU master share these
+headers, so `dualcrane metrics` and `dualcrane plot` read either.
+"""
+
+from __future__ import annotations
+
+_SHIP = {f"{d}_s{s}": f"ship.{d}{s}" for d in ("x", "z", "theta") for s in ("", "_dot", "_ddot")}
+_PLANT = {k: f"plant.{k}" for k in (
+    "payload_x", "payload_z", "payload_theta", "payload_x_dot", "payload_z_dot", "payload_theta_dot",
+    "F1", "F2", "rho_I1", "rho_I2", "tau1", "tau2", "power", "residual1", "residual2")}
+_ACT = {}
+for _core, _inst in (("beta1", "luff1"), ("beta2", "luff2"), ("Lh1", "hoist1"), ("Lh2", "hoist2")):
+    _ACT[_core] = f"{_inst}.position"
+    _ACT[f"{_core}_dot"] = f"{_inst}.rate"
+    _ACT[f"{_core}_ddot"] = f"{_inst}.acceleration"
+_IK = {k: f"ik.{k}" for k in ("beta1_dot_cmd", "beta2_dot_cmd", "Lh1_dot_cmd", "Lh2_dot_cmd", "cond")}
+
+#: core name -> CSV header
+TO_CSV = {"time": "time", **_SHIP, **_PLANT, **_ACT, **_IK}
+#: CSV header -> core name
+FROM_CSV = {v: k for k, v in TO_CSV.items()}
+
+
+def read_csv(path) -> dict:
+    """Read a result CSV into {core name: array}; unknown headers keep their own name."""
+    import numpy as np
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    if not header or header[0] != "time":
+        raise ValueError(f"{path}: first column must be 'time', found {header[:1]}")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.shape[0] == 0:
+        raise ValueError(f"{path}: no data rows")
+    return {FROM_CSV.get(h, h): data[:, i] for i, h in enumerate(header)}
