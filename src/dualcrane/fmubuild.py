@@ -18,7 +18,12 @@ Pipeline of :func:`build_fmu` (by default in a fresh subprocess, so the caller's
    round-trip ``start`` values, and a complete ``<ModelStructure>`` (Outputs with
    optional dependencies + InitialUnknowns), so that ``fmpy.validate_fmu`` is clean.
 
-CLI: ``python -m dualcrane.fmubuild [-o OUT] [ADAPTER.py ...]`` (no adapter: build all).
+An adapter is a ``fmus/<name>/*.py`` defining a class derived directly from ``Fmi2Slave``
+(one FMU each; a folder may hold several). The other files of its folder -- helper
+modules imported by module name, README, data -- are shipped in its ``resources/``.
+
+CLI: ``python -m dualcrane.fmubuild [-o OUT] [ADAPTER.py ...]`` (no adapter: build all);
+``dualcrane build-fmus --out DIR`` calls :func:`build_all`.
 """
 
 from __future__ import annotations
@@ -365,14 +370,45 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
     return fmu
 
 
+def _defines_fmi2slave_class(source: str) -> bool:
+    """True if the module source defines, at top level, a class with ``Fmi2Slave`` (or
+    ``<module>.Fmi2Slave``) among its *direct* bases. A mention in a docstring or comment,
+    or a mixin meant to be combined with Fmi2Slave in an adapter, does not count."""
+    import ast
+
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return "Fmi2Slave" in source  # let the build report the syntax error
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef):
+            for base in node.bases:
+                name = base.attr if isinstance(base, ast.Attribute) else getattr(base, "id", None)
+                if name == "Fmi2Slave":
+                    return True
+    return False
+
+
 def _is_adapter(path: Path) -> bool:
+    """An adapter is a ``*.py`` (not ``_*``) defining a class derived directly from Fmi2Slave.
+    Other ``*.py`` files in an FMU folder are helper modules shipped in ``resources/``."""
     return (path.suffix == ".py" and not path.name.startswith("_")
-            and "Fmi2Slave" in path.read_text(encoding="utf-8"))
+            and _defines_fmi2slave_class(path.read_text(encoding="utf-8")))
+
+
+def _helper_files(adapter: Path) -> list[Path]:
+    """Files next to ``adapter`` that go into its ``resources/``: everything in the folder
+    except adapters, ``_*``, ``.*`` and ``__pycache__`` (helpers, README, data)."""
+    return sorted(p for p in adapter.parent.iterdir()
+                  if p != adapter and not p.name.startswith(("_", ".")) and p.name != "__pycache__"
+                  and not (p.is_file() and _is_adapter(p)))
 
 
 def discover_adapters(fmus_dir: Path = FMUS_DIR) -> list[Path]:
     """``fmus/<name>/<adapter>.py`` files defining an Fmi2Slave subclass; folders starting
-    with ``_`` are skipped. Adapter module names must be unique across all FMUs."""
+    with ``_`` are skipped. A folder may hold several adapters (one FMU each) sharing
+    helper modules. Module names (adapters and helper ``*.py``) must be unique across
+    all FMUs: pythonfmu imports them by module name into the one shared interpreter."""
     adapters = []
     for folder in sorted(p for p in Path(fmus_dir).iterdir() if p.is_dir()):
         if folder.name.startswith(("_", ".")):
@@ -384,21 +420,45 @@ def discover_adapters(fmus_dir: Path = FMUS_DIR) -> list[Path]:
             raise ValueError(f"duplicate adapter module name {a.stem!r}: {stems[a.stem]} and {a} "
                              "(pythonfmu imports adapters by module name into one interpreter)")
         stems[a.stem] = a
+    helpers: dict[str, Path] = {}
+    for a in adapters:
+        for h in _helper_files(a):
+            if h.suffix != ".py":
+                continue
+            other = stems.get(h.stem) or helpers.get(h.stem)
+            if other is not None and other.resolve() != h.resolve():
+                raise ValueError(f"duplicate module name {h.stem!r}: {other} and {h} (helper modules of "
+                                 "different FMUs share one sys.modules)")
+            helpers[h.stem] = h
     return adapters
 
 
-def build_all(out_dir: Path, *, fmus_dir: Path = FMUS_DIR, **kwargs) -> list[Path]:
-    """Build every adapter found by :func:`discover_adapters` into ``out_dir``.
+def build_all(
+    out_dir: Path,
+    *,
+    fmus_dir: Path = FMUS_DIR,
+    version: str | None = None,
+    package_dir: Path = PACKAGE_DIR,
+    project_files: Iterable[Path] = (),
+    isolated: bool = True,
+    python: str | None = None,
+) -> list[Path]:
+    """Build every adapter found by :func:`discover_adapters` into ``out_dir``; returns
+    the paths of the built ``.fmu`` files (in discovery order).
 
-    Other files in an adapter's folder (helpers, data; not ``_*``/``__pycache__``) are
-    added to that FMU's resources."""
-    common = list(kwargs.pop("project_files", ()))
+    Other files in an adapter's folder (helper modules, README, data; not ``_*``,
+    ``.*``, ``__pycache__`` or other adapters) are added to that FMU's ``resources/``;
+    ``project_files`` are added to every FMU. The other arguments are those of
+    :func:`build_fmu`. ``dualcrane build-fmus --out DIR`` calls ``build_all(DIR)``."""
+    common = [Path(p) for p in project_files]
     out = []
     for adapter in discover_adapters(fmus_dir):
-        extras = [p for p in adapter.parent.iterdir()
-                  if p != adapter and not p.name.startswith(("_", ".")) and not _is_adapter(p)]
-        extras += common
-        out.append(build_fmu(adapter, out_dir, project_files=extras, **kwargs))
+        extras = _helper_files(adapter) + common
+        for h in extras:
+            if h.suffix == ".py":
+                _check_adapter_name(h)
+        out.append(build_fmu(adapter, out_dir, project_files=extras, version=version,
+                             package_dir=package_dir, isolated=isolated, python=python))
     names = [p.name for p in out]
     if len(set(names)) != len(names):
         raise ValueError(f"two adapters produced the same FMU (model class) name: {names}")

@@ -12,10 +12,12 @@ What it provides (each item works around a pythonfmu 0.7.0 behaviour, noted inli
   modelDescription.xml (pythonfmu 0.7.0's ``Real`` has no unit support).
 * :class:`FmuStateMixin` -- deep-copying ``fmi2Get/SetFMUstate`` (and pickle-based
   serialization) for adapters with internal (numpy) state.
-* :func:`fail`, :func:`discard`, :func:`check_parameter`, :func:`guarded` -- error
-  reporting that names the variable and the time.
+* :func:`fail`, :func:`discard`, :func:`report`, :func:`check_parameter`,
+  :func:`guarded` -- error reporting that names the variable and the time.
 * :func:`bootstrap` -- sanity check of the vendored ``dualcrane`` copy when several
-  FMUs share one Python interpreter.
+  FMUs share one Python interpreter, and the balancing reference for pythonfmu's
+  per-instantiation ``Py_DECREF`` of the adapter module's globals (call it at the top of
+  every adapter file, before anything else).
 
 Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
 
@@ -78,6 +80,7 @@ __all__ = [
     "metadata",
     "fail",
     "discard",
+    "report",
     "check_parameter",
     "is_positive_finite",
     "is_finite",
@@ -356,7 +359,7 @@ _KEEPALIVE: list = []
 
 
 def _format(fmu, message: str, time: float | None) -> str:
-    where = "initialization" if time is None else f"t={format(float(time), '.17g')}"
+    where = "initialization" if time is None else f"t={float(time)!r}"  # shortest round-trip
     return f"{getattr(fmu, 'instance_name', '?')} ({type(fmu).__name__}) at {where}: {message}"
 
 
@@ -391,6 +394,16 @@ def discard(fmu, message: str, *, time: float | None = None) -> bool:
     """
     _log(fmu, _format(fmu, message, time), "discard")
     return False
+
+
+def report(fmu, message: str, *, status: str = "warning", time: float | None = None) -> str:
+    """Log ``message`` (formatted like :func:`fail`: instance, class, time) with the given
+    status (``ok | warning | discard | error``) without changing the call's return status;
+    e.g. from a getter, which cannot return anything but fmi2OK or fmi2Fatal in
+    pythonfmu 0.7.0. Returns the formatted text."""
+    text = _format(fmu, message, time)
+    _log(fmu, text, status)
+    return text
 
 
 def is_finite(v) -> bool:
@@ -441,6 +454,8 @@ def guarded(method):
 # Vendored package sanity
 # --------------------------------------------------------------------------------------
 _VERSION_RE = re.compile(r"""^__version__\s*=\s*['"]([^'"]+)['"]""", re.M)
+#: One reference to an adapter module's globals per execution of the adapter file (see bootstrap).
+_GLOBALS_KEEPALIVE: list = []
 
 
 def bootstrap(adapter_file: str) -> str:
@@ -454,9 +469,22 @@ def bootstrap(adapter_file: str) -> str:
     the vendored directory to ``dualcrane.__path__`` so that later (lazy) submodule
     imports still resolve after the first FMU's unzip directory is deleted.
 
+    It also works around a pythonfmu 0.7.0 reference-counting bug: at every
+    fmi2Instantiate the C wrapper re-executes the adapter file in the module's globals
+    and then ``Py_DECREF``s that dict although ``PyModule_GetDict`` returned a *borrowed*
+    reference. An adapter whose own code holds few references to its globals (e.g. a
+    class without methods, like the actuator adapters) has its module dict freed after
+    one or two instantiations -> segfault or "Failed to instantiate model" later. Each
+    call keeps one extra reference to the caller's globals (called once per execution
+    of the adapter file, i.e. once per instantiation), which balances that DECREF.
+
     Returns the directory the active ``dualcrane`` package was loaded from.
     """
+    import sys
+
     import dualcrane
+
+    _GLOBALS_KEEPALIVE.append(sys._getframe(1).f_globals)
 
     loaded = str(Path(dualcrane.__file__).resolve().parent)
     vendored = Path(adapter_file).resolve().parent / "dualcrane"

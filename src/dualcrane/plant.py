@@ -257,7 +257,9 @@ class PlantSimulator:
         self.rtol, self.atol = rtol, atol
         self.extrapolation = extrapolation
 
-    def _inputs_at(self, ship0, crane0, tau):
+    def inputs_at(self, ship0, crane0, tau):
+        """Ship state and crane tuple at tau seconds into a step that started from the
+        sampled (ship0, crane0), by the chosen extrapolation."""
         from .ship import ShipState
         if self.extrapolation == "hold":
             return ship0, tuple(crane0)
@@ -282,13 +284,13 @@ class PlantSimulator:
         params = self.params
 
         def rhs(tt, y):
-            sh, cr = self._inputs_at(ship0, crane0, tt - t)
+            sh, cr = self.inputs_at(ship0, crane0, tt - t)
             return derivatives(params, y, sh, cr)
 
         sol = solve_ivp(rhs, (t, t + h), np.array(self.y), method="DOP853", rtol=self.rtol, atol=self.atol)
         if not sol.success:
             raise SimulationError(f"plant integration failed at t={t:.6f} s: {sol.message}", t)
-        sh, cr = self._inputs_at(ship0, crane0, h)
+        sh, cr = self.inputs_at(ship0, crane0, h)
         y_new = project(params.geom, tuple(sol.y[:, -1]), sh, cr)
         if not all(math.isfinite(v) for v in y_new):
             raise SimulationError(f"plant state became non-finite at t={t + h:.6f} s", t + h)
