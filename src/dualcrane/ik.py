@@ -342,3 +342,35 @@ class IKController:
             Wi = self._Wi
         x, cond = _min_norm_rows(A, y, Wi, t, exact_cond)
         return x, rho1, rho2, cond
+
+    def rates_and_derivatives(self, t, ship, crane_pos, crane_rates, payload_pose, payload_velocity=(0.0, 0.0, 0.0),
+                              x8_dot=0.0, z8_dot=0.0, eps: float = 1e-4):
+        """Rate commands and their time derivatives (the commanded accelerations).
+
+        The derivative follows the inputs along their own rates (ship: velocities and
+        accelerations; cranes: ``crane_rates``; payload: ``payload_velocity``) by a central
+        difference over +-eps seconds (error ~ eps^2 * third derivative).  A co-simulation
+        master can then hold the command as a first-order (ramp) hold over a step instead of
+        a zero-order hold, which removes the h/2 delay a zero-order hold adds.
+
+        Returns (x, x_dot, rho_I1, rho_I2, cond).
+        """
+        from .ship import ShipState
+
+        def at(tau):
+            sh = ShipState(ship.x + tau * (ship.x_dot + 0.5 * tau * ship.x_ddot), ship.x_dot + tau * ship.x_ddot,
+                           ship.x_ddot,
+                           ship.z + tau * (ship.z_dot + 0.5 * tau * ship.z_ddot), ship.z_dot + tau * ship.z_ddot,
+                           ship.z_ddot,
+                           ship.theta + tau * (ship.theta_dot + 0.5 * tau * ship.theta_ddot),
+                           ship.theta_dot + tau * ship.theta_ddot, ship.theta_ddot)
+            cp = tuple(p + tau * r for p, r in zip(crane_pos, crane_rates))
+            if self.payload_sensing == "measured":
+                pp = tuple(p + tau * v for p, v in zip(payload_pose, payload_velocity))
+            else:
+                pp = (payload_pose[0] + tau * x8_dot, payload_pose[1] + tau * z8_dot, payload_pose[2])
+            return self.rates(t + tau, sh, cp, pp, x8_dot, z8_dot, exact_cond=False)[0]
+
+        x, rho1, rho2, cond = self.rates(t, ship, crane_pos, payload_pose, x8_dot, z8_dot)
+        xp, xm = at(eps), at(-eps)
+        return x, [(a - b) / (2.0 * eps) for a, b in zip(xp, xm)], rho1, rho2, cond
