@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from .errors import DualCraneError as DualCraneErrorBase
+
 DEFAULT_RUN = "Run37"
 
 
@@ -18,84 +20,96 @@ class Progress:
     def __init__(self, label: str, enabled: bool = True):
         self.label = label
         self.enabled = enabled
+        self.tty = sys.stderr.isatty()
         self.t0 = time.perf_counter()
         self.last = -1.0
+        self.next_quarter = 0.25
 
     def __call__(self, done, total, *_):
         if not self.enabled:
             return
         now = time.perf_counter()
-        if now - self.t0 < 2.0 or (now - self.last < 0.5 and done < total):
+        frac = done / total if total else 1.0
+        if now - self.t0 < 2.0:
+            return
+        if not self.tty:  # a log file: one line per quarter
+            if frac + 1e-12 >= self.next_quarter:
+                self.next_quarter = (int(frac * 4) + 1) / 4
+                sys.stderr.write(f"{self.label}: {100 * frac:3.0f} % after {now - self.t0:.0f} s\n")
+                self.last = now
+            return
+        if now - self.last < 0.5 and done < total:
             return
         self.last = now
-        frac = done / total if total else 1.0
         bar = "#" * int(30 * frac)
         eta = (now - self.t0) * (1 - frac) / frac if frac > 0 else float("nan")
         sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f} %  eta {eta:5.0f} s")
         sys.stderr.flush()
 
     def close(self):
-        if self.enabled and self.last >= 0:
+        if self.enabled and self.tty and self.last >= 0:
             sys.stderr.write("\n")
 
 
-def _scenario(name: str, control: str):
-    from . import paper
-    from .paper_data import TABLE4
-    if name in TABLE4:
-        return paper.run_scenario(name, control=control)
-    raise SystemExit(f"dualcrane: unknown scenario {name!r}; known: {', '.join(TABLE4)}")
-
-
-def _simulate(sc, quiet):
-    from .reference import simulate
-    prog = Progress(sc.name, enabled=not quiet)
-    res = simulate(sc, progress=lambda t, T: prog(t, T))
-    prog.close()
-    return res
+def _cases(args):
+    """The runs a `dualcrane run` invocation asks for, as sweep Cases."""
+    from .sweep import Case
+    common = dict(parameters=list(args.parameters or []), overrides=list(args.set or []), engine=args.engine,
+                  stop_time=args.stop_time, step=args.step, algorithm=args.algorithm)
+    if args.system is not None:
+        if args.scenario:
+            raise SystemExit("dualcrane run: give either a SYSTEM or --scenario, not both")
+        return [Case(Path(args.system).stem or "system", system=args.system, **common)]
+    name = args.scenario or DEFAULT_RUN
+    control = args.control or ("both" if args.scenario is None else "on")
+    controls = ("on", "off") if control == "both" else (control,)
+    return [Case(name if c == "on" else f"{name}_off", scenario=name, control=c, **common) for c in controls]
 
 
 def cmd_run(args) -> int:
-    from .columns import TO_CSV
+    from .columns import FROM_CSV
     from .plots import plot_runs
-    if args.system is not None:
-        raise SystemExit("dualcrane run: running a SYSTEM file needs the FMU co-simulation master, which is not "
-                         "part of this version yet; run a shipped scenario with --scenario NAME")
-    if args.engine != "reference":
-        raise SystemExit(f"dualcrane run: --engine {args.engine} is not available yet; use --engine reference")
-    name = args.scenario or DEFAULT_RUN
-    controls = ("ik", "off") if args.control == "both" else (("ik",) if args.control == "on" else ("off",))
+    from .runner import RunError, run_one
+    from .ssp import SystemFileError
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = {}
+    cases = _cases(args)
     status = 0
-    for control in controls:
-        sc = _scenario(name, control)
-        if args.stop_time is not None:
-            sc = sc.with_(duration=args.stop_time)
-        if args.step is not None:
-            sc = sc.with_(output_step=args.step)
-        label = "control on" if control == "ik" else "control off"
-        print(f"{sc.name}: {sc.description} [{label}], {sc.duration:g} s on the reference engine")
-        res = _simulate(sc, args.quiet)
-        csv = Path(args.output) if (args.output and len(controls) == 1) else out_dir / f"{sc.name}.csv"
-        res.to_csv(csv, TO_CSV)
-        print(f"  wrote {csv} ({len(res['time'])} rows)")
+    results, metrics = {}, {}
+    for case in cases:
+        what = case.scenario or case.system
+        print(f"{case.label}: {what} [{'control ' + case.control if case.scenario else 'system'}] on the "
+              f"{case.engine} engine, step {case.step:g} s" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
+        prog = Progress(case.label, enabled=not args.quiet)
+        try:
+            res, m = run_one(case, progress=prog, log=lambda msg: print(f"  {msg}"))
+        except (RunError, SystemFileError, DualCraneErrorBase) as exc:
+            prog.close()
+            print(f"dualcrane run: {exc}", file=sys.stderr)
+            return 2
+        prog.close()
+        csv = Path(args.output) if (args.output and len(cases) == 1) else out_dir / f"{case.label}.csv"
+        res.to_csv(csv)
+        n = len(res.columns.get("time", []))
+        print(f"  wrote {csv} ({n} rows)")
         if res.error is not None:
-            print(f"dualcrane: {sc.name} stopped: {res.error}; the rows computed before are in {csv}", file=sys.stderr)
+            print(f"dualcrane run: {case.label} stopped: {res.error}\n  the {n} rows computed before are in {csv}",
+                  file=sys.stderr)
             status = 1
-        results[label] = res
-    ok = {k: r for k, r in results.items() if len(r["time"]) > 1}
-    metrics = {k: r.metrics() for k, r in ok.items()}
+        if m:
+            results[case.control if case.scenario else case.label] = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
+            metrics[case.control if case.scenario else case.label] = m
     for k, m in metrics.items():
         extra = f", J_rate {m['J_rate']:.4f} m/s, J_power {m['J_power'] / 1e3:.4f} kW" if "J_rate" in m else ""
-        print(f"  {k:11s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
+        print(f"  control {k:3s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
               f"Z_max {m['Z_max']:.4f} m, theta_max {math.degrees(m['theta_max']):.4f} deg{extra}")
-    if "control on" in metrics and "control off" in metrics:
-        on, off = metrics["control on"]["J_l_theta"], metrics["control off"]["J_l_theta"]
+    if "on" in metrics and "off" in metrics:
+        on, off = metrics["on"]["J_l_theta"], metrics["off"]["J_l_theta"]
         print(f"motion reduction: J_L+theta {off:.4f} m -> {on:.4f} m, {100 * (1 - on / off):.1f} % less payload motion")
-    if args.plots != "none" and ok:
-        paths = plot_runs({k: r.columns for k, r in ok.items()}, Path(args.plots or out_dir / "plots"), title=name)
+    if args.plots != "none" and results:
+        labels = {k: (f"control {k}" if k in ("on", "off") else k) for k in results}
+        paths = plot_runs({labels[k]: v for k, v in results.items()}, Path(args.plots or out_dir / "plots"),
+                          title=cases[0].scenario or cases[0].label)
         print(f"  wrote {len(paths)} plots to {paths[0].parent}")
     return status
 
@@ -172,10 +186,15 @@ def cmd_build_fmus(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
-    from . import paper
-    from .paper_data import TABLE4
-    for name in TABLE4:
-        print(f"{name:7s} {paper.run_scenario(name).description}")
+    from .runner import shipped_scenarios
+    for name, (system, params) in shipped_scenarios().items():
+        desc = ""
+        files = sorted(params.glob("*.ssv"))
+        if files:
+            from lxml import etree
+            desc = etree.parse(str(files[0])).getroot().get("description", "")
+            desc = desc.split(" of ", 1)[-1] if " of " in desc else desc
+        print(f"{name:24s} {system.name:16s} {desc}")
     return 0
 
 
@@ -188,20 +207,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"dualcrane {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run a scenario (default: Run37 conditions, control on and off)",
-                       description="Run a scenario and print its metrics; with no arguments runs the shipped "
-                                   "default scenario (Run37: combined surge, heave and pitch, rho = 0, payload 5 m "
-                                   "above the hinges) with the IK control on and off and prints the motion reduction.")
-    r.add_argument("system", nargs="?", help="system folder or .ssp (needs the FMU master; not in this version)")
-    r.add_argument("--scenario", help="a run of Table 4 by name (Run03 ... Run38); `dualcrane scenarios` lists them")
-    r.add_argument("--control", choices=("on", "off", "both"), default="both", help="IK control on, off or both (default both)")
-    r.add_argument("--stop-time", type=float, help="simulated time, s (default: the scenario's, 100 s)")
-    r.add_argument("--step", type=float, help="output sample interval, s (default 0.01)")
+    r = sub.add_parser("run", help="run a system or a shipped scenario (default: Run37, control on and off)",
+                       description="Run a system (an SSP folder or .ssp) or a shipped scenario through the FMUs, or on "
+                                   "the monolithic core, write the results as CSV and plots and print the metrics. With "
+                                   "no arguments: the default scenario (Run37: combined surge, heave and pitch, rho = 0, "
+                                   "payload 5 m above the hinges) with the IK control on and off, and the motion reduction.")
+    r.add_argument("system", nargs="?", help="system folder (with SystemStructure.ssd), .ssd file or .ssp archive")
+    r.add_argument("--scenario", help="a shipped run by name: Run03 ... Run38 (Table 4), Table2_T8.05_rho10 ...; "
+                                      "`dualcrane scenarios` lists them")
+    r.add_argument("--parameters", nargs="+", metavar="SSV",
+                   help="parameter sets: .ssv files with component.variable names, or folders with one "
+                        "<component>.ssv per component (replacing the system's bindings)")
+    r.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="override one value (repeatable)")
+    r.add_argument("--control", choices=("on", "off", "both"),
+                   help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
+                        "(default: both for the default scenario, else on)")
+    r.add_argument("--stop-time", type=float, help="simulated time, s (default: the system's DefaultExperiment)")
+    r.add_argument("--step", type=float, default=0.01, help="communication / output step, s (default 0.01)")
     r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
     r.add_argument("--out", default="results/default", help="output folder (default results/default)")
     r.add_argument("--plots", help="folder for PNG plots (default OUT/plots; 'none' to skip)")
-    r.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
-                   help="reference: the monolithic core (fmpy: the FMU co-simulation, not in this version)")
+    r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
+                   help="fmpy: the FMU co-simulation (default); reference: the same scenario on the monolithic core")
+    r.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"),
+                   help="co-simulation algorithm of the fmpy engine (default gauss-seidel)")
     r.add_argument("--quiet", action="store_true", help="no progress line")
     r.set_defaults(func=cmd_run)
 
@@ -238,7 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args) or 0
+    try:
+        return args.func(args) or 0
+    except BrokenPipeError:  # e.g. `dualcrane scenarios | head`
+        return 0
 
 
 if __name__ == "__main__":

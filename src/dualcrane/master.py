@@ -193,7 +193,15 @@ class Master:
     """Instantiate a system's FMUs, apply parameters and connections, and step them."""
 
     def __init__(self, system: ssp.System, *, parameter_sets=(), overrides=(), fmu_dirs=None,
-                 auto_build: bool = True, algorithm: str = "gauss-seidel", log=None):
+                 auto_build: bool = True, algorithm: str = "gauss-seidel", log=None,
+                 skip_unknown_components: bool = False):
+        """parameter_sets: .ssv files with 'component.variable' names (applied on top of the
+        system's bindings), or folders holding one '<component>.ssv' per component with plain
+        names (a run's parameter set: it replaces those components' bindings).
+        skip_unknown_components: ignore files of such a folder for components the system does
+        not have (a closed-loop run's folder applied to the open-loop system); otherwise they
+        are an error."""
+        self._skip_unknown = skip_unknown_components
         if algorithm not in ALGORITHMS:
             raise MasterError(f"algorithm {algorithm!r} is not one of {ALGORITHMS}")
         self.system = system
@@ -333,16 +341,33 @@ class Master:
                                           "parameters and inputs can be set")
             out.append((inst_name, var, _coerce(var, p, what), p.origin))
 
+        replaced, extra = {}, []
+        for ps in parameter_sets:
+            ps = Path(ps)
+            if ps.is_dir():
+                for f in sorted(ps.glob("*.ssv")):
+                    if f.stem not in comps:
+                        if self._skip_unknown:
+                            continue
+                        raise ssp.SystemFileError(f"{f}: parameter set for component {f.stem!r}, which the system "
+                                                  f"{self.system.name!r} does not have ({', '.join(comps)})")
+                    replaced[f.stem] = ssp.read_ssv(f)
+                if not any(ps.glob("*.ssv")):
+                    raise ssp.SystemFileError(f"{ps}: no <component>.ssv files in this parameter folder")
+            elif ps.exists():
+                for p in ssp.read_ssv(ps):
+                    inst, var = ssp.split_qualified(p.name, comps)
+                    extra.append((inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin)))
+            else:
+                raise ssp.SystemFileError(f"{ps}: no such parameter file or folder")
         for name, comp in comps.items():
-            for p in comp.parameters:
+            for p in replaced.get(name, comp.parameters):
                 add(name, p)
         for p in self.system.parameters:
             inst, var = ssp.split_qualified(p.name, comps)
             add(inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin))
-        for ps in parameter_sets:
-            for p in (ssp.read_ssv(ps) if not isinstance(ps, list) else ps):
-                inst, var = ssp.split_qualified(p.name, comps)
-                add(inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin))
+        for inst, p in extra:
+            add(inst, p)
         for text in overrides:
             inst, var, raw = parse_override(text)
             if inst not in self.instances:
@@ -534,13 +559,14 @@ class Master:
 
 
 def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=0.01,
-                    algorithm="gauss-seidel", record=None, progress=None, fmu_dirs=None, log=None) -> CoSimResult:
+                    algorithm="gauss-seidel", record=None, progress=None, fmu_dirs=None, log=None,
+                    skip_unknown_components=False) -> CoSimResult:
     """Load a system (folder, .ssd or .ssp), run it, close it; returns the result."""
     system = ssp.load_system(location)
     stop = stop_time if stop_time is not None else (system.stop_time if system.stop_time is not None else 10.0)
     start = system.start_time or 0.0
     with Master(system, parameter_sets=parameter_sets, overrides=overrides, fmu_dirs=fmu_dirs,
-                algorithm=algorithm, log=log) as m:
+                algorithm=algorithm, log=log, skip_unknown_components=skip_unknown_components) as m:
         res = m.run(stop, step, start_time=start, record=record, progress=progress)
     if system.root is not None:
         shutil.rmtree(system.root, ignore_errors=True)

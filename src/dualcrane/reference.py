@@ -93,8 +93,9 @@ class ClosedLoopModel(_Model):
     def __init__(self, sc: Scenario):
         super().__init__(sc)
         c = self.config
-        self.ik = IKController(self.geom, None if sc.W == "dynamic_power" else sc.weighting(),
-                               scheme="dynamic_power" if sc.W == "dynamic_power" else None,
+        dynamic = isinstance(sc.W, str) and sc.W == "dynamic_power"
+        self.ik = IKController(self.geom, None if dynamic else sc.weighting(),
+                               scheme="dynamic_power" if dynamic else None,
                                payload_sensing=sc.payload_sensing, row3=sc.ik_row3)
         wn, z = sc.actuator_bandwidth, sc.actuator_damping
         self.a2, self.a3, self.bu = -wn * wn, -2.0 * z * wn, wn * wn

@@ -29,6 +29,8 @@ class Scenario:
     `dualcrane.ik.SCHEMES` or a 4x4 matrix; W_scale multiplies its diagonal.
     payload_sensing: "measured" (Appendix D) or "reference" (no payload sensor).
     ik_row3: "derived" (the true derivative of Eq. IV.1) or "listing" (J55/J56 of Appendix D).
+    initial_crane: optional (beta1, beta2, Lh1, Lh2) to start from instead of the
+    configurator's; the payload then starts in the static equilibrium under them.
     """
 
     name: str = "custom"
@@ -50,6 +52,7 @@ class Scenario:
     duration: float = 100.0
     output_step: float = 0.01
     description: str = ""
+    initial_crane: tuple | None = None
 
     def __post_init__(self):
         if self.control not in ("off", "ik"):
@@ -66,7 +69,13 @@ class Scenario:
         return self.plant.geom
 
     def configuration(self) -> Configuration:
-        return configure(self.geom, self.height, self.theta_p0, self.rho_I, self.rho_I2)
+        if self.initial_crane is None:
+            return configure(self.geom, self.height, self.theta_p0, self.rho_I, self.rho_I2)
+        from .geometry import equilibrium_pose, hoist_fall_angles
+        b1, b2, L1, L2 = (float(v) for v in self.initial_crane)
+        pose = equilibrium_pose(self.geom, (0.0, 0.0, 0.0), b1, b2, L1, L2)
+        r1, r2, _, _ = hoist_fall_angles(self.geom, (0.0, 0.0, 0.0), b1, b2, *pose)
+        return Configuration(b1, b2, L1, L2, pose[0], pose[1], pose[2], r1, r2)
 
     def weighting(self, torques=None, tensions=None) -> np.ndarray:
         if isinstance(self.W, str):

@@ -1,0 +1,188 @@
+"""One run as a user asks for it: a shipped scenario or a system file with parameter sets,
+on the FMU co-simulation (``engine="fmpy"``) or on the monolithic core
+(``engine="reference"``), with metrics in SI units.
+
+Shipped scenarios live in ``systems/<system>/parameters/<name>/<component>.ssv``; the
+Table 4 runs in ``ik_compensation`` (control on), their control-off twin is the
+``open_loop`` system with the same ship, actuator and plant parameters.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from . import ssp
+from .errors import DualCraneError
+
+
+class RunError(DualCraneError, ValueError):
+    """The request cannot be run (unknown scenario, engine cannot represent it, ...)."""
+
+
+def systems_dir() -> Path:
+    """The shipped systems/ folder: $DUALCRANE_SYSTEMS, else next to the source checkout,
+    else ./systems."""
+    env = os.environ.get("DUALCRANE_SYSTEMS")
+    if env:
+        return Path(env)
+    for parent in Path(__file__).resolve().parents:
+        if (parent / "systems").is_dir() and (parent / "pyproject.toml").exists():
+            return parent / "systems"
+    return Path.cwd() / "systems"
+
+
+def shipped_scenarios() -> dict:
+    """{scenario name: (system folder, parameter folder)} of the shipped systems."""
+    out = {}
+    root = systems_dir()
+    for ssd in sorted(root.glob("*/SystemStructure.ssd")):
+        for d in sorted((ssd.parent / "parameters").glob("*/")):
+            if d.is_dir():
+                out.setdefault(d.name, (ssd.parent, d))
+    return out
+
+
+def resolve(name: str, control: str = "on"):
+    """(system folder, parameter folder, components to take from it) for a shipped run;
+    control 'off' maps a closed-loop run onto the open-loop system."""
+    known = shipped_scenarios()
+    if name not in known:
+        raise RunError(f"unknown scenario {name!r}; shipped: {', '.join(sorted(known))} "
+                       f"(systems folder {systems_dir()})")
+    system, params = known[name]
+    if control == "off" and system.name == "ik_compensation":
+        return system.parent / "open_loop", params
+    if control == "on" and system.name == "open_loop" and not name.endswith("_off"):
+        pass  # an open-loop run (Table 2): "on" has no meaning, run it as it is
+    return system, params
+
+
+def collect_values(system: ssp.System, parameter_sets=(), overrides=()) -> dict:
+    """{component: {variable: value}} as the master would apply them (SI, no FMUs needed)."""
+    from .master import parse_override
+    values = {name: {} for name in system.components}
+    replaced = {}
+    extra = []
+    for ps in parameter_sets:
+        ps = Path(ps)
+        if ps.is_dir():
+            for f in sorted(ps.glob("*.ssv")):
+                if f.stem in system.components:
+                    replaced[f.stem] = ssp.read_ssv(f)
+        else:
+            for p in ssp.read_ssv(ps):
+                inst, var = ssp.split_qualified(p.name, system.components)
+                extra.append((inst, var, p))
+    for name, comp in system.components.items():
+        for p in replaced.get(name, comp.parameters):
+            values[name][p.name] = _si(p)
+    for p in system.parameters:
+        inst, var = ssp.split_qualified(p.name, system.components)
+        values[inst][var] = _si(p)
+    for inst, var, p in extra:
+        values[inst][var] = _si(p)
+    for text in overrides:
+        inst, var, raw = parse_override(text)
+        if inst not in values:
+            raise RunError(f"--set {text!r}: no instance {inst!r}")
+        try:
+            values[inst][var] = float(raw)
+        except ValueError:
+            values[inst][var] = raw
+    return values
+
+
+def _si(p: ssp.Parameter):
+    if p.type == "Real" and p.unit:
+        u = ssp.KNOWN_UNITS.get(p.unit)
+        if u is not None:
+            return u.factor * float(p.value) + u.offset
+    return p.value
+
+
+def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
+    """The Scenario the monolithic core runs for a system's parameter values."""
+    import numpy as np
+
+    from .geometry import CraneGeometry
+    from .plant import PlantParams
+    from .scenario import Scenario
+    from .ship import ShipMotion, Sinusoid
+    plant = values.get("plant", {})
+    gkeys = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
+    geom = CraneGeometry(**{k: float(plant[k]) for k in gkeys if k in plant})
+    params = PlantParams(geom, **{k: float(plant[k]) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2") if k in plant})
+    ship = values.get("ship", {})
+    comps = []
+    for dof in ("surge", "heave", "pitch"):
+        for k in range(1, 10):
+            a = float(ship.get(f"{dof}_amplitude_{k}", 0.0))
+            if a != 0.0:
+                comps.append(Sinusoid(dof, a, float(ship.get(f"{dof}_period_{k}", 10.0)),
+                                      float(ship.get(f"{dof}_phase_{k}", 0.0))))
+    motion = ShipMotion(tuple(comps), float(ship.get("ramp_time", 5.0)))
+    acts = [values.get(n, {}) for n in ("luff1", "luff2", "hoist1", "hoist2")]
+    if any("position0" not in a for a in acts):
+        raise RunError("the reference engine needs position0 of luff1, luff2, hoist1 and hoist2")
+    bw = {float(a.get("bandwidth", 500.0)) for a in acts}
+    dz = {float(a.get("damping", 1.0)) for a in acts}
+    if len(bw) > 1 or len(dz) > 1:
+        raise RunError("the reference engine models one bandwidth and damping for all four actuators; "
+                       f"the parameters give bandwidths {sorted(bw)} and dampings {sorted(dz)}")
+    kw = dict(name=name, plant=params, ship=motion, actuator_bandwidth=bw.pop(), actuator_damping=dz.pop(),
+              initial_crane=tuple(float(a["position0"]) for a in acts), duration=float(stop_time),
+              control="off")
+    if "ik" in values:
+        ik = values["ik"]
+        scheme = str(ik.get("W_scheme", "custom"))
+        if scheme == "custom":
+            W = np.array([[float(ik.get(f"W_{i}{j}", 1.0 if i == j else 0.0)) for j in range(1, 5)] for i in range(1, 5)])
+        else:
+            W = scheme
+        kw.update(control="ik", W=W, payload_sensing=str(ik.get("payload_sensing", "measured")),
+                  ik_row3=str(ik.get("row3", "derived")), x8_dot=float(ik.get("x8_dot_cmd", 0.0)),
+                  z8_dot=float(ik.get("z8_dot_cmd", 0.0)))
+    return Scenario(**kw)
+
+
+def _geometry_for_metrics(values):
+    from .geometry import CraneGeometry
+    plant = values.get("plant", {})
+    g = CraneGeometry(**{k: float(plant[k]) for k in ("Lb1", "Lb2", "dp1", "dp2") if k in plant})
+    return g.Lb1, g.Lb2, g.payload_length
+
+
+def run_one(case, progress=None, log=None):
+    """Run a `dualcrane.sweep.Case`; returns (result, metrics).  result.columns use the
+    'instance.variable' headers of `dualcrane.columns` for both engines."""
+    from .columns import FROM_CSV, TO_CSV
+    from .metrics import all_metrics
+    overrides = list(case.overrides)
+    if case.scenario:
+        system_dir, pdir = resolve(case.scenario, case.control)
+        parameter_sets = [pdir] + list(case.parameters)
+        system = ssp.load_system(system_dir)
+    else:
+        if not case.system:
+            raise RunError("give a scenario name or a system")
+        system_dir, parameter_sets = Path(case.system), list(case.parameters)
+        system = ssp.load_system(system_dir)
+    stop = case.stop_time if case.stop_time is not None else (system.stop_time or 100.0)
+    values = collect_values(system, parameter_sets, overrides)
+    Lb1, Lb2, Lp = _geometry_for_metrics(values)
+    if case.engine == "reference":
+        from .reference import simulate
+        sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=case.step)
+        res = simulate(sc, progress=(lambda t, T: progress(t, T)) if progress else None)
+        res.columns = {TO_CSV.get(k, k): v for k, v in res.columns.items()}
+    elif case.engine == "fmpy":
+        from .master import simulate_system
+        res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,
+                              stop_time=stop, step=case.step, algorithm=case.algorithm, progress=progress, log=log,
+                              skip_unknown_components=bool(case.scenario))
+    else:
+        raise RunError(f"engine {case.engine!r} is not 'fmpy' or 'reference'")
+    core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
+    metrics = all_metrics(core, Lb1, Lb2, Lp) if len(core.get("time", [])) > 1 else {}
+    return res, metrics
