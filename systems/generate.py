@@ -1,0 +1,461 @@
+#!/usr/bin/env python3
+"""Generate the SSP 1.0 system files under ``systems/`` from the one table of scenario
+definitions (``dualcrane.paper.run_scenario`` / ``table2_scenario``).
+
+    python systems/generate.py           # (re)write every generated file
+    python systems/generate.py --check   # exit 1 and list the files that differ
+
+What it writes (see systems/README.md for the conventions):
+
+* ``<system>/SystemStructure.ssd`` for ``open_loop`` and ``ik_compensation``: one flat
+  system, explicit connectors on every component (every input and output of its FMU and
+  every parameter the parameter sets bind, with units), connections output -> input,
+  one component-level ``ParameterBinding source="parameters/<set>/<component>.ssv"`` per
+  component (the default run), DefaultExperiment with stopTime and libcosim's
+  ``osp:FixedStepAlgorithm`` step;
+* ``<system>/parameters/<set>/<component>.ssv``: one SSP 1.0 ParameterSet per component
+  and run, named after the run, plain variable names, ``unit=`` on every Real, repr
+  floats (exact round trip), and a ``dualcrane.scenario`` annotation with the run's stop
+  time and step;
+* ``<system>/README.md``: the FMU table and the connection list.
+
+The FMU interfaces (names, causalities, types, units) are read from the adapters under
+``fmus/`` (instantiated in a subprocess, nothing is built), so the connectors always list
+what the FMUs really have.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+SRC = ROOT / "src"
+if str(SRC) not in sys.path:
+    sys.path.insert(0, str(SRC))
+
+import numpy as np  # noqa: E402
+
+from dualcrane import paper  # noqa: E402
+from dualcrane import paper_data as pd  # noqa: E402
+from dualcrane.fmuvars import UNITS  # noqa: E402
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "dc": "urn:dualcrane:ssp:1",
+}
+GENERATION_TOOL = "dualcrane systems/generate.py"
+#: ssc:Annotation type of the run information in every generated .ssv
+SCENARIO_ANNOTATION = "dualcrane.scenario"
+#: ShipMotion.fmu has three sinusoid slots per degree of freedom
+SHIP_SLOTS = 3
+#: placeholder period of an unused ship slot (amplitude 0; the FMU's own default)
+UNUSED_PERIOD = 10.0
+BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+#: instance -> (model = FMU file stem, role)
+COMPONENTS = {
+    "ship": ("ShipMotion", "prescribed ship motion: surge, heave, pitch sinusoids with a quintic ramp-in"),
+    "ik": ("IKController", "inverse-kinematic compensator: actuator rate commands and their time derivatives"),
+    "luff1": ("LuffActuator", "luff drive of crane 1: jib angle beta1 follows its rate command"),
+    "luff2": ("LuffActuator", "luff drive of crane 2: jib angle beta2"),
+    "hoist1": ("HoistActuator", "hoist drive of crane 1: cable length Lh1 follows its rate command"),
+    "hoist2": ("HoistActuator", "hoist drive of crane 2: cable length Lh2"),
+    "plant": ("DualCranePlant", "payload on two inextensible cables from the two jib tips (inertial, z down)"),
+}
+ACTUATORS = (("luff1", "beta1"), ("luff2", "beta2"), ("hoist1", "Lh1"), ("hoist2", "Lh2"))
+_SHIP_SIGNALS = [(f"{q}{d}", f"{p}_s{d}") for q, p in (("x", "x"), ("z", "z"), ("theta", "theta"))
+                 for d in ("", "_dot", "_ddot")]
+
+_PLANT_CONNECTIONS = (
+    [("ship", o, "plant", i) for o, i in _SHIP_SIGNALS]
+    + [(a, o, "plant", f"{q}{d}") for a, q in ACTUATORS
+       for o, d in (("position", ""), ("rate", "_dot"), ("acceleration", "_ddot"))]
+)
+_IK_CONNECTIONS = (
+    [("ship", o, "ik", i) for o, i in _SHIP_SIGNALS]
+    + [(a, o, "ik", f"{q}{d}") for a, q in ACTUATORS for o, d in (("position", ""), ("rate", "_dot"))]
+    + [("plant", f"payload_{p}{d}", "ik", f"payload_{p}{d}") for p in ("x", "z", "theta") for d in ("", "_dot")]
+    + [("ik", f"{q}_{d}_cmd", a, c) for a, q in ACTUATORS
+       for d, c in (("dot", "rate_command"), ("ddot", "rate_command_dot"))]
+)
+
+SYSTEMS = {
+    "open_loop": {
+        "components": ("ship", "luff1", "luff2", "hoist1", "hoist2", "plant"),
+        "connections": _PLANT_CONNECTIONS,
+        "title": "open loop: the cranes hold still while the ship moves",
+        "description": "dualcrane open loop: ship motion, four actuators holding their initial state "
+                       "(rate commands unconnected, 0), payload plant",
+    },
+    "ik_compensation": {
+        "components": ("ship", "ik", "luff1", "luff2", "hoist1", "hoist2", "plant"),
+        "connections": _PLANT_CONNECTIONS + _IK_CONNECTIONS,
+        "title": "closed loop: inverse-kinematic motion compensation",
+        "description": "dualcrane closed loop: ship motion, IK motion compensator, four actuators "
+                       "(first-order hold of the commands), payload plant",
+    },
+}
+DEFAULT_RUN = "Run37"
+
+
+# --------------------------------------------------------------------------------------
+# the parameter sets: Scenario -> {component: [(name, value)]}
+# --------------------------------------------------------------------------------------
+def parameter_sets() -> dict:
+    """{system: {set name: Scenario}} in a fixed order; the first is the system's default."""
+    off = paper.run_scenario(DEFAULT_RUN, control="off")
+    open_loop = {off.name: off}
+    for row in pd.TABLE2:
+        sc = paper.table2_scenario(row[0], row[1])
+        open_loop[sc.name] = sc
+    ik = {DEFAULT_RUN: paper.run_scenario(DEFAULT_RUN)}
+    for name in pd.TABLE4:
+        ik.setdefault(name, paper.run_scenario(name))
+    return {"open_loop": open_loop, "ik_compensation": ik}
+
+
+def _geometry(sc):
+    g = sc.geom
+    return [(n, float(getattr(g, n))) for n in ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")]
+
+
+def ship_parameters(sc):
+    slots = {dof: [] for dof in ("surge", "heave", "pitch")}
+    for c in sc.ship.components:
+        slots[c.dof].append(c)
+    out = []
+    for dof, comps in slots.items():
+        if len(comps) > SHIP_SLOTS:
+            raise ValueError(f"{sc.name}: {len(comps)} {dof} components, ShipMotion.fmu has {SHIP_SLOTS}")
+        for k in range(1, SHIP_SLOTS + 1):
+            c = comps[k - 1] if k <= len(comps) else None
+            out += [(f"{dof}_amplitude_{k}", float(c.amplitude) if c else 0.0),
+                    (f"{dof}_period_{k}", float(c.period) if c else UNUSED_PERIOD),
+                    (f"{dof}_phase_{k}", float(c.phase) if c else 0.0)]
+    return out + [("ramp_time", float(sc.ship.ramp_time))]
+
+
+def actuator_parameters(sc, position0):
+    return [("position0", float(position0)), ("bandwidth", float(sc.actuator_bandwidth)),
+            ("damping", float(sc.actuator_damping))]
+
+
+def plant_parameters(sc):
+    c, p = sc.configuration(), sc.plant
+    return (_geometry(sc) + [(n, float(getattr(p, n))) for n in ("c_x", "c_z", "c_theta", "Ib1", "Ib2")]
+            + [("payload_x0", float(c.x8)), ("payload_z0", float(c.z8)), ("payload_theta0", float(c.theta_p)),
+               ("start_in_equilibrium", True)])
+
+
+def ik_parameters(sc):
+    if sc.control != "ik":
+        raise ValueError(f"{sc.name}: control={sc.control!r}, the ik component needs an 'ik' scenario")
+    if isinstance(sc.W, str) and sc.W == "dynamic_power":
+        raise ValueError(f"{sc.name}: W = dynamic_power is not supported by IKController.fmu")
+    W = np.asarray(sc.weighting(), dtype=float)
+    out = _geometry(sc)
+    for i in range(4):
+        for j in range(4):
+            if i == j or W[i, j] != 0.0:
+                out.append((f"W_{i + 1}{j + 1}", float(W[i, j])))
+    out += [("W_scheme", "custom"), ("payload_sensing", sc.payload_sensing), ("row3", sc.ik_row3),
+            ("predict_outputs", True)]
+    for name, value in (("x8_dot_cmd", sc.x8_dot), ("z8_dot_cmd", sc.z8_dot)):
+        if value != 0.0:  # operator commands are inputs: bound as start values only when used
+            out.append((name, float(value)))
+    return out
+
+
+def component_parameters(sc, component):
+    c = sc.configuration()
+    if component == "ship":
+        return ship_parameters(sc)
+    if component == "ik":
+        return ik_parameters(sc)
+    if component == "plant":
+        return plant_parameters(sc)
+    position = dict(zip(("luff1", "luff2", "hoist1", "hoist2"), (c.beta1, c.beta2, c.Lh1, c.Lh2)))
+    return actuator_parameters(sc, position[component])
+
+
+# --------------------------------------------------------------------------------------
+# FMU interfaces from the adapters (subprocess: the adapters' module names must not enter
+# this process, which may load the built FMUs later)
+# --------------------------------------------------------------------------------------
+_INTERFACE_CODE = r"""
+import json, sys
+from pythonfmu.builder import get_model_class
+from dualcrane import fmubuild, fmuvars
+out = {}
+for a in fmubuild.discover_adapters():
+    sys.path.insert(0, str(a.parent))
+    cls = get_model_class(a)
+    meta = fmuvars.metadata(cls(instance_name="generate", resources=str(a.parent)))
+    out[cls.__name__] = [{k: m[k] for k in ("name", "kind", "causality", "variability", "unit")}
+                         for m in meta["variables"]]
+print("INTERFACES " + json.dumps(out))
+"""
+
+
+def fmu_interfaces() -> dict:
+    """{model: [{name, kind, causality, variability, unit}, ...]} in registration order."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    env["PYTHONPATH"] = str(SRC)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    proc = subprocess.run([sys.executable, "-c", _INTERFACE_CODE], capture_output=True, text=True, env=env,
+                          cwd=str(ROOT))
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("INTERFACES ")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"reading the FMU interfaces failed (rc={proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return json.loads(lines[-1].split(" ", 1)[1])
+
+
+# --------------------------------------------------------------------------------------
+# XML
+# --------------------------------------------------------------------------------------
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"non-finite parameter value {v!r}")
+        return repr(v)
+    return str(v)
+
+
+def _kind(v) -> str:
+    return "Boolean" if isinstance(v, bool) else "Real" if isinstance(v, float) else \
+        "Integer" if isinstance(v, int) else "String"
+
+
+def _units_xml(units, indent, container) -> list:
+    if not units:
+        return []
+    pad = " " * indent
+    lines = [f"{pad}<{container}>"]
+    for name in sorted(units):
+        base, _, _ = UNITS[name]
+        attrs = "".join(f" {k}=\"{base[k]}\"" for k in BASE_ORDER if base.get(k))
+        lines.append(f"{pad}  <ssc:Unit name={quoteattr(name)}><ssc:BaseUnit{attrs}/></ssc:Unit>")
+    lines.append(f"{pad}</{container}>")
+    return lines
+
+
+def _variables(interfaces, component):
+    return {v["name"]: v for v in interfaces[COMPONENTS[component][0]]}
+
+
+def render_ssv(set_name, sc, component, interfaces) -> str:
+    variables = _variables(interfaces, component)
+    params = component_parameters(sc, component)
+    units = set()
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0" '
+             f'name={quoteattr(set_name)}',
+             f'    description={quoteattr(f"{component} ({COMPONENTS[component][0]}) of {sc.description}")} '
+             f'generationTool="{GENERATION_TOOL}">',
+             "  <ssv:Parameters>"]
+    for name, value in params:
+        if name not in variables:
+            raise ValueError(f"{COMPONENTS[component][0]} has no variable {name!r}")
+        kind = _kind(value)
+        if kind != variables[name]["kind"]:
+            raise ValueError(f"{component}.{name}: {kind} value for a {variables[name]['kind']} variable")
+        attrs = f"value={quoteattr(_value(value))}"
+        if kind == "Real":
+            unit = variables[name]["unit"]
+            units.add(unit)
+            attrs += f" unit={quoteattr(unit)}"
+        lines.append(f"    <ssv:Parameter name={quoteattr(name)}><ssv:{kind} {attrs}/></ssv:Parameter>")
+    lines.append("  </ssv:Parameters>")
+    lines += _units_xml(units, 2, "ssv:Units")
+    lines += ["  <ssv:Annotations>",
+              f'    <ssc:Annotation type="{SCENARIO_ANNOTATION}">',
+              f'      <dc:Scenario xmlns:dc="{NS["dc"]}" name={quoteattr(sc.name)} component={quoteattr(component)} '
+              f'control={quoteattr(sc.control)} startTime="0.0" stopTime={quoteattr(_value(float(sc.duration)))} '
+              f'stepSize={quoteattr(_value(float(sc.output_step)))}/>',
+              "    </ssc:Annotation>",
+              "  </ssv:Annotations>",
+              "</ssv:ParameterSet>", ""]
+    return "\n".join(lines)
+
+
+def connectors(system, component, interfaces, bound) -> list:
+    """(name, kind, type, unit) of every input and output of the component's FMU and of
+    every parameter in ``bound`` (the names any of the system's parameter sets bind)."""
+    out = []
+    for v in interfaces[COMPONENTS[component][0]]:
+        if v["causality"] in ("input", "output") or (v["causality"] == "parameter" and v["name"] in bound):
+            out.append((v["name"], v["causality"], v["kind"], v["unit"]))
+    missing = set(bound) - {n for n, *_ in out}
+    if missing:
+        raise ValueError(f"{system}.{component}: bound names without a variable: {sorted(missing)}")
+    return out
+
+
+def render_ssd(system, sets, interfaces) -> str:
+    spec = SYSTEMS[system]
+    default_name, default_sc = next(iter(sets.items()))
+    bound = {c: set() for c in spec["components"]}
+    for sc in sets.values():
+        for c in spec["components"]:
+            bound[c] |= {n for n, _ in component_parameters(sc, c)}
+    units = set()
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}"',
+             f'    xmlns:osp="{NS["osp"]}"',
+             f'    version="1.0" name="dualcrane_{system}" generationTool="{GENERATION_TOOL}">',
+             f'  <ssd:System name="{system}" description={quoteattr(spec["description"])}>',
+             "    <ssd:Elements>"]
+    for c in spec["components"]:
+        model, role = COMPONENTS[c]
+        lines.append(f'      <ssd:Component name="{c}" type="application/x-fmu-sharedlibrary" '
+                     f'source="resources/{model}.fmu" implementation="CoSimulation"')
+        lines.append(f"          description={quoteattr(role)}>")
+        lines.append("        <ssd:Connectors>")
+        for name, kind, typ, unit in connectors(system, c, interfaces, bound[c]):
+            t = f'<ssc:{typ} unit={quoteattr(unit)}/>' if typ == "Real" else f"<ssc:{typ}/>"
+            if typ == "Real":
+                units.add(unit)
+            lines.append(f'          <ssd:Connector name={quoteattr(name)} kind="{kind}">{t}</ssd:Connector>')
+        lines.append("        </ssd:Connectors>")
+        lines.append("        <ssd:ParameterBindings>")
+        lines.append(f'          <ssd:ParameterBinding source="parameters/{default_name}/{c}.ssv"/>')
+        lines.append("        </ssd:ParameterBindings>")
+        lines.append("      </ssd:Component>")
+    lines.append("    </ssd:Elements>")
+    lines.append("    <ssd:Connections>")
+    for se, sc_, ee, ec in spec["connections"]:
+        lines.append(f'      <ssd:Connection startElement="{se}" startConnector="{sc_}" endElement="{ee}" '
+                     f'endConnector="{ec}"/>')
+    lines.append("    </ssd:Connections>")
+    lines.append("  </ssd:System>")
+    lines += _units_xml(units, 2, "ssd:Units")
+    lines += [f'  <ssd:DefaultExperiment startTime="0.0" stopTime={quoteattr(_value(float(default_sc.duration)))}>',
+              "    <ssd:Annotations>",
+              '      <ssc:Annotation type="com.opensimulationplatform">',
+              f'        <osp:Algorithm><osp:FixedStepAlgorithm '
+              f'baseStepSize={quoteattr(_value(float(default_sc.output_step)))}/></osp:Algorithm>',
+              "      </ssc:Annotation>",
+              "    </ssd:Annotations>",
+              "  </ssd:DefaultExperiment>",
+              "</ssd:SystemStructureDescription>", ""]
+    return "\n".join(lines)
+
+
+def render_readme(system, sets) -> str:
+    spec = SYSTEMS[system]
+    default_name = next(iter(sets))
+    L = [f"# `{system}` — {spec['title']}", "",
+         "Generated by `systems/generate.py` (do not edit; run `python systems/generate.py`). "
+         "Conventions: [`../README.md`](../README.md).", "",
+         f"{spec['description']}.", "",
+         "## Components", "",
+         "| instance | FMU | role |", "| --- | --- | --- |"]
+    for c in spec["components"]:
+        model, role = COMPONENTS[c]
+        L.append(f"| `{c}` | `resources/{model}.fmu` | {role} |")
+    L += ["", "FMUs are not committed: the master takes them from `resources/` next to the .ssd, else from "
+          "`build/fmus/` (building them if needed); `dualcrane.ssp_package.package_ssp` puts them into a "
+          "self-contained `.ssp`.", "",
+          "## Connections (output → input)", "",
+          "| from | to |", "| --- | --- |"]
+    for se, sc_, ee, ec in spec["connections"]:
+        L.append(f"| `{se}.{sc_}` | `{ee}.{ec}` |")
+    unconnected = {"open_loop": "The actuators' `rate_command` and `rate_command_dot` are not connected (0): "
+                                "the cranes hold their initial state.",
+                   "ik_compensation": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected "
+                                      "(0: hold the payload still)."}[system]
+    L += ["", unconnected, "", "## Parameter sets", "",
+          f"`parameters/<set>/<instance>.ssv`, one SSP 1.0 parameter set per instance, all named `<set>`. "
+          f"`SystemStructure.ssd` binds **`{default_name}`** (the default scenario); "
+          "`package_ssp(..., parameters=\"<set>\")` or the master's parameter option selects another.", "",
+          "| set | stop time (s) | description |", "| --- | --- | --- |"]
+    for name, sc in sets.items():
+        L.append(f"| `{name}` | {sc.duration:g} | {sc.description} |")
+    if system == "open_loop":
+        L += ["", "The control-off variant of a Table 4 run is this system with that run's parameter directory "
+              "`../ik_compensation/parameters/<run>/` (its `ik.ssv` is simply not used; the other instances' "
+              "files are the same as for the cranes-held run)."]
+    return "\n".join(L) + "\n"
+
+
+def generate(interfaces=None) -> dict:
+    """{path relative to systems/: text} of every generated file."""
+    interfaces = interfaces or fmu_interfaces()
+    files = {}
+    for system, sets in parameter_sets().items():
+        files[f"{system}/SystemStructure.ssd"] = render_ssd(system, sets, interfaces)
+        files[f"{system}/README.md"] = render_readme(system, sets)
+        for name, sc in sets.items():
+            for c in SYSTEMS[system]["components"]:
+                files[f"{system}/parameters/{name}/{c}.ssv"] = render_ssv(name, sc, c, interfaces)
+    return files
+
+
+def generated_paths(root: Path = HERE) -> set:
+    """The files under systems/ that generate() owns (for stale-file detection)."""
+    out = set()
+    for system in SYSTEMS:
+        d = root / system
+        if not d.is_dir():
+            continue
+        for p in d.rglob("*"):
+            if p.is_file() and (p.suffix in (".ssd", ".ssv") or p.name == "README.md"):
+                out.add(p.relative_to(root).as_posix())
+    return out
+
+
+def differences(files: dict, root: Path = HERE) -> list:
+    """Paths whose content differs from ``files``, are missing, or are stale extras."""
+    diff = [p for p, text in files.items()
+            if not (root / p).is_file() or (root / p).read_text(encoding="utf-8") != text]
+    diff += sorted(generated_paths(root) - set(files))
+    return sorted(diff)
+
+
+def write(files: dict, root: Path = HERE) -> None:
+    for p in sorted(generated_paths(root) - set(files)):
+        (root / p).unlink()
+    for p, text in files.items():
+        path = root / p
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
+    for system in SYSTEMS:  # remove parameter directories left empty
+        pdir = root / system / "parameters"
+        if pdir.is_dir():
+            for d in sorted(pdir.iterdir()):
+                if d.is_dir() and not any(d.iterdir()):
+                    d.rmdir()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="do not write; exit 1 if a file differs")
+    ap.add_argument("--root", type=Path, default=HERE, help="systems directory (default: this one)")
+    a = ap.parse_args(argv)
+    files = generate()
+    if a.check:
+        diff = differences(files, a.root)
+        for p in diff:
+            print(f"out of date: {p}")
+        return 1 if diff else 0
+    write(files, a.root)
+    print(f"{len(files)} files under {a.root}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
