@@ -177,6 +177,57 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .runner import shipped_scenarios
+    from .sweep import Case, grid, run_sweep
+    common = dict(engine=args.engine, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm)
+    combos = grid(args.vary or [])
+    cases = []
+    if args.system:
+        for combo in combos:
+            label = ";".join(combo) or Path(args.system).stem
+            cases.append(Case(label, system=args.system, parameters=list(args.parameters or []),
+                              overrides=list(args.set or []) + combo, **common))
+    else:
+        known = shipped_scenarios()
+        spec = args.scenarios or "table2"
+        if spec == "table2":
+            names = [n for n in known if n.startswith("Table2_")]
+        elif spec == "table4":
+            from .paper_data import TABLE4
+            names = list(TABLE4)
+        else:
+            names = [n.strip() for n in spec.split(",") if n.strip()]
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise SystemExit(f"dualcrane sweep: unknown scenarios {unknown}; `dualcrane scenarios` lists them")
+        for n in names:
+            for combo in combos:
+                cases.append(Case(n + ("" if not combo else "[" + ";".join(combo) + "]"), scenario=n,
+                                  control=args.control, overrides=list(args.set or []) + combo, **common))
+    print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine")
+    prog = Progress("sweep", enabled=not args.quiet)
+    rows = run_sweep(cases, args.output, jobs=args.jobs, progress=prog)
+    prog.close()
+    failed = [r for r in rows if r.get("error")]
+    for r in failed:
+        print(f"  {r['label']}: {r['error']}", file=sys.stderr)
+    print(f"wrote {args.output}: {len(rows) - len(failed)} cases ok, {len(failed)} failed")
+    return 1 if failed else 0
+
+
+def cmd_accuracy(args) -> int:
+    from . import accuracy
+    runs = tuple(args.runs.split(",")) if args.runs else accuracy.RUNS
+    steps = tuple(float(h) for h in args.steps.split(",")) if args.steps else accuracy.STEPS
+    prog = Progress("accuracy", enabled=not args.quiet)
+    report = accuracy.measure(runs, steps, jobs=args.jobs, algorithm=args.algorithm, progress=prog)
+    prog.close()
+    path = accuracy.write(report, args.out)
+    print(path.read_text())
+    return 0
+
+
 def cmd_build_fmus(args) -> int:
     from . import fmubuild
     paths = fmubuild.build_all(Path(args.out))
@@ -255,6 +306,38 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("csv", nargs="+")
     pl.add_argument("--out", default="plots", help="output folder (default plots/)")
     pl.set_defaults(func=cmd_plot)
+
+    sw = sub.add_parser("sweep", help="run many cases in parallel and write one summary CSV",
+                        description="Run many independent cases (shipped scenarios, or one system over a grid of "
+                                    "--vary values) in worker processes; a failing case is reported in its row and the "
+                                    "others finish. Example: dualcrane sweep --scenarios table2 --engine reference")
+    sw.add_argument("system", nargs="?", help="a system folder / .ssp to sweep (else shipped scenarios)")
+    sw.add_argument("--scenarios", help="'table2' (default), 'table4' or a comma-separated list of shipped runs")
+    sw.add_argument("--parameters", nargs="+", metavar="SSV", help="parameter sets for SYSTEM")
+    sw.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="override for every case")
+    sw.add_argument("--vary", action="append", metavar="INSTANCE.VAR=V1,V2,...",
+                    help="a sweep axis (repeat for a grid), e.g. --vary ik.W_11=1,1e3,1e6")
+    sw.add_argument("--control", choices=("on", "off"), default="on")
+    sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"))
+    sw.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
+    sw.add_argument("--stop-time", type=float)
+    sw.add_argument("--step", type=float, default=0.01)
+    sw.add_argument("--jobs", type=int, default=2)
+    sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
+    sw.add_argument("--quiet", action="store_true")
+    sw.set_defaults(func=cmd_sweep)
+
+    ac = sub.add_parser("accuracy", help="co-simulation error against the monolithic reference versus the step h",
+                        description="Run the shipped closed-loop runs through the FMUs at several steps and compare "
+                                    "J_L+theta, J_rate and J_power with the monolithic reference; writes "
+                                    "cosim_accuracy.md/.json.")
+    ac.add_argument("--runs", help="comma-separated runs (default Run07,Run21J,Run24J)")
+    ac.add_argument("--steps", help="comma-separated steps in s (default 0.02,0.01,0.005,0.001)")
+    ac.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
+    ac.add_argument("--jobs", type=int, default=2)
+    ac.add_argument("--out", default="validation", help="output folder (default validation/)")
+    ac.add_argument("--quiet", action="store_true")
+    ac.set_defaults(func=cmd_accuracy)
 
     b = sub.add_parser("build-fmus", help="build the four FMUs (core vendored, version stamped)")
     b.add_argument("--out", default="build/fmus", help="output folder (default build/fmus)")

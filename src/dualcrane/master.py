@@ -172,7 +172,11 @@ def find_fmu(component: ssp.Component, fmu_dirs) -> Path | None:
 
 
 def default_fmu_dir() -> Path:
-    """build/fmus of the source checkout this package runs from, else of the working dir."""
+    """$DUALCRANE_FMU_DIR, else build/fmus of the source checkout this package runs from,
+    else of the working directory."""
+    import os
+    if os.environ.get("DUALCRANE_FMU_DIR"):
+        return Path(os.environ["DUALCRANE_FMU_DIR"])
     here = Path(__file__).resolve()
     for parent in here.parents:
         if (parent / "pyproject.toml").exists() and (parent / "fmus").is_dir():
@@ -292,10 +296,21 @@ class Master:
                 raise ssp.SystemFileError(f"{c.origin}: input {c.end_element}.{c.end_connector} is already connected "
                                           f"({seen[key]})")
             seen[key] = c.origin
-            su = self.system.components[c.start_element].connectors[c.start_connector].unit or self._var_unit(sv)
-            du = self.system.components[c.end_element].connectors[c.end_connector].unit or self._var_unit(dv)
-            f, o = ssp.unit_conversion(self.system.units, su, du, c.origin)
-            out.append((c, src, sv, dst, dv, c.factor * f, c.offset * f + o))
+            # FMU variable -> start connector -> (LinearTransformation, or unit conversion
+            # between the connectors) -> end connector -> FMU variable
+            units = self.system.units
+            vs_u, ve_u = self._var_unit(sv), self._var_unit(dv)
+            cs_u = self.system.components[c.start_element].connectors[c.start_connector].unit or vs_u
+            ce_u = self.system.components[c.end_element].connectors[c.end_connector].unit or ve_u
+            f1, o1 = ssp.unit_conversion(units, vs_u, cs_u, f"{c.origin}: {c.start_element}.{c.start_connector}")
+            if c.transformed:
+                f2, o2 = c.factor, c.offset
+            else:
+                f2, o2 = ssp.unit_conversion(units, cs_u, ce_u, c.origin)
+            f3, o3 = ssp.unit_conversion(units, ce_u, ve_u, f"{c.origin}: {c.end_element}.{c.end_connector}")
+            f = f3 * f2 * f1
+            o = f3 * (f2 * o1 + o2) + o3
+            out.append((c, src, sv, dst, dv, f, o))
         return out
 
     def _order(self):

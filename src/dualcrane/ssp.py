@@ -8,6 +8,10 @@ ssd:Units (for unit conversion between connectors), parameter bindings on the sy
 on components, inline (ssd:ParameterValues) or from an .ssv file, with an optional
 ``prefix``, ssd:DefaultExperiment, and annotations (which SSP lets tools skip).
 
+Units along a connection: FMU variable -> start connector -> end connector -> FMU variable,
+converting wherever the declared units differ; an ssc:LinearTransformation maps the start
+connector's value to the end connector's and replaces the unit conversion between them.
+
 Parameter names: in a component's binding they are the component's variable names
 (after removing the binding's ``prefix``, if any); in a system-level binding they are
 ``component.variable``.  A name that is also prefixed with the component name inside a
@@ -93,6 +97,7 @@ class Connection:
     factor: float = 1.0
     offset: float = 0.0
     origin: str = ""
+    transformed: bool = False  # an ssc:LinearTransformation replaces the unit conversion
 
 
 @dataclass
@@ -386,6 +391,7 @@ def load_system(location, workdir=None) -> System:
             if ln == "LinearTransformation":
                 conn.factor = float(t.get("factor", 1.0))
                 conn.offset = float(t.get("offset", 0.0))
+                conn.transformed = True
             elif ln in ("Annotations", "ConnectionGeometry"):
                 continue
             else:

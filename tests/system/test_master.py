@@ -1,0 +1,177 @@
+"""The co-simulation master on the shipped systems: accuracy against the monolithic
+reference, the two algorithms, and what happens with malformed input."""
+
+import math
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dualcrane import ssp
+from dualcrane.master import Master, MasterError, simulate_system
+from dualcrane.runner import resolve, run_one
+from dualcrane.sweep import Case
+
+ROOT = Path(__file__).resolve().parents[2]
+SYSTEMS = ROOT / "systems"
+#: The master issue's criterion: co-simulated metrics within 5 % of the monolithic reference at h = 0.01 s.
+COSIM_TOL = 0.05
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    from dualcrane import fmubuild
+    d = tmp_path_factory.mktemp("fmus")
+    fmubuild.build_all(d)
+    old = os.environ.get("DUALCRANE_FMU_DIR")
+    os.environ["DUALCRANE_FMU_DIR"] = str(d)
+    yield d
+    if old is None:
+        os.environ.pop("DUALCRANE_FMU_DIR", None)
+    else:
+        os.environ["DUALCRANE_FMU_DIR"] = old
+
+
+@pytest.mark.parametrize("run", ["Run07", "Run21J", "Run24J"])
+def test_cosimulation_matches_the_monolithic_reference(fmu_dir, default_reproduction, run):
+    ref = default_reproduction[("run", run)]
+    res, m = run_one(Case(run, scenario=run, engine="fmpy", step=0.01))
+    assert res.ok, res.error
+    for key, ref_value in (("J_l_theta", ref["J_L_theta"]), ("J_rate", ref["J_rate"]),
+                           ("J_power", 1e3 * ref["J_power_kW"])):
+        assert m[key] == pytest.approx(ref_value, rel=COSIM_TOL), key
+    # and the time grid is t0 + k h exactly
+    assert np.array_equal(res["time"], np.arange(len(res["time"])) * 0.01)
+
+
+def test_jacobi_runs_and_stays_close(fmu_dir):
+    # libcosim's scheme; the IK predicts its outputs to t + h (predict_outputs), so the
+    # one-step lag of a feedthrough component is compensated to first order
+    res_gs, m_gs = run_one(Case("gs", scenario="Run07", step=0.01, stop_time=30.0))
+    res_j, m_j = run_one(Case("j", scenario="Run07", step=0.01, stop_time=30.0, algorithm="jacobi"))
+    assert res_gs.ok and res_j.ok
+    assert m_j["J_rate"] == pytest.approx(m_gs["J_rate"], rel=COSIM_TOL)
+    assert m_j["J_l_theta"] == pytest.approx(m_gs["J_l_theta"], rel=0.25)
+
+
+def _copy_system(name, tmp_path):
+    dst = tmp_path / name
+    shutil.copytree(SYSTEMS / name, dst)
+    return dst
+
+
+def _edit(path, old, new):
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+def test_missing_connector_is_named(fmu_dir, tmp_path):
+    d = _copy_system("open_loop", tmp_path)
+    _edit(d / "SystemStructure.ssd", '<ssd:Connector name="x" kind="output"><ssc:Real unit="m"/></ssd:Connector>', "")
+    with pytest.raises(ssp.SystemFileError, match=r"ship\.x: component 'ship' has no connector 'x'"):
+        ssp.load_system(d)
+
+
+def test_connection_to_unknown_variable_is_named(fmu_dir, tmp_path):
+    d = _copy_system("open_loop", tmp_path)
+    ssd = d / "SystemStructure.ssd"
+    _edit(ssd, 'name="x_s" kind="input"', 'name="x_ship" kind="input"')
+    _edit(ssd, 'endElement="plant" endConnector="x_s"', 'endElement="plant" endConnector="x_ship"')
+    with pytest.raises(ssp.SystemFileError, match=r"plant\.x_ship: the FMU DualCranePlant\.fmu has no variable 'x_ship'"):
+        Master(ssp.load_system(d), fmu_dirs=[fmu_dir])
+
+
+def test_unknown_parameter_is_named(fmu_dir, tmp_path):
+    d = _copy_system("open_loop", tmp_path)
+    ssv = next((d / "parameters").glob("*/plant.ssv"))
+    _edit(ssv, 'name="mp"', 'name="payload_mass"')
+    with pytest.raises(ssp.SystemFileError, match=r"parameter plant\.payload_mass: the FMU DualCranePlant\.fmu has no variable"):
+        Master(ssp.load_system(d), parameter_sets=[ssv.parent], fmu_dirs=[fmu_dir])
+
+
+def test_parameter_type_mismatch_is_named(fmu_dir, tmp_path):
+    d = _copy_system("open_loop", tmp_path)
+    ssv = next((d / "parameters").glob("*/plant.ssv"))
+    text = ssv.read_text()
+    i = text.index('name="mp"')
+    j = text.index("<ssv:Real", i)
+    k = text.index("/>", j)
+    ssv.write_text(text[:j] + '<ssv:String value="2000"' + text[k:])
+    with pytest.raises(ssp.SystemFileError, match=r"parameter plant\.mp: the file gives a String but the variable is Real"):
+        Master(ssp.load_system(d), parameter_sets=[ssv.parent], fmu_dirs=[fmu_dir])
+
+
+def test_ssp_entries_escaping_the_folder_are_refused(tmp_path):
+    bad = tmp_path / "evil.ssp"
+    with zipfile.ZipFile(bad, "w") as zf:
+        zf.writestr("SystemStructure.ssd", "<x/>")
+        zf.writestr("../outside.txt", "gotcha")
+    with pytest.raises(ssp.SystemFileError, match=r"entry '\.\./outside\.txt' escapes the extraction folder"):
+        ssp.load_system(bad, workdir=tmp_path / "x")
+    assert not (tmp_path / "outside.txt").exists()
+
+
+def test_unit_conversion_and_linear_transformation(fmu_dir, tmp_path):
+    # surge amplitude halved; the three surge connections ship -> plant double it back with
+    # an ssc:LinearTransformation into plant connectors declared in mm, mm/s, mm/s2 (the
+    # plant's variables are in m): (x/2 m) * 2000 = 1000 x mm = x m.  The co-simulation
+    # must be the original one to round-off.
+    d = _copy_system("open_loop", tmp_path)
+    ssd = d / "SystemStructure.ssd"
+    base = simulate_system(SYSTEMS / "open_loop", stop_time=5.0, fmu_dirs=[fmu_dir])
+    for suffix, unit in (("", "m"), ("_dot", "m/s"), ("_ddot", "m/s2")):
+        _edit(ssd, f'startElement="ship" startConnector="x{suffix}" endElement="plant" endConnector="x_s{suffix}"/>',
+              f'startElement="ship" startConnector="x{suffix}" endElement="plant" endConnector="x_s{suffix}">'
+              '<ssc:LinearTransformation factor="2000.0" offset="0.0"/></ssd:Connection>')
+        _edit(ssd, f'<ssd:Connector name="x_s{suffix}" kind="input"><ssc:Real unit="{unit}"/>',
+              f'<ssd:Connector name="x_s{suffix}" kind="input"><ssc:Real unit="m{unit}"/>')
+    _edit(ssd, '<ssc:Unit name="m">', '<ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>'
+          '<ssc:Unit name="mm/s"><ssc:BaseUnit m="1" s="-1" factor="0.001"/></ssc:Unit>'
+          '<ssc:Unit name="mm/s2"><ssc:BaseUnit m="1" s="-2" factor="0.001"/></ssc:Unit><ssc:Unit name="m">')
+    amp = next(p for p in ssp.load_system(d).components["ship"].parameters if p.name == "surge_amplitude_1").value
+    other = simulate_system(d, stop_time=5.0, fmu_dirs=[fmu_dir], overrides=[f"ship.surge_amplitude_1={amp / 2!r}"])
+    assert base.ok and other.ok, other.error
+    assert np.allclose(other["plant.payload_x"], base["plant.payload_x"], rtol=1e-9, atol=1e-12)
+    assert np.allclose(other["ship.x"], base["ship.x"] / 2, rtol=0, atol=1e-15)
+    # a connection between units of different dimension is refused with its line
+    with pytest.raises(ssp.SystemFileError, match="different dimensions"):
+        ssp.unit_conversion({}, "m", "rad", "test")
+
+
+def test_slack_cable_keeps_the_rows_and_exits_nonzero(fmu_dir, tmp_path):
+    out = tmp_path / "slack.csv"
+    env = dict(os.environ, DUALCRANE_FMU_DIR=str(fmu_dir))
+    p = subprocess.run([sys.executable, "-m", "dualcrane.cli", "run", str(SYSTEMS / "open_loop"),
+                        "--set", "ship.heave_amplitude_1=4.0", "--set", "ship.heave_period_1=2.0",
+                        "--stop-time", "20", "--output", str(out), "--plots", "none", "--quiet"],
+                       capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert p.returncode == 1, p.stdout + p.stderr
+    assert "plant" in p.stderr and "slack" in p.stderr and "t=" in p.stderr
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "plant.F1" in header and "ship.x" in header
+    assert 10 < len(data) < 2001  # stopped early, kept what it had
+    assert np.all(data[:-1, header.index("plant.F1")] > 0)  # the last row may show the slack tension
+
+
+def test_cli_reference_engine_runs_the_same_parameter_set(fmu_dir, tmp_path):
+    a, ma = run_one(Case("a", scenario="Run21J", engine="fmpy", stop_time=20.0))
+    b, mb = run_one(Case("b", scenario="Run21J", engine="reference", stop_time=20.0))
+    assert a.ok and b.ok
+    for k in ("J_rate", "J_power", "J_l_theta"):
+        assert ma[k] == pytest.approx(mb[k], rel=COSIM_TOL), k
+
+
+def test_resolve_shipped_scenarios():
+    system, params = resolve("Run24J")
+    assert system.name == "ik_compensation" and (params / "ik.ssv").exists()
+    system, params = resolve("Run24J", control="off")
+    assert system.name == "open_loop"
+    with pytest.raises(Exception, match="unknown scenario 'Run99'"):
+        resolve("Run99")
