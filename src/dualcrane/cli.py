@@ -101,7 +101,7 @@ def cmd_run(args) -> int:
             metrics[case.control if case.scenario else case.label] = m
     for k, m in metrics.items():
         extra = f", J_rate {m['J_rate']:.4f} m/s, J_power {m['J_power'] / 1e3:.4f} kW" if "J_rate" in m else ""
-        print(f"  control {k:3s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
+        print(f"  {('control ' + k) if k in ('on', 'off') else k:11s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
               f"Z_max {m['Z_max']:.4f} m, theta_max {math.degrees(m['theta_max']):.4f} deg{extra}")
     if "on" in metrics and "off" in metrics:
         on, off = metrics["on"]["J_l_theta"], metrics["off"]["J_l_theta"]
@@ -123,7 +123,7 @@ def cmd_paper(args) -> int:
         rows = []
     prog = Progress("paper", enabled=not args.quiet)
     t0 = time.perf_counter()
-    report = paper.run_paper(jobs=args.jobs, runs=runs, table2_rows=rows, progress=prog)
+    report = paper.run_paper(jobs=args.jobs, runs=runs, table2_rows=rows, progress=prog, engine=args.engine)
     prog.close()
     md, js = paper.write_report(report, args.out)
     cmp = paper.compare_report(report)
@@ -228,6 +228,24 @@ def cmd_accuracy(args) -> int:
     return 0
 
 
+def cmd_ssp(args) -> int:
+    from .master import default_fmu_dir
+    from .ssp_package import package_ssp
+    fmu_dir = Path(args.fmus) if args.fmus else default_fmu_dir()
+    if not any(fmu_dir.glob("*.fmu")):
+        from . import fmubuild
+        print(f"building the FMUs into {fmu_dir}")
+        fmubuild.build_all(fmu_dir)
+    out = Path(args.out or f"build/{Path(args.system).resolve().name}{'_' + args.parameters if args.parameters else ''}.ssp")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path = package_ssp(Path(args.system), fmu_dir, out, parameters=args.parameters)
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"dualcrane ssp: {exc}")
+    print(path)
+    return 0
+
+
 def cmd_build_fmus(args) -> int:
     from . import fmubuild
     paths = fmubuild.build_all(Path(args.out))
@@ -292,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     pp.add_argument("--runs", help="comma-separated subset of Table 4 runs (default all)")
     pp.add_argument("--table2", choices=("all", "none"), default="all", help="run Table 2 (default all)")
+    pp.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
+                    help="reference: the monolithic core (default); fmpy: the same runs through the FMUs")
     pp.add_argument("--quiet", action="store_true")
     pp.set_defaults(func=cmd_paper)
 
@@ -338,6 +358,16 @@ def build_parser() -> argparse.ArgumentParser:
     ac.add_argument("--out", default="validation", help="output folder (default validation/)")
     ac.add_argument("--quiet", action="store_true")
     ac.set_defaults(func=cmd_accuracy)
+
+    sp = sub.add_parser("ssp", help="package a system folder as a self-contained .ssp archive (FMUs inside)",
+                        description="Write an SSP 1.0 archive with SystemStructure.ssd at its root, the FMUs under "
+                                    "resources/ and the parameter sets under parameters/, for libcosim, Ecos and "
+                                    "other SSP hosts.")
+    sp.add_argument("system", help="system folder, e.g. systems/ik_compensation")
+    sp.add_argument("--parameters", help="parameter set to bind by default (e.g. Run24J; default: the system's)")
+    sp.add_argument("--fmus", help="folder with the built FMUs (default build/fmus; built if empty)")
+    sp.add_argument("--out", help="archive path (default build/<system>[_<set>].ssp)")
+    sp.set_defaults(func=cmd_ssp)
 
     b = sub.add_parser("build-fmus", help="build the four FMUs (core vendored, version stamped)")
     b.add_argument("--out", default="build/fmus", help="output folder (default build/fmus)")

@@ -131,29 +131,40 @@ def max_of(v):
 
 # --- reproduction of the tables -----------------------------------------------------------
 
-def reproduce_table2_row(row) -> dict:
-    """Run one Table 2 row on the reference model; returns our values (table units)."""
-    from .reference import simulate
+def _metrics(sc: Scenario, engine: str):
+    """(metrics, error, wall time) of a scenario on the reference core or through the FMUs
+    (the shipped system and parameter set of the same name)."""
+    if engine == "reference":
+        from .reference import simulate
+        res = simulate(sc)
+        return (res.metrics() if res.error is None else None), res.error, res.info["wall_time_s"]
+    from .runner import run_one
+    from .sweep import Case
+    res, m = run_one(Case(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step))
+    return (m if res.error is None else None), res.error, res.info.get("wall_time_s")
+
+
+def reproduce_table2_row(row, engine: str = "reference") -> dict:
+    """Run one Table 2 row; returns our values (table units)."""
     T_F, rho = row[0], row[1]
     sc = table2_scenario(T_F, rho)
-    res = simulate(sc)
+    m, err, wall = _metrics(sc, engine)
     out = {"T_F": T_F, "rho_deg": rho}
-    if res.error is not None:
-        out["error"] = str(res.error)
+    if err is not None:
+        out["error"] = str(err)
         return out
-    out.update(table2_values(res.metrics(), sc))
-    out["wall_time_s"] = res.info["wall_time_s"]
+    out.update(table2_values(m, sc))
+    out["wall_time_s"] = wall
     return out
 
 
-def reproduce_run(name: str) -> dict:
-    """Run one Table 4 run (control on) on the reference model; our values in table units."""
-    from .reference import simulate
-    res = simulate(run_scenario(name))
-    if res.error is not None:
-        return {"error": str(res.error)}
-    out = run_values(res.metrics())
-    out["wall_time_s"] = res.info["wall_time_s"]
+def reproduce_run(name: str, engine: str = "reference") -> dict:
+    """Run one Table 4 run (control on); our values in table units."""
+    m, err, wall = _metrics(run_scenario(name), engine)
+    if err is not None:
+        return {"error": str(err)}
+    out = run_values(m)
+    out["wall_time_s"] = wall
     return out
 
 
@@ -190,13 +201,14 @@ def paper_table2_row(T_F: float, rho: float) -> dict:
 
 
 def _task(task):
-    kind, key = task
+    kind, key = task[:2]
+    engine = task[2] if len(task) > 2 else "reference"
     if kind == "table2":
-        return task, reproduce_table2_row(key)
-    return task, reproduce_run(key)
+        return task, reproduce_table2_row(key, engine)
+    return task, reproduce_run(key, engine)
 
 
-def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None) -> dict:
+def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference") -> dict:
     """Run Table 2 and the Table 4 runs (all by default) in ``jobs`` worker processes and
     return the report dictionary (table units, per-crane values as [crane 1, crane 2])."""
     import concurrent.futures as cf
@@ -204,7 +216,7 @@ def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None) -> dict
 
     rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]
     names = list(runs) if runs is not None else list(pd.TABLE4)
-    tasks = [("run", n) for n in names] + [("table2", r) for r in rows]
+    tasks = [("run", n, engine) for n in names] + [("table2", r, engine) for r in rows]
     results = {}
     if jobs <= 1:
         for i, task in enumerate(tasks):
@@ -219,12 +231,11 @@ def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None) -> dict
                 results[task] = value
                 if progress:
                     progress(i + 1, len(tasks), task)
-    report = {"table2": [], "runs": {}, "calibration": {}}
+    report = {"engine": engine, "table2": [], "runs": {}, "calibration": {}}
     for r in rows:
-        ours = results[("table2", r)]
-        report["table2"].append(ours)
+        report["table2"].append(results[("table2", r, engine)])
     for n in names:
-        report["runs"][n] = results[("run", n)]
+        report["runs"][n] = results[("run", n, engine)]
     report["calibration"] = calibration_values()
     return report
 
@@ -293,8 +304,11 @@ def write_report(report: dict, out_dir) -> tuple:
              "runs": {n: {k: v for k, v in r.items() if k != "wall_time_s"} for n, r in report["runs"].items()},
              "calibration": report.get("calibration", {})}
     (out / "report.json").write_text(json.dumps(clean, indent=1, sort_keys=False) + "\n")
+    engine = report.get("engine", "reference")
+    how = ("the monolithic reference (DOP853, rtol 1e-10)" if engine == "reference" else
+           "the FMU co-simulation (shipped systems and parameter sets, our fmpy master, h = 0.01 s)")
     L = ["# Reproduction of the dissertation's tables", "",
-         "Generated by `dualcrane paper`. Settings: those of `../shared/seed/ERRATA.md` (jib 33.9411 m, "
+         f"Generated by `dualcrane paper --engine {engine}`: {how}. Settings: those of `../shared/seed/ERRATA.md` (jib 33.9411 m, "
          "payload at rest in static equilibrium, quintic ramp-in of the ship motion over 3 s open loop / 5 s "
          "closed loop, no damping, 1000 s open-loop and 100 s closed-loop runs, metrics as Euler sums over "
          "0.01 s samples, x~ = x - x(0), jib inertia 5e6 kg m^2, the listing's constant power weights for the "
