@@ -23,20 +23,6 @@ SYSTEMS = ROOT / "systems"
 COSIM_TOL = 0.05
 
 
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    from dualcrane import fmubuild
-    d = tmp_path_factory.mktemp("fmus")
-    fmubuild.build_all(d)
-    old = os.environ.get("DUALCRANE_FMU_DIR")
-    os.environ["DUALCRANE_FMU_DIR"] = str(d)
-    yield d
-    if old is None:
-        os.environ.pop("DUALCRANE_FMU_DIR", None)
-    else:
-        os.environ["DUALCRANE_FMU_DIR"] = old
-
-
 @pytest.mark.parametrize("run", ["Run07", "Run21J", "Run24J"])
 def test_cosimulation_matches_the_monolithic_reference(fmu_dir, default_reproduction, run):
     ref = default_reproduction[("run", run)]

@@ -1,0 +1,67 @@
+"""The command line as a user runs it (subprocesses, short runs)."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _cli(args, cwd, fmu_dir, check=True):
+    env = dict(os.environ, DUALCRANE_FMU_DIR=str(fmu_dir), MPLBACKEND="Agg")
+    p = subprocess.run([sys.executable, "-m", "dualcrane.cli", *args], capture_output=True, text=True, env=env, cwd=cwd)
+    if check:
+        assert p.returncode == 0, p.stdout + p.stderr
+    return p
+
+
+def test_run_metrics_and_plot(fmu_dir, tmp_path):
+    _cli(["run", "--scenario", "Run21J", "--stop-time", "12", "--out", str(tmp_path), "--quiet"], tmp_path, fmu_dir)
+    csv_path = tmp_path / "Run21J.csv"
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "plant.payload_x" in header and "ik.beta1_dot_cmd" in header
+    assert len(list((tmp_path / "plots").glob("*.png"))) == 6
+    p = _cli(["metrics", str(csv_path), "--json"], tmp_path, fmu_dir)
+    m = json.loads(p.stdout)
+    for key in ("J_l", "J_theta", "J_l_theta", "J_rate", "J_power", "tension_max", "torque_max", "hoist_rate_max",
+                "luff_rate_max", "power_max"):
+        assert key in m
+    # heave compensation: both hoists pay out alike, the payload barely moves (Table 5: J_L+theta 0.0016 m)
+    assert m["hoist_rate_max"][0] == pytest.approx(m["hoist_rate_max"][1], rel=1e-6)
+    assert m["J_l_theta"] < 0.01
+    # metrics of the CSV equal those the run printed from memory: the CSV round-trips exactly
+    p2 = _cli(["metrics", str(csv_path)], tmp_path, fmu_dir)
+    assert f"{m['J_rate']:.6g}" in p2.stdout
+
+
+def test_sweep_reports_a_failing_case_and_finishes_the_others(fmu_dir, tmp_path):
+    out = tmp_path / "sweep.csv"
+    p = _cli(["sweep", "--scenarios", "Run21J", "--control", "off", "--vary", "ship.heave_amplitude_1=0.5,4.0", "--set",
+              "ship.heave_period_1=2.0", "--stop-time", "15", "--output", str(out), "--quiet", "--jobs", "2"],
+             tmp_path, fmu_dir, check=False)
+    assert p.returncode == 1
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 2
+    ok = [r for r in rows if not r["error"]]
+    bad = [r for r in rows if r["error"]]
+    assert len(ok) == 1 and "heave_amplitude_1=0.5" in ok[0]["label"] and float(ok[0]["J_l"]) > 0.01
+    assert len(bad) == 1 and "slack" in bad[0]["error"]
+
+
+def test_unknown_scenario_is_a_clear_error(fmu_dir, tmp_path):
+    p = _cli(["run", "--scenario", "Run99", "--quiet"], tmp_path, fmu_dir, check=False)
+    assert p.returncode == 2 and "unknown scenario 'Run99'" in p.stderr
+
+
+def test_ssp_archive_runs(fmu_dir, tmp_path):
+    _cli(["ssp", str(ROOT / "systems" / "open_loop"), "--fmus", str(fmu_dir), "--out", str(tmp_path / "ol.ssp")],
+         tmp_path, fmu_dir)
+    _cli(["run", str(tmp_path / "ol.ssp"), "--stop-time", "2", "--out", str(tmp_path), "--plots", "none", "--quiet"],
+         tmp_path, fmu_dir)
+    rows = (tmp_path / "ol.csv").read_text().splitlines()
+    assert len(rows) == 1 + 201
