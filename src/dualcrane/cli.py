@@ -55,7 +55,7 @@ def _cases(args):
     """The runs a `dualcrane run` invocation asks for, as sweep Cases."""
     from .sweep import Case
     common = dict(parameters=list(args.parameters or []), overrides=list(args.set or []), engine=args.engine,
-                  stop_time=args.stop_time, step=args.step, algorithm=args.algorithm)
+                  stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record)
     if args.system is not None:
         if args.scenario:
             raise SystemExit("dualcrane run: give either a SYSTEM or --scenario, not both")
@@ -294,6 +294,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--stop-time", type=float, help="simulated time, s (default: the system's DefaultExperiment)")
     r.add_argument("--step", type=float, default=0.01, help="communication / output step, s (default 0.01)")
     r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
+    r.add_argument("--record", nargs="+", metavar="INSTANCE.VAR",
+                   help="record only these outputs (default: every output of every FMU); the metrics need "
+                        "the plant's and actuators' outputs")
     r.add_argument("--out", default="results/default", help="output folder (default results/default)")
     r.add_argument("--plots", help="folder for PNG plots (default OUT/plots; 'none' to skip)")
     r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),

@@ -180,9 +180,13 @@ def run_one(case, progress=None, log=None):
         from .master import simulate_system
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,
                               stop_time=stop, step=case.step, algorithm=case.algorithm, progress=progress, log=log,
+                              record=getattr(case, "record", None),
                               skip_unknown_components=bool(case.scenario))
     else:
         raise RunError(f"engine {case.engine!r} is not 'fmpy' or 'reference'")
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
-    metrics = all_metrics(core, Lb1, Lb2, Lp) if len(core.get("time", [])) > 1 else {}
+    try:
+        metrics = all_metrics(core, Lb1, Lb2, Lp) if len(core.get("time", [])) > 1 else {}
+    except KeyError:  # a --record selection without the signals the metrics need
+        metrics = {}
     return res, metrics

@@ -29,6 +29,7 @@ class Case:
     stop_time: float | None = None
     step: float = 0.01
     algorithm: str = "gauss-seidel"
+    record: list | None = None           # 'instance.variable' to record (fmpy engine; default all)
 
 
 def grid(overrides: list[str]) -> list[list[str]]:
