@@ -8,7 +8,7 @@ from scipy.optimize import minimize
 
 from dualcrane import ik
 from dualcrane.errors import WeightingError
-from dualcrane.geometry import CraneGeometry, configure, hoist_fall_angles, jib_tips_inertial, payload_ends
+from dualcrane.geometry import CraneGeometry, configure, hoist_fall_angles
 from dualcrane.ship import ShipState
 
 SYMMETRIC = CraneGeometry()

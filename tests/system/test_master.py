@@ -1,7 +1,6 @@
 """The co-simulation master on the shipped systems: accuracy against the monolithic
 reference, the two algorithms, and what happens with malformed input."""
 
-import math
 import os
 import shutil
 import subprocess
@@ -13,7 +12,7 @@ import numpy as np
 import pytest
 
 from dualcrane import ssp
-from dualcrane.master import Master, MasterError, simulate_system
+from dualcrane.master import Master, simulate_system
 from dualcrane.runner import resolve, run_one
 from dualcrane.sweep import Case
 
