@@ -221,8 +221,9 @@ def _raise_slack(model, dense, t_prev, t_now, o_now):
         ship = model.sc.ship.evaluate(t)
         return plant.outputs(model.params, y[:6], ship, model.crane(t, y))[key]
 
+    t_lo = max(t_prev, getattr(dense, "t_min", t_prev))  # stay inside this step's interpolant
     try:
-        ts = brentq(tension, t_prev, t_now, xtol=1e-9) if tension(t_prev) > 0.0 else t_now
+        ts = brentq(tension, t_lo, t_now, xtol=1e-9) if tension(t_lo) > 0.0 else t_now
     except ValueError:
         ts = t_now
     raise SlackCableError(cable, ts, o_now[key])
