@@ -4,6 +4,8 @@
 
 The lag state lives in a numpy array and a nested dict (not in registered variables),
 so pythonfmu's default FMU-state handling would not restore it; FmuStateMixin does.
+A NaN/inf input ends doStep with fmi2Error; a step longer than 10 tau is refused with
+fmi2Discard (so that the tests exercise both paths of the wrapper).
 The folder starts with "_", so build_all() skips it.
 """
 
@@ -50,8 +52,10 @@ class ToyLag(fmuvars.FmuStateMixin, Fmi2Slave):
 
     @fmuvars.guarded
     def do_step(self, current_time, step_size):
-        if not math.isfinite(self.u):
-            return fmuvars.discard(self, f"input 'u' = {self.u!r} is not finite", time=current_time)
+        fmuvars.check_finite_inputs(self, ("u",), time=current_time)  # NaN/inf: fmi2Error
+        if step_size > 10.0 * self.tau:  # (toy rule) a step this long is refused: fmi2Discard
+            return fmuvars.discard(self, f"step size {step_size!r} > 10 tau: retry with a smaller step",
+                                   time=current_time)
         a = math.exp(-step_size / self.tau)
         self._x *= a
         self._x += (1.0 - a) * self.u

@@ -71,12 +71,12 @@ class ActuatorChannel:
 
     @fmuvars.guarded
     def do_step(self, current_time, step_size):
+        # a NaN/inf input is an error of the importer: fmi2Error naming the input and the time
+        fmuvars.check_finite_inputs(self, ("rate_command", "rate_command_dot"), time=current_time)
         try:
             self._act.step(self.rate_command, step_size, t=current_time, u_dot=self.rate_command_dot)
-        except NonFiniteInputError:
-            return fmuvars.discard(
-                self, f"input 'rate_command' = {self.rate_command!r} or 'rate_command_dot' = "
-                      f"{self.rate_command_dot!r} is not finite; step not taken", time=current_time)
+        except NonFiniteInputError as exc:  # e.g. a non-finite step size
+            fmuvars.fail(self, f"{exc}; step not taken", time=current_time)
         self._t = current_time + step_size
         if not all(math.isfinite(v) for v in self._act.x):  # cannot happen for finite inputs
             return fmuvars.discard(self, "actuator state became non-finite", time=current_time)

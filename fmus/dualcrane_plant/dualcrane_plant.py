@@ -303,15 +303,17 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
     @fmuvars.guarded
     def do_step(self, current_time, step_size):
         u = self._actual_inputs()  # the values set before doStep(t, h) = the inputs at t
+        # NaN/inf inputs and a slack cable end the step with fmi2Error (the model is not
+        # valid any more); the state stays that of the step's start (restore or reset)
+        fmuvars.check_finite_inputs(self, INPUTS, time=current_time)
         try:
             self._sim.step(current_time, step_size, *_unpack(u))
         except SlackCableError as exc:
-            return fmuvars.discard(self, f"step to t={current_time + step_size!r} rejected, cable "
-                                         f"{exc.cable} slack: {exc}", time=current_time)
-        except NonFiniteInputError:
-            bad = ", ".join(f"{n}={v!r}" for n, v in zip(INPUTS, u) if not math.isfinite(v))
-            return fmuvars.discard(self, f"input(s) not finite: {bad}; step not taken", time=current_time)
-        except SimulationError as exc:
+            fmuvars.fail(self, f"step to t={current_time + step_size!r} rejected, cable "
+                               f"{exc.cable} slack: {exc}", time=current_time)
+        except NonFiniteInputError as exc:  # e.g. a non-finite step size
+            fmuvars.fail(self, f"{exc}; step not taken", time=current_time)
+        except SimulationError as exc:  # the integrator gave up: a smaller step may work
             return fmuvars.discard(self, f"step rejected: {exc}", time=current_time)
         self._u0, self._h, self._fresh = u, float(step_size), set()
         self._t = current_time + step_size

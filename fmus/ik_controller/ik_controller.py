@@ -377,11 +377,10 @@ class IKController(fmuvars.FmuStateMixin, Fmi2Slave):
     @fmuvars.guarded
     def do_step(self, current_time, step_size):
         u = self._actual_inputs()  # the values set before doStep(t, h) = the inputs at t
-        bad = [f"{n}={x!r}" for n, x in zip(ALL_INPUTS, u) if not math.isfinite(x)]
-        _, err = (None, None) if bad else self._evaluate(u)  # the map of the inputs at t
-        if bad or err is not None:
-            what = f"input(s) not finite: {', '.join(bad)}" if bad else err
-            return fmuvars.discard(self, f"{what}; step not taken", time=current_time)
+        fmuvars.check_finite_inputs(self, ALL_INPUTS, time=current_time)  # NaN/inf: fmi2Error
+        _, err = self._evaluate(u)  # the map of the inputs at t
+        if err is not None:  # e.g. W tuned to a non-SPD matrix: the master may repair and retry
+            return fmuvars.discard(self, f"{err}; step not taken", time=current_time)
         if self._ref is not None:  # reference pose moves with the commanded rates (held over the step)
             self._ref[0] += self.x8_dot_cmd * step_size
             self._ref[1] += self.z8_dot_cmd * step_size

@@ -16,7 +16,13 @@ Pipeline of :func:`build_fmu` (by default in a fresh subprocess, so the caller's
    ``fmuvars.register`` and rewrite modelDescription.xml inside the zip: version stamp,
    ``<UnitDefinitions>``, ``unit``/``displayUnit``/``description`` on every variable,
    round-trip ``start`` values, and a complete ``<ModelStructure>`` (Outputs with
-   optional dependencies + InitialUnknowns), so that ``fmpy.validate_fmu`` is clean.
+   optional dependencies + InitialUnknowns), so that ``fmpy.validate_fmu`` is clean;
+4. ``wrapper="own"`` (the default when a C compiler and a shared libpython are found):
+   replace pythonfmu's prebuilt ``binaries/linux64/<modelIdentifier>.so`` by our own FMI
+   2.0 wrapper ``fmus/_wrapper/pyfmi2.c`` (compiled once per process by
+   :func:`compile_wrapper`, linked against libpython with a RUNPATH to its LIBDIR) and
+   add ``resources/python_env.txt`` (the build interpreter's site-packages, for C hosts).
+   ``wrapper="pythonfmu"`` keeps pythonfmu's binary. See ``fmus/README.md``.
 
 An adapter is a ``fmus/<name>/*.py`` defining a class derived directly from ``Fmi2Slave``
 (one FMU each; a folder may hold several). The other files of its folder -- helper
@@ -46,6 +52,8 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 PACKAGE_NAME = PACKAGE_DIR.name  # "dualcrane"
 PROJECT_ROOT = PACKAGE_DIR.parents[1]  # <repo> in the src layout
 FMUS_DIR = PROJECT_ROOT / "fmus"
+WRAPPER_DIR = FMUS_DIR / "_wrapper"  # pyfmi2.c, pyfmi2.h, pyfmi2_support.py
+PYTHON_ENV_FILE = "python_env.txt"
 VERSION_FILE = "dualcrane_version.txt"
 _VERSION_RE = re.compile(r"""^__version__\s*=\s*['"]([^'"]+)['"]""", re.M)
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.egg-info", ".*")
@@ -63,6 +71,12 @@ __all__ = [
     "find_libpython",
     "find_patchelf",
     "add_libpython_needed",
+    "WRAPPER_DIR",
+    "python_build_info",
+    "find_c_compiler",
+    "wrapper_problem",
+    "compile_wrapper",
+    "python_env_text",
 ]
 
 
@@ -289,6 +303,8 @@ def build_fmu(
     package_dir: Path = PACKAGE_DIR,
     isolated: bool = True,
     python: str | None = None,
+    wrapper: str | None = None,
+    wrapper_binary: Path | None = None,
 ) -> Path:
     """Build one FMU from ``adapter_script`` into ``out_dir`` and return its path.
 
@@ -301,17 +317,23 @@ def build_fmu(
         isolated: run the build in a fresh ``python`` subprocess (default True) with
             ``package_dir``'s parent first on PYTHONPATH.
         python: interpreter for the subprocess (default ``sys.executable``).
+        wrapper: the FMU's binary: ``"own"`` (our ``fmus/_wrapper/pyfmi2.c``, linked
+            against ``python``'s libpython), ``"pythonfmu"`` (pythonfmu's prebuilt
+            binary), or None = ``"own"`` if it can be built here (C compiler, shared
+            libpython, Python.h), else ``"pythonfmu"`` with a warning on stderr.
+        wrapper_binary: a binary from :func:`compile_wrapper` to use (skips compiling).
     """
     adapter_script = Path(adapter_script).resolve()
     out_dir = Path(out_dir).resolve()
     package_dir = Path(package_dir).resolve()
     _check_adapter_name(adapter_script)
     project_files = [str(Path(p).resolve()) for p in project_files]
+    wrap = _resolve_wrapper(wrapper, python if isolated else None, wrapper_binary)
     if not isolated:
-        return _build_in_process(adapter_script, out_dir, project_files, version, package_dir)
+        return _build_in_process(adapter_script, out_dir, project_files, version, package_dir, wrap)
 
     args = {"adapter": str(adapter_script), "out": str(out_dir), "project_files": project_files,
-            "version": version, "package_dir": str(package_dir)}
+            "version": version, "package_dir": str(package_dir), "wrapper": wrap}
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(
         [str(package_dir.parent)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
@@ -319,7 +341,7 @@ def build_fmu(
     env["PYTHONDONTWRITEBYTECODE"] = "1"  # keep __pycache__ out of fmus/ and src/
     code = ("import json, sys; from dualcrane.fmubuild import _build_in_process as b; "
             "a = json.loads(sys.argv[1]); "
-            "p = b(a['adapter'], a['out'], a['project_files'], a['version'], a['package_dir']); "
+            "p = b(a['adapter'], a['out'], a['project_files'], a['version'], a['package_dir'], a['wrapper']); "
             "print('FMUBUILD-RESULT ' + str(p))")
     proc = subprocess.run([python or sys.executable, "-c", code, json.dumps(args)],
                           cwd=str(adapter_script.parent), env=env, capture_output=True, text=True)
@@ -330,7 +352,7 @@ def build_fmu(
     return Path(lines[-1].split(" ", 1)[1])
 
 
-def _build_in_process(adapter_script, out_dir, project_files, version, package_dir) -> Path:
+def _build_in_process(adapter_script, out_dir, project_files, version, package_dir, wrapper=None) -> Path:
     import pythonfmu
     from pythonfmu.builder import FmuBuilder, get_model_class
 
@@ -362,11 +384,20 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
             **options)
 
     fmu = Path(fmu).resolve()
+    wrapper = wrapper or {"kind": "pythonfmu"}
     tool = f"PythonFMU {pythonfmu.__version__} + dualcrane.fmubuild (dualcrane {version})"
+    if wrapper["kind"] == "own":
+        tool += f" + {wrapper['id']} wrapper"
     with zipfile.ZipFile(fmu) as zf:
         xml = zf.read("modelDescription.xml")
     new_xml = postprocess_model_description(xml, meta, version=version, generation_tool=tool)
-    _rewrite_zip(fmu, {"modelDescription.xml": new_xml})
+    replace = {"modelDescription.xml": new_xml}
+    if wrapper["kind"] == "own":
+        cs = ET.fromstring(new_xml).find("CoSimulation")
+        ident = cs.get("modelIdentifier")
+        replace[f"binaries/linux64/{ident}.so"] = Path(wrapper["binary"]).read_bytes()
+        replace[f"resources/{PYTHON_ENV_FILE}"] = wrapper["env"].encode()
+    _rewrite_zip(fmu, replace)
     return fmu
 
 
@@ -442,6 +473,7 @@ def build_all(
     project_files: Iterable[Path] = (),
     isolated: bool = True,
     python: str | None = None,
+    wrapper: str | None = None,
 ) -> list[Path]:
     """Build every adapter found by :func:`discover_adapters` into ``out_dir``; returns
     the paths of the built ``.fmu`` files (in discovery order).
@@ -449,8 +481,12 @@ def build_all(
     Other files in an adapter's folder (helper modules, README, data; not ``_*``,
     ``.*``, ``__pycache__`` or other adapters) are added to that FMU's ``resources/``;
     ``project_files`` are added to every FMU. The other arguments are those of
-    :func:`build_fmu`. ``dualcrane build-fmus --out DIR`` calls ``build_all(DIR)``."""
+    :func:`build_fmu`; the wrapper binary is compiled once and shared by all FMUs (it
+    is the same for every FMU). ``dualcrane build-fmus --out DIR`` calls ``build_all(DIR)``."""
     common = [Path(p) for p in project_files]
+    wrap = _resolve_wrapper(wrapper, python, None)
+    binary = Path(wrap["binary"]) if wrap["kind"] == "own" else None
+    wrapper = wrap["kind"]
     out = []
     for adapter in discover_adapters(fmus_dir):
         extras = _helper_files(adapter) + common
@@ -458,11 +494,215 @@ def build_all(
             if h.suffix == ".py":
                 _check_adapter_name(h)
         out.append(build_fmu(adapter, out_dir, project_files=extras, version=version,
-                             package_dir=package_dir, isolated=isolated, python=python))
+                             package_dir=package_dir, isolated=isolated, python=python,
+                             wrapper=wrapper, wrapper_binary=binary))
     names = [p.name for p in out]
     if len(set(names)) != len(names):
         raise ValueError(f"two adapters produced the same FMU (model class) name: {names}")
     return out
+
+
+# --------------------------------------------------------------------------------------
+# Our own FMI 2.0 wrapper binary (fmus/_wrapper/pyfmi2.c)
+# --------------------------------------------------------------------------------------
+_INFO_CODE = r"""
+import json, site, sys, sysconfig
+cv = sysconfig.get_config_var
+try:
+    sites = [p for p in site.getsitepackages()]
+except AttributeError:
+    sites = []
+packages = {}
+try:
+    from importlib.metadata import version
+    for name in ("numpy", "scipy"):
+        try:
+            packages[name] = version(name)
+        except Exception:
+            pass
+except Exception:
+    pass
+print(json.dumps({
+    "version": "%d.%d.%d" % sys.version_info[:3],
+    "ldversion": cv("LDVERSION") or cv("VERSION"),
+    "include": sysconfig.get_paths()["include"],
+    "libdir": cv("LIBDIR"),
+    "instsoname": cv("INSTSONAME"),
+    "ldlibrary": cv("LDLIBRARY"),
+    "shared": bool(cv("Py_ENABLE_SHARED")),
+    "cc": cv("CC"),
+    "executable": sys.executable,
+    "prefix": sys.prefix,
+    "base_prefix": sys.base_prefix,
+    "site": sites,
+    "packages": packages,
+}))
+"""
+_INFO_CACHE: dict = {}
+_WRAPPER_CACHE: dict = {}
+_WRAPPER_TMP: list = []  # TemporaryDirectory objects living as long as the process
+
+
+def python_build_info(python: str | None = None) -> dict:
+    """Build facts of the interpreter ``python`` (default: this one): version, include
+    dir, LIBDIR, libpython names, shared or static, prefixes, site-packages, numpy/scipy
+    versions. Queried in a subprocess for another interpreter; cached."""
+    key = str(python or sys.executable)
+    if key not in _INFO_CACHE:
+        if python is None or Path(python).resolve() == Path(sys.executable).resolve():
+            import contextlib
+            import io
+
+            buf = io.StringIO()
+            with contextlib.redirect_stdout(buf):
+                exec(compile(_INFO_CODE, "<python_build_info>", "exec"), {})
+            text = buf.getvalue()
+        else:
+            text = subprocess.run([python, "-c", _INFO_CODE], check=True, capture_output=True, text=True).stdout
+        _INFO_CACHE[key] = json.loads(text)
+    return dict(_INFO_CACHE[key])
+
+
+def find_c_compiler(info: dict | None = None) -> str | None:
+    """``$CC``, else the compiler Python was built with (sysconfig CC), else cc/gcc/clang."""
+    import shlex
+
+    candidates = []
+    if os.environ.get("CC"):
+        candidates.append(shlex.split(os.environ["CC"])[0])
+    if info and info.get("cc"):
+        candidates.append(shlex.split(info["cc"])[0])
+    candidates += ["cc", "gcc", "clang"]
+    for c in candidates:
+        path = shutil.which(c)
+        if path:
+            return path
+    return None
+
+
+def wrapper_problem(python: str | None = None) -> str | None:
+    """Why our wrapper cannot be built for ``python`` here (None: it can)."""
+    if not sys.platform.startswith("linux"):
+        return f"the own wrapper is built for Linux only (this is {sys.platform})"
+    try:
+        info = python_build_info(python)
+    except (OSError, subprocess.CalledProcessError, ValueError) as exc:
+        return f"cannot query the Python interpreter {python}: {exc}"
+    if find_c_compiler(info) is None:
+        return "no C compiler found (set CC or install gcc)"
+    if not info["shared"]:
+        return "Python is not built with --enable-shared: there is no libpython to link against"
+    if not (Path(info["include"]) / "Python.h").is_file():
+        return f"Python.h not found in {info['include']} (install the Python development headers)"
+    if not (Path(info["libdir"]) / info["ldlibrary"]).exists():
+        return f"{info['ldlibrary']} not found in {info['libdir']}"
+    for name in ("pyfmi2.c", "pyfmi2.h", "pyfmi2_support.py"):
+        if not (WRAPPER_DIR / name).is_file():
+            return f"wrapper source {WRAPPER_DIR / name} is missing"
+    return None
+
+
+def _wrapper_sources() -> dict[str, bytes]:
+    return {name: (WRAPPER_DIR / name).read_bytes() for name in ("pyfmi2.c", "pyfmi2.h", "pyfmi2_support.py")}
+
+
+def wrapper_id() -> str:
+    """``pyfmi2 <12 hex>``: hash of the wrapper sources (C, header, Python support)."""
+    h = hashlib.sha256()
+    for name, data in sorted(_wrapper_sources().items()):
+        h.update(name.encode() + b"\0" + data + b"\0")
+    return "pyfmi2 " + h.hexdigest()[:12]
+
+
+def _support_header(source: bytes, ident: str) -> str:
+    body = ",".join(str(b) for b in source + b"\0")
+    tag = ident.split()[-1]
+    return ("/* generated by dualcrane.fmubuild from pyfmi2_support.py -- do not edit */\n"
+            f'#define PYFMI2_WRAPPER_ID "{ident}"\n'
+            f'#define PYFMI2_SUPPORT_NAME "_pyfmi2_support_{tag}"\n'
+            f"static const char PYFMI2_SUPPORT_SOURCE[] = {{{body}}};\n")
+
+
+def compile_wrapper(out_path: Path | None = None, *, python: str | None = None, cc: str | None = None,
+                    official_headers: Path | None = None, extra_flags: Sequence[str] = ()) -> Path:
+    """Compile ``fmus/_wrapper/pyfmi2.c`` into a shared library for ``python`` (default:
+    this interpreter) and return its path (``out_path`` if given, else a cached file that
+    lives as long as this process; one compilation per sources/interpreter/flags).
+
+    Flags come from that interpreter's sysconfig: ``-I INCLUDEPY``, ``-L LIBDIR
+    -lpythonX.Y`` with ``-Wl,-rpath,LIBDIR --enable-new-dtags`` (RUNPATH), hidden
+    visibility except the fmi2 functions, ``-Bsymbolic``, ``--no-undefined``.
+    ``official_headers``: a directory with the standard's fmi2Functions.h to compile
+    against instead of our transcription (a conformance check)."""
+    problem = wrapper_problem(python)
+    if problem:
+        raise RuntimeError(f"cannot build the pyfmi2 wrapper: {problem}")
+    info = python_build_info(python)
+    cc = cc or find_c_compiler(info)
+    sources = _wrapper_sources()
+    ident = wrapper_id()
+    key = (ident, json.dumps(info, sort_keys=True), cc, str(official_headers), tuple(extra_flags))
+    cached = _WRAPPER_CACHE.get(key)
+    if cached is None or not Path(cached).exists():
+        tmp = tempfile.TemporaryDirectory(prefix="pyfmi2_")
+        _WRAPPER_TMP.append(tmp)
+        work = Path(tmp.name)
+        (work / "pyfmi2_support.h").write_text(_support_header(sources["pyfmi2_support.py"], ident))
+        cached = work / "pyfmi2.so"
+        libdir = info["libdir"]
+        cmd = [cc, "-std=gnu11", "-O2", "-g0", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
+               "-Wno-unused-parameter", "-Wno-missing-field-initializers",
+               "-I", str(work), "-I", str(WRAPPER_DIR), "-I", info["include"]]
+        if official_headers is not None:
+            cmd += ["-DPYFMI2_OFFICIAL_HEADERS", "-I", str(official_headers)]
+        cmd += [*extra_flags, str(WRAPPER_DIR / "pyfmi2.c"), "-o", str(cached),
+                "-L", libdir, f"-lpython{info['ldversion']}", "-ldl", "-lpthread", "-lm",
+                f"-Wl,-rpath,{libdir}", "-Wl,--enable-new-dtags", "-Wl,--no-undefined", "-Wl,-Bsymbolic"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the pyfmi2 wrapper failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+        _WRAPPER_CACHE[key] = cached
+    if out_path is None:
+        return Path(cached)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(cached, out_path)
+    return out_path
+
+
+def python_env_text(info: dict, ident: str | None = None) -> str:
+    """``resources/python_env.txt``: what a C host needs to find the build's Python
+    packages (read by the wrapper only when it initializes Python itself)."""
+    lines = ["# Python environment this FMU was built with (dualcrane.fmubuild, pyfmi2 wrapper).",
+             "# Used only when the host is not Python: the wrapper then adds the site= directories.",
+             f"wrapper={ident or wrapper_id()}",
+             f"python_version={info['version']}",
+             f"libpython={Path(info['libdir']) / (info['instsoname'] or info['ldlibrary'])}",
+             f"base_prefix={info['base_prefix']}",
+             f"prefix={info['prefix']}"]
+    lines += [f"site={d}" for d in info["site"]]
+    lines += [f"package={k}=={v}" for k, v in sorted(info.get("packages", {}).items())]
+    return "\n".join(lines) + "\n"
+
+
+def _resolve_wrapper(wrapper: str | None, python: str | None, wrapper_binary: Path | None) -> dict:
+    """{"kind": "pythonfmu"} or {"kind": "own", "binary", "env", "id"}."""
+    if wrapper not in (None, "auto", "own", "pythonfmu"):
+        raise ValueError(f"wrapper must be 'own' or 'pythonfmu' (or None = auto), not {wrapper!r}")
+    if wrapper == "pythonfmu":
+        return {"kind": "pythonfmu"}
+    problem = None if wrapper_binary is not None else wrapper_problem(python)
+    if problem:
+        if wrapper == "own":
+            raise RuntimeError(f"wrapper='own' requested but the pyfmi2 wrapper cannot be built: {problem}")
+        print(f"WARNING: dualcrane.fmubuild: {problem}; falling back to pythonfmu's prebuilt binary "
+              "(Python exceptions end in fmi2Fatal, C hosts need LD_PRELOAD; see fmus/README.md)",
+              file=sys.stderr)
+        return {"kind": "pythonfmu"}
+    binary = Path(wrapper_binary) if wrapper_binary is not None else compile_wrapper(python=python)
+    ident = wrapper_id()
+    return {"kind": "own", "binary": str(binary), "env": python_env_text(python_build_info(python), ident),
+            "id": ident}
 
 
 # --------------------------------------------------------------------------------------
@@ -493,6 +733,9 @@ def add_libpython_needed(fmu_path: Path, *, out_path: Path | None = None,
     """Record the libpython dependency (DT_NEEDED, optionally DT_RUNPATH) in the FMU's
     ``binaries/linux64/*.so`` so that a C host's ``dlopen`` resolves ``_Py_NoneStruct`` &c.
 
+    Only for pythonfmu's binary (``build_fmu(wrapper="pythonfmu")``): our own wrapper is
+    linked against libpython with that RUNPATH and promotes it to RTLD_GLOBAL itself.
+
     Caveats (see notes): the FMU becomes tied to that Python installation; a host that
     dlopens with RTLD_LOCAL still cannot import C-extension modules such as numpy (their
     Python symbols are looked up in the global scope), so LD_PRELOAD / RTLD_GLOBAL is
@@ -519,7 +762,10 @@ def add_libpython_needed(fmu_path: Path, *, out_path: Path | None = None,
             if libpython.name not in needed:
                 subprocess.run([patchelf, "--add-needed", libpython.name, str(so)], check=True)
             if rpath:
-                subprocess.run([patchelf, "--add-rpath", str(libpython.parent), str(so)], check=True)
+                current = subprocess.run([patchelf, "--print-rpath", str(so)], check=True,
+                                         capture_output=True, text=True).stdout.strip().split(":")
+                if str(libpython.parent) not in current:
+                    subprocess.run([patchelf, "--add-rpath", str(libpython.parent), str(so)], check=True)
             replace[name] = so.read_bytes()
     if not replace:
         raise FileNotFoundError(f"{fmu_path} has no binaries/linux64/*.so")
@@ -534,11 +780,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("-o", "--out", type=Path, default=PROJECT_ROOT / "build" / "fmus")
     ap.add_argument("--fmus-dir", type=Path, default=FMUS_DIR)
     ap.add_argument("--version", default=None, help="override the version stamp")
+    ap.add_argument("--wrapper", choices=("own", "pythonfmu"), default=None,
+                    help="FMU binary: our pyfmi2 wrapper or pythonfmu's (default: own if it can be compiled)")
     a = ap.parse_args(argv)
     if a.adapters:
-        paths = [build_fmu(p, a.out, version=a.version) for p in a.adapters]
+        paths = [build_fmu(p, a.out, version=a.version, wrapper=a.wrapper) for p in a.adapters]
     else:
-        paths = build_all(a.out, fmus_dir=a.fmus_dir, version=a.version)
+        paths = build_all(a.out, fmus_dir=a.fmus_dir, version=a.version, wrapper=a.wrapper)
     for p in paths:
         print(p)
     return 0

@@ -13,7 +13,8 @@ What it provides (each item works around a pythonfmu 0.7.0 behaviour, noted inli
 * :class:`FmuStateMixin` -- deep-copying ``fmi2Get/SetFMUstate`` (and pickle-based
   serialization) for adapters with internal (numpy) state.
 * :func:`fail`, :func:`discard`, :func:`report`, :func:`check_parameter`,
-  :func:`guarded` -- error reporting that names the variable and the time.
+  :func:`check_finite_inputs`, :func:`guarded` -- error reporting that names the
+  variable and the time.
 * :func:`bootstrap` -- sanity check of the vendored ``dualcrane`` copy when several
   FMUs share one Python interpreter, and the balancing reference for pythonfmu's
   per-instantiation ``Py_DECREF`` of the adapter module's globals (call it at the top of
@@ -51,15 +52,21 @@ Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
 
         @fmuvars.guarded
         def do_step(self, current_time, step_size):
-            if not math.isfinite(self.u):
-                return fmuvars.discard(self, "input 'u' is not finite", time=current_time)
+            fmuvars.check_finite_inputs(self, ("u",), time=current_time)  # -> fmi2Error
             a = math.exp(-step_size / self.tau)
             self.x[0] = self.u + (self.x[0] - self.u) * a
             return True
 
 Rules: the adapter file name must be unique across all FMUs and not shadow a module
-(pythonfmu imports it by module name into the one shared interpreter); keep all model
+(the wrapper imports it by module name into the one shared interpreter); keep all model
 state on ``self`` (the module and class are shared by all instances in a process).
+
+Status codes depend on the FMU's binary (``fmubuild.build_fmu(wrapper=...)``): with our
+own wrapper (``fmus/_wrapper/pyfmi2.c``, the default) an exception -- e.g. from
+:func:`fail` -- makes the FMI function return **fmi2Error** and its text is logged; with
+pythonfmu 0.7.0's prebuilt binary it is **fmi2Fatal** and only what was logged before
+the raise reaches the importer (so :func:`fail` logs first). A false ``do_step`` result
+is fmi2Discard with both.
 """
 
 from __future__ import annotations
@@ -82,6 +89,7 @@ __all__ = [
     "discard",
     "report",
     "check_parameter",
+    "check_finite_inputs",
     "is_positive_finite",
     "is_finite",
     "guarded",
@@ -149,7 +157,7 @@ def default_initial(causality: str, variability: str) -> str | None:
 
 
 class FmuError(RuntimeError):
-    """Raised by :func:`fail`; pythonfmu 0.7.0 turns it into an fmi2Fatal return."""
+    """Raised by :func:`fail`: fmi2Error with our wrapper (fmi2Fatal with pythonfmu 0.7.0's)."""
 
 
 def _attr_name(name: str) -> str:
@@ -355,6 +363,8 @@ class FmuStateMixin:
 # the instance and its log queue once in handle_py_exception() and once more in
 # fmi2FreeInstance -> use-after-free (segfault after ~3 failed instances in one process).
 # fail() compensates by keeping one extra reference to each (a small, deliberate leak).
+# Our own wrapper has no such bug; the keep-alive is then just that small leak (an FMU
+# does not know which binary runs it, and the pythonfmu fallback still needs it).
 _KEEPALIVE: list = []
 
 
@@ -375,10 +385,12 @@ def _log(fmu, text: str, status_name: str) -> None:
 def fail(fmu, message: str, *, time: float | None = None) -> NoReturn:
     """Abort the current FMI call: log ``message`` with status fmi2Error, then raise.
 
-    With pythonfmu 0.7.0 every Python exception makes the FMI function return
-    **fmi2Fatal** (there is no path to fmi2Error) and the exception text itself is lost
-    ("unknown error"), so the message is logged first. Log messages reach the importer's
-    logger only when the FMU was instantiated with ``loggingOn=fmi2True``.
+    Our wrapper returns **fmi2Error** and does not log the exception a second time (it
+    recognizes the text already logged with status >= fmi2Error); error messages reach
+    the importer's logger whatever ``loggingOn`` says. With pythonfmu 0.7.0's binary
+    every Python exception makes the FMI function return **fmi2Fatal** and the exception
+    text itself is lost ("unknown error"), which is why the message is logged first;
+    there, log messages reach the logger only with ``loggingOn=fmi2True``.
     """
     text = _format(fmu, message, time)
     _log(fmu, text, "error")
@@ -389,8 +401,10 @@ def fail(fmu, message: str, *, time: float | None = None) -> NoReturn:
 def discard(fmu, message: str, *, time: float | None = None) -> bool:
     """For ``do_step``: log with status fmi2Discard and return False (``return discard(...)``).
 
-    pythonfmu maps a falsy ``do_step`` result to fmi2Discard (and fmi2Terminated=true in
-    fmi2GetBooleanStatus); the instance stays usable (e.g. restore a saved state).
+    Both wrappers map a falsy ``do_step`` result to fmi2Discard (fmi2GetBooleanStatus
+    (fmi2Terminated) is false with ours, true with pythonfmu's); the instance stays usable
+    (e.g. retry with a smaller step or after changing a tunable parameter). For invalid
+    inputs use :func:`fail` / :func:`check_finite_inputs` (fmi2Error) instead.
     """
     _log(fmu, _format(fmu, message, time), "discard")
     return False
@@ -399,8 +413,8 @@ def discard(fmu, message: str, *, time: float | None = None) -> bool:
 def report(fmu, message: str, *, status: str = "warning", time: float | None = None) -> str:
     """Log ``message`` (formatted like :func:`fail`: instance, class, time) with the given
     status (``ok | warning | discard | error``) without changing the call's return status;
-    e.g. from a getter, which cannot return anything but fmi2OK or fmi2Fatal in
-    pythonfmu 0.7.0. Returns the formatted text."""
+    e.g. from a getter that returns NaN instead of failing the whole fmi2GetReal.
+    Returns the formatted text."""
     text = _format(fmu, message, time)
     _log(fmu, text, status)
     return text
@@ -431,6 +445,26 @@ def check_parameter(fmu, name: str, predicate: Callable[[Any], bool], requiremen
         ok = False
     if not ok:
         fail(fmu, f"parameter '{name}' = {value!r} is invalid: must be {requirement}", time=time)
+
+
+def check_finite_inputs(fmu, names: Iterable[str], *, time: float | None = None,
+                        what: str = "step not taken") -> None:
+    """``fail`` (-> fmi2Error) naming every variable of ``names`` whose current value is
+    not finite: "input(s) not finite: u=nan, v=inf; <what>" at ``time``."""
+    by_name = {var.name: var for var in fmu.vars.values()}
+    bad = []
+    for name in names:
+        if name not in by_name:
+            raise KeyError(f"no FMU variable named {name!r}")
+        value = by_name[name].getter()
+        try:
+            ok = math.isfinite(value)
+        except TypeError:
+            ok = False
+        if not ok:
+            bad.append(f"{name}={value!r}")
+    if bad:
+        fail(fmu, f"input(s) not finite: {', '.join(bad)}; {what}", time=time)
 
 
 def guarded(method):
@@ -464,7 +498,7 @@ def bootstrap(adapter_file: str) -> str:
     Inside an FMU the adapter lives in ``<unzip>/resources`` next to the vendored
     ``dualcrane/``. All FMUs in one process share one interpreter and thus one
     ``sys.modules['dualcrane']`` (the first FMU's copy, or the host's own). This
-    function refuses (ImportError -> fmi2Instantiate fails with a fatal log) if the
+    function refuses (ImportError -> fmi2Instantiate returns NULL with a fatal log) if the
     loaded dualcrane has a different ``__version__`` than the vendored one, and appends
     the vendored directory to ``dualcrane.__path__`` so that later (lazy) submodule
     imports still resolve after the first FMU's unzip directory is deleted.
@@ -477,6 +511,8 @@ def bootstrap(adapter_file: str) -> str:
     one or two instantiations -> segfault or "Failed to instantiate model" later. Each
     call keeps one extra reference to the caller's globals (called once per execution
     of the adapter file, i.e. once per instantiation), which balances that DECREF.
+    Our own wrapper imports the adapter module once and never re-executes it, so there
+    the function runs once per process and the extra reference is harmless.
 
     Returns the directory the active ``dualcrane`` package was loaded from.
     """

@@ -31,6 +31,15 @@ def fmu_out(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    """The five subsystem FMUs (build_all, default wrapper), by model name."""
+    from dualcrane.fmubuild import build_all
+
+    out = tmp_path_factory.mktemp("subsystem_fmus")
+    return {p.stem: p for p in build_all(out)}
+
+
+@pytest.fixture(scope="session")
 def toy_fmu(fmu_out):
     from dualcrane.fmubuild import build_fmu
 

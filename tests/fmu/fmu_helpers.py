@@ -35,11 +35,12 @@ class Instance:
     would land in the last-created instance's list. The messages of these FMUs carry no
     printf arguments (fmuvars doubles '%'), so '%%' is undone here instead."""
 
-    def __init__(self, fmu_path, unzip_dir=None, name="inst", logs=None):
+    def __init__(self, fmu_path, unzip_dir=None, name="inst", logs=None, logging_on=True):
         self.md = read_model_description(str(fmu_path))
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.unzip = str(unzip_dir or extract(str(fmu_path)))
         self.logs = [] if logs is None else logs
+        self.raw_logs = []  # (status, category, message exactly as passed to the logger)
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = self._logger
@@ -47,9 +48,10 @@ class Instance:
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
 
     def _log(self, env, name, status, category, message):
+        self.raw_logs.append((status, (category or b"").decode(), message.decode()))
         self.logs.append((status, (category or b"").decode(), message.decode().replace("%%", "%")))
 
     def messages(self, status=None):

@@ -1,8 +1,10 @@
 """Tests of the generic FMU infrastructure (dualcrane.fmubuild / dualcrane.fmuvars) on toy FMUs.
 
-Everything that can crash the interpreter (Python exceptions inside an FMU: pythonfmu
-0.7.0 has a double-DECREF on that path) or that needs a pristine interpreter (vendoring,
-several FMUs sharing sys.modules) runs in a subprocess. This module must not import
+The FMUs are built with the default binary, our own wrapper fmus/_wrapper/pyfmi2.c
+(tests/fmu/test_wrapper.py tests the wrapper itself): a Python exception in an FMI call
+is fmi2Error. Tests that need a pristine interpreter (vendoring, several FMUs sharing
+sys.modules) run in a subprocess, and so do the failure loops (a regression guard: with
+pythonfmu 0.7.0's binary that path had a double DECREF). This module must not import
 dualcrane at top level: subprocesses import it by path as a host helper.
 """
 
@@ -393,8 +395,9 @@ def test_fmpy_simulate_fmu(toy_fmu):
 # errors
 # --------------------------------------------------------------------------------------
 def test_bad_parameter_fails_initialization_naming_tau_and_time(toy_fmu):
-    """Every bad value in one process (5 rounds): pythonfmu's double DECREF would segfault
-    by the third failed instance without fmuvars.fail's keep-alive."""
+    """Every bad value in one process (5 rounds; pythonfmu's binary segfaulted by the third
+    failed instance without fmuvars.fail's keep-alive): fmi2Error and ONE error message
+    (the wrapper does not repeat the exception that fmuvars.fail has logged)."""
     proc = run_py("""
         import gc
         fmu = sys.argv[1]
@@ -419,7 +422,7 @@ def test_bad_parameter_fails_initialization_naming_tau_and_time(toy_fmu):
     results = last_json(proc)
     assert len(results) == 20
     for name, value, status, logs in results:
-        assert status == FATAL  # pythonfmu 0.7.0: any Python exception -> fmi2Fatal, never fmi2Error
+        assert status == ERROR  # own wrapper: Python exception -> fmi2Error (pythonfmu 0.7.0: fmi2Fatal)
         errors = [m for s, c, m in logs if s == ERROR]
         assert len(errors) == 1, logs
         assert f"parameter '{name}' = {value}" in errors[0]
@@ -427,7 +430,9 @@ def test_bad_parameter_fails_initialization_naming_tau_and_time(toy_fmu):
         assert [c for s, c, m in logs if s == ERROR] == ["logStatusError"]
 
 
-def test_nonfinite_input_discards_step_and_instance_recovers(toy_fmu):
+def test_nonfinite_input_fails_the_step_and_instance_recovers(toy_fmu):
+    """NaN input -> fmi2Error naming the input and the time; a step the toy refuses
+    (h > 10 tau) -> fmi2Discard; after both, restoring a saved state continues exactly."""
     inst = Instance(toy_fmu).init(tau=1.0, u=1.0)
     try:
         inst.step(0.0, 0.1)
@@ -435,10 +440,14 @@ def test_nonfinite_input_discards_step_and_instance_recovers(toy_fmu):
         inst.set("u", float("nan"))
         with pytest.raises(FMICallException) as exc:
             inst.step(0.1, 0.1)
-        assert exc.value.status == DISCARD
-        msgs = [m for s, c, m in inst.logs if s == DISCARD]
-        assert len(msgs) == 1 and "input 'u' = nan" in msgs[0] and "t=0.1" in msgs[0]
+        assert exc.value.status == ERROR
+        msgs = [m for s, c, m in inst.logs if s == ERROR]
+        assert len(msgs) == 1 and "input(s) not finite: u=nan" in msgs[0] and "at t=0.1:" in msgs[0]
         inst.fmu.setFMUstate(state)
+        with pytest.raises(FMICallException) as exc:
+            inst.step(0.1, 100.0)
+        assert exc.value.status == DISCARD
+        assert "retry with a smaller step" in [m for s, c, m in inst.logs if s == DISCARD][-1]
         inst.step(0.1, 0.1)
         assert abs(inst.get("y") - lag_exact(0.0, 1.0, 1.0, 0.2)) <= 1e-12
         inst.fmu.freeFMUstate(state)
@@ -571,8 +580,10 @@ def test_register_rejects_missing_unit_or_description():
 # --------------------------------------------------------------------------------------
 # non-Python hosts (prototype)
 # --------------------------------------------------------------------------------------
-def test_add_libpython_needed(toy_fmu, tmp_path):
-    from dualcrane.fmubuild import add_libpython_needed, find_libpython, find_patchelf
+def test_add_libpython_needed(tmp_path):
+    """The patchelf prototype for pythonfmu's binary (wrapper="pythonfmu"; our own wrapper
+    is linked against libpython already)."""
+    from dualcrane.fmubuild import add_libpython_needed, build_fmu, find_libpython, find_patchelf
 
     patchelf = find_patchelf()
     if not patchelf:
@@ -581,6 +592,13 @@ def test_add_libpython_needed(toy_fmu, tmp_path):
         libpython = find_libpython()
     except (RuntimeError, FileNotFoundError) as e:
         pytest.skip(str(e))
+    toy_fmu = build_fmu(TOY, tmp_path / "pythonfmu", wrapper="pythonfmu")
+    with zipfile.ZipFile(toy_fmu) as zf:
+        assert "resources/python_env.txt" not in zf.namelist()
+        so = tmp_path / "orig.so"
+        so.write_bytes(zf.read("binaries/linux64/ToyLag.so"))
+    assert libpython.name not in subprocess.run([patchelf, "--print-needed", str(so)], capture_output=True,
+                                                text=True, check=True).stdout.split()
     patched = add_libpython_needed(toy_fmu, out_path=tmp_path / "ToyLag.fmu")
     with zipfile.ZipFile(patched) as zf:
         so = tmp_path / "ToyLag.so"

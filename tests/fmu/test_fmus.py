@@ -12,11 +12,13 @@ Tolerances:
   four orders above double rounding (2.2e-16), far below anything physical.
 * ``state restore`` tests compare with ``==``: bit-identical by requirement.
 
-Calls that end in fmi2Fatal (failed initialization) run in a subprocess: pythonfmu
-0.7.0 DECREFs the model objects twice on that path (fmuvars.fail compensates; the
-subprocess keeps a regression from taking the test session down). fmi2Discard (what
-the adapters return for errors inside doStep) raises no Python exception and is safe
-in-process.
+Statuses (the FMUs run on our own wrapper, fmus/_wrapper/pyfmi2.c): bad parameters at
+initialization and NaN inputs / a slack cable in doStep are fmi2Error with a message
+naming the variable and the time; a step the IK controller cannot take for a tunable
+W that is not SPD is fmi2Discard (the master may repair W and retry). With pythonfmu
+0.7.0's binary the fmi2Error cases were fmi2Fatal. The failed-initialization loop
+still runs in a subprocess (a regression guard: pythonfmu's binary DECREF'd the model
+objects twice on that path).
 """
 
 import json
@@ -33,10 +35,10 @@ from dualcrane import actuators as core_act
 from dualcrane import ik as core_ik
 from dualcrane import plant as core_plant
 from dualcrane import ship as core_ship
-from dualcrane.fmubuild import build_all, read_fmu_stamp
+from dualcrane.fmubuild import read_fmu_stamp
 from dualcrane.geometry import CraneGeometry, configure, equilibrium_pose
 
-from fmu_helpers import DISCARD, ERROR, FATAL, OK, ROOT, Instance, run_py
+from fmu_helpers import DISCARD, ERROR, OK, ROOT, Instance, run_py
 
 SAME_CORE = 1e-12
 FMU_NAMES = ("ShipMotion", "LuffActuator", "HoistActuator", "DualCranePlant", "IKController")
@@ -52,13 +54,6 @@ def assert_close_all(got, want, what=""):
     assert len(got) == len(want)
     for i, (a, b) in enumerate(zip(got, want)):
         assert close(a, b), f"{what}[{i}]: FMU {a!r} != core {b!r}"
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("subsystem_fmus")
-    paths = build_all(out)
-    return {p.stem: p for p in paths}
 
 
 # --------------------------------------------------------------------------------------
@@ -626,9 +621,9 @@ def test_bad_parameters_end_initialization_with_an_error_naming_the_parameter(fm
         print(json.dumps(out))
     """, json.dumps(cases))
     for (name, values, needles), (status, logs) in zip(INIT_FAILURES, results):
-        # pythonfmu 0.7.0 turns the Python exception into fmi2Fatal (it has no path to
-        # fmi2Error); the cause is logged with status fmi2Error before that
-        assert status == FATAL, (name, values, status)
+        # project requirement: fmi2Error, the log names the parameter (pythonfmu 0.7.0's
+        # binary made every Python exception fmi2Fatal)
+        assert status == ERROR, (name, values, status)
         errors = [m for s, _, m in logs if s == ERROR]
         assert errors, (name, values, logs)
         for needle in needles:
@@ -644,25 +639,28 @@ def test_nan_input_during_a_step_is_refused_with_the_time(fmus):
     try:
         p.step(t0, h)
         before = p.get_many(PLANT_OUT[:6])
+        saved = p.fmu.getFMUstate()
         p.set_many(dict(plant_inputs(t0 + h), x_s_dot=float("nan")))
-        assert p.try_step(t0 + h, h) == DISCARD
-        msg = p.messages(DISCARD)[-1]
+        assert p.try_step(t0 + h, h) == ERROR  # project requirement: fmi2Error with the time
+        msg = p.messages(ERROR)[-1]
         assert f"at t={t0 + h!r}" in msg and "x_s_dot=nan" in msg
         assert p.get_many(PLANT_OUT[:6]) == before  # the state is that of the step's start
         assert p.fmu.getRealStatus(fmi2LastSuccessfulTime) == t0 + h
-        assert p.fmu.getBooleanStatus(fmi2Terminated)  # pythonfmu: "the slave wants to terminate"
-        p.set_many(plant_inputs(t0 + h))  # the instance stays usable
+        assert not p.fmu.getBooleanStatus(fmi2Terminated)  # the slave does not ask to terminate
+        p.fmu.setFMUstate(saved)  # FMI 2.0 recovery from fmi2Error: restore a saved state
+        p.fmu.freeFMUstate(saved)
+        p.set_many(plant_inputs(t0 + h))
         assert p.try_step(t0 + h, h) == OK
 
         a.step(0.0, 0.01)
         a.set("rate_command", float("inf"))
-        assert a.try_step(0.01, 0.01) == DISCARD
-        assert "at t=0.01" in a.messages(DISCARD)[-1] and "'rate_command' = inf" in a.messages(DISCARD)[-1]
+        assert a.try_step(0.01, 0.01) == ERROR
+        assert "at t=0.01" in a.messages(ERROR)[-1] and "rate_command=inf" in a.messages(ERROR)[-1]
 
         ik.set("theta_s_dot", float("nan"))
         assert math.isnan(ik.get("beta1_dot_cmd"))
-        assert ik.try_step(0.0, 0.1) == DISCARD
-        assert "at t=0.0" in ik.messages(DISCARD)[-1] and "theta_s_dot=nan" in ik.messages(DISCARD)[-1]
+        assert ik.try_step(0.0, 0.1) == ERROR
+        assert "at t=0.0" in ik.messages(ERROR)[-1] and "theta_s_dot=nan" in ik.messages(ERROR)[-1]
     finally:
         for inst in (p, a, ik):
             inst.free()
@@ -681,8 +679,8 @@ def test_slack_cable_ends_the_step_naming_the_cable_and_the_time(fmus):
         t = t0 + 3 * h
         before = p.get_many(PLANT_OUT[:6])
         p.set_many(dict(plant_inputs(t), Lh2_ddot=20.0))
-        assert p.try_step(t, h) == DISCARD
-        msg = p.messages(DISCARD)[-1]
+        assert p.try_step(t, h) == ERROR  # the model is not valid past a slack cable
+        msg = p.messages(ERROR)[-1]
         assert f"at t={t!r}" in msg and "cable 2 went slack" in msg and f"t={t + h:.6f} s" in msg
         assert p.get_many(PLANT_OUT[:6]) == before
         # the core agrees: the same step raises SlackCableError for cable 2

@@ -228,15 +228,15 @@ def test_state_restore_with_prediction_is_bit_identical(ik_fmu, run37):
 
 
 def test_a_nan_rate_input_is_refused_by_the_step_like_any_input(ik_fmu):
-    from fmu_helpers import DISCARD, OK
+    from fmu_helpers import ERROR, OK
 
     ik = Instance(ik_fmu).init()
     try:
         assert ik.try_step(0.0, 0.01) == OK
         ik.set("payload_theta_dot", float("nan"))
         assert all(math.isnan(x) for x in ik.get_many(DCMD)) and not any(math.isnan(x) for x in ik.get_many(CMD))
-        assert ik.try_step(0.01, 0.01) == DISCARD
-        assert "payload_theta_dot=nan" in ik.messages(DISCARD)[-1]
+        assert ik.try_step(0.01, 0.01) == ERROR  # a NaN input: fmi2Error with the input and the time
+        assert "payload_theta_dot=nan" in ik.messages(ERROR)[-1] and "at t=0.01" in ik.messages(ERROR)[-1]
         ik.set("payload_theta_dot", 0.0)
         assert ik.try_step(0.01, 0.01) == OK
     finally:
