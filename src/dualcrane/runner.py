@@ -146,6 +146,21 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
     return Scenario(**kw)
 
 
+def stop_time(case, system: ssp.System, parameter_sets) -> float:
+    """The run's duration: --stop-time, else the shipped run's own (its parameter set's
+    dualcrane.scenario annotation: 1000 s for Table 2, 100 s for Table 4), else the
+    system's DefaultExperiment, else 100 s."""
+    if case.stop_time is not None:
+        return float(case.stop_time)
+    if case.scenario and parameter_sets:
+        from .ssp_package import parameter_set_info
+        files = sorted(Path(parameter_sets[0]).glob("*.ssv"))
+        stop = parameter_set_info(files[0]).get("stopTime") if files else None
+        if stop is not None:
+            return float(stop)
+    return float(system.stop_time or 100.0)
+
+
 def _geometry_for_metrics(values):
     from .geometry import CraneGeometry
     plant = values.get("plant", {})
@@ -168,7 +183,7 @@ def run_one(case, progress=None, log=None):
             raise RunError("give a scenario name or a system")
         system_dir, parameter_sets = Path(case.system), list(case.parameters)
         system = ssp.load_system(system_dir)
-    stop = case.stop_time if case.stop_time is not None else (system.stop_time or 100.0)
+    stop = stop_time(case, system, parameter_sets)
     values = collect_values(system, parameter_sets, overrides)
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
     if case.engine == "reference":

@@ -153,6 +153,15 @@ def test_cli_reference_engine_runs_the_same_parameter_set(fmu_dir, tmp_path):
         assert ma[k] == pytest.approx(mb[k], rel=COSIM_TOL), k
 
 
+def test_shipped_runs_keep_their_own_duration():
+    from dualcrane.runner import stop_time
+    for name, expected in (("Table2_T8.75_rho10", 1000.0), ("Run24J", 100.0)):
+        system_dir, params = resolve(name)
+        assert stop_time(Case(name, scenario=name), ssp.load_system(system_dir), [params]) == expected
+    system_dir, params = resolve("Run24J")
+    assert stop_time(Case("x", scenario="Run24J", stop_time=7.0), ssp.load_system(system_dir), [params]) == 7.0
+
+
 def test_resolve_shipped_scenarios():
     system, params = resolve("Run24J")
     assert system.name == "ik_compensation" and (params / "ik.ssv").exists()
