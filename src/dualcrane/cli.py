@@ -246,6 +246,36 @@ def cmd_ssp(args) -> int:
     return 0
 
 
+def cmd_seaway(args) -> int:
+    import numpy as np
+
+    from . import seaway
+    from .errors import DualCraneError
+    try:
+        if args.spectrum == "jonswap":
+            spec = seaway.Jonswap(args.hs, args.tp, gamma=args.gamma)
+        else:
+            if args.gamma != 3.3:
+                raise SystemExit("dualcrane seaway: --gamma applies to --spectrum jonswap only")
+            spec = seaway.PiersonMoskowitz(args.hs, args.tp)
+        rao = seaway.RAO.from_csv(args.rao) if args.rao else seaway.example_rao()
+        sea = seaway.Seaway(spec, rao, n_components=args.components, seed=args.seed, ramp_time=args.ramp_time)
+    except (DualCraneError, OSError, ValueError) as exc:
+        raise SystemExit(f"dualcrane seaway: {exc}")
+    t = np.arange(0.0, args.duration + 0.5 * args.step, args.step)
+    eta = sea.elevation(t)
+    mot = sea.motion(t)
+    keys = ("x", "x_dot", "x_ddot", "z", "z_dot", "z_ddot", "theta", "theta_dot", "theta_ddot")
+    with open(args.output, "w", encoding="utf-8") as f:
+        f.write("time,elevation," + ",".join(f"ship.{k}" for k in keys) + "\n")
+        for i in range(t.size):
+            f.write(",".join(repr(float(v)) for v in (t[i], eta[i], *(mot[k][i] for k in keys))) + "\n")
+    hs = 4.0 * float(np.std(eta[t >= args.ramp_time])) if t[-1] > args.ramp_time else float("nan")
+    print(f"wrote {args.output}: {t.size} rows; Hs of the record 4 std(eta) = {hs:.3f} m (target {args.hs:g} m), "
+          f"RAO {'from ' + args.rao if args.rao else 'box-barge example'}")
+    return 0
+
+
 def cmd_build_fmus(args) -> int:
     from . import fmubuild
     paths = fmubuild.build_all(Path(args.out))
@@ -371,6 +401,24 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--fmus", help="folder with the built FMUs (default build/fmus; built if empty)")
     sp.add_argument("--out", help="archive path (default build/<system>[_<set>].ssp)")
     sp.set_defaults(func=cmd_ssp)
+
+    se = sub.add_parser("seaway", help="write a sea state's wave elevation and the ship motions it causes",
+                        description="A seeded, reproducible irregular sea (sum of components of a Pierson-Moskowitz or "
+                                    "JONSWAP spectrum) through response amplitude operators: columns time, elevation "
+                                    "(m, positive up) and ship.x ... ship.theta_ddot (SI, z down), for inspection before "
+                                    "a scenario runs on it.")
+    se.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap")
+    se.add_argument("--hs", type=float, required=True, help="significant wave height, m")
+    se.add_argument("--tp", type=float, required=True, help="peak period, s")
+    se.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement (default 3.3)")
+    se.add_argument("--rao", help="RAO table CSV (default: the shipped box-barge example, src/dualcrane/data/)")
+    se.add_argument("--duration", type=float, required=True, help="record length, s")
+    se.add_argument("--step", type=float, default=0.1, help="sample interval, s (default 0.1)")
+    se.add_argument("--seed", type=int, required=True, help="random seed (same seed, same sea)")
+    se.add_argument("--components", type=int, default=200, help="number of wave components (default 200)")
+    se.add_argument("--ramp-time", type=float, default=0.0, help="ramp-in, s (default 0)")
+    se.add_argument("--output", required=True, help="CSV file")
+    se.set_defaults(func=cmd_seaway)
 
     b = sub.add_parser("build-fmus", help="build the four FMUs (core vendored, version stamped)")
     b.add_argument("--out", default="build/fmus", help="output folder (default build/fmus)")

@@ -65,3 +65,20 @@ def test_ssp_archive_runs(fmu_dir, tmp_path):
          tmp_path, fmu_dir)
     rows = (tmp_path / "ol.csv").read_text().splitlines()
     assert len(rows) == 1 + 201
+
+
+def test_seaway_command_is_reproducible_and_has_the_sea_state(tmp_path):
+    # Hs = 4 sqrt(m0) of a 30 min record within 5 % (the criterion for a long record)
+    outs = []
+    for name, seed in (("a.csv", 4), ("b.csv", 4), ("c.csv", 5)):
+        p = subprocess.run([sys.executable, "-m", "dualcrane.cli", "seaway", "--spectrum", "jonswap", "--hs", "2.5",
+                            "--tp", "9", "--duration", "1800", "--seed", str(seed), "--output", str(tmp_path / name)],
+                           capture_output=True, text=True, cwd=tmp_path)
+        assert p.returncode == 0, p.stderr
+        outs.append((tmp_path / name).read_text())
+    assert outs[0] == outs[1] and outs[0] != outs[2]
+    header = outs[0].splitlines()[0].split(",")
+    assert header[:3] == ["time", "elevation", "ship.x"]
+    import numpy as np
+    eta = np.loadtxt(tmp_path / "a.csv", delimiter=",", skiprows=1, usecols=1)
+    assert 4 * np.std(eta) == pytest.approx(2.5, rel=0.05)
