@@ -41,9 +41,10 @@ from dualcrane.geometry import CraneGeometry, configure, equilibrium_pose
 from fmu_helpers import DISCARD, ERROR, OK, ROOT, Instance, run_py
 
 SAME_CORE = 1e-12
-FMU_NAMES = ("ShipMotion", "LuffActuator", "HoistActuator", "DualCranePlant", "IKController")
+FMU_NAMES = ("ShipMotion", "LuffActuator", "HoistActuator", "DualCranePlant", "IKController", "HoldController")
 FOLDERS = {"ShipMotion": "ship_motion", "LuffActuator": "actuators", "HoistActuator": "actuators",
-           "DualCranePlant": "dualcrane_plant", "IKController": "ik_controller"}
+           "DualCranePlant": "dualcrane_plant", "IKController": "ik_controller",
+           "HoldController": "hold_controller"}
 
 
 def close(a, b, rtol=SAME_CORE):

@@ -443,7 +443,7 @@ def test_state_in_place_update_serialization_header_and_reset(fmus, raiser_fmu):
 
 
 def test_many_instantiate_free_cycles_in_one_fmpy_process(fmus, raiser_fmu):
-    """30 rounds x (the five FMUs stepped + a failing initialization + a failing step),
+    """30 rounds x (every subsystem FMU stepped + a failing initialization + a failing step),
     in one fresh fmpy process with gc.collect(); rc 0 and the numbers do not drift."""
     paths = {n: str(p) for n, p in fmus.items()}
     paths["ToyRaiser"] = str(raiser_fmu)
@@ -474,7 +474,7 @@ def test_many_instantiate_free_cycles_in_one_fmpy_process(fmus, raiser_fmu):
             gc.collect()
         print(json.dumps(n))
     """, __import__("json").dumps(paths))
-    assert out == 30 * 6
+    assert out == 30 * len(paths)  # the subsystem FMUs (incl. HoldController) + ToyRaiser
 
 
 # --------------------------------------------------------------------------------------

@@ -1,0 +1,82 @@
+"""The shipped systems, unchanged, in Ecos (ecospy): same numbers as our fmpy master in
+Jacobi mode at the same step, and the default (Gauss-Seidel) metrics within 5 %.
+
+Ecos reads outputs *after* its input transfer (libcosim's observer before it), so
+outputs with direct feedthrough (IK commands, plant tensions, torques, power,
+accelerations) are compared with our Jacobi master sampled after its transfer; the
+states (ship, actuators, payload pose and velocity) are the same either way."""
+
+import numpy as np
+import pytest
+
+from dualcrane import ecos_host
+
+from .conftest import SYSTEMS, assert_same, copy_system, jacobi_sampled_after_transfer, metrics_of
+
+_WHY = ecos_host.available()
+pytestmark = pytest.mark.skipif(_WHY is not None, reason=f"{_WHY} (pip install ecospy; apt-get install -y libtbb12)")
+
+STOP = 20.0
+STEP = 0.01
+STATES = ("ship.x", "ship.z", "ship.theta", "luff1.position", "hoist2.rate", "plant.payload_x", "plant.payload_z",
+          "plant.payload_theta", "plant.payload_x_dot")
+
+
+@pytest.fixture(scope="module")
+def runs(fmu_dir, tmp_path_factory):
+    from dualcrane.master import simulate_system
+    d = copy_system("ik_compensation", tmp_path_factory.mktemp("ecos") / "ik", fmu_dir)
+    before, after = jacobi_sampled_after_transfer(d, stop_time=STOP, step=STEP)
+    return {"ecos": ecos_host.run_ecos(d, stop_time=STOP, step=STEP), "before": before, "after": after,
+            "default": simulate_system(d, stop_time=STOP, step=STEP)}
+
+
+def test_ik_compensation_matches_the_jacobi_master(runs):
+    ec = runs["ecos"]
+    assert len(ec["time"]) == int(round(STOP / STEP)) + 1
+    assert_same(ec, runs["after"], "Ecos vs fmpy jacobi (sampled after transfer), Run37 20 s", time_tol=1e-12)
+    # the states do not depend on when a host samples
+    assert_same({k: ec[k] for k in ("time",) + STATES}, runs["before"], "Ecos states vs fmpy jacobi")
+
+
+def test_ik_compensation_metrics_within_5_percent_of_the_default_mode(runs):
+    ec = metrics_of({k: v for k, v in runs["ecos"].items() if k != "_log"})
+    gs = metrics_of(runs["default"].columns)
+    for k in ("J_l_theta", "J_rate", "J_power"):
+        print(f"{k}: Ecos {ec[k]:.6g}, fmpy gauss-seidel {gs[k]:.6g} ({100 * (ec[k] / gs[k] - 1):+.3f} %)")
+        assert ec[k] == pytest.approx(gs[k], rel=0.05), k
+
+
+def test_open_loop_ssp_archive(fmu_dir, tmp_path):
+    from dualcrane.ssp_package import package_ssp
+    archive = package_ssp(SYSTEMS / "open_loop", fmu_dir, tmp_path / "T2.ssp", parameters="Table2_T8.75_rho0")
+    ec = ecos_host.run_ecos(archive, stop_time=5.0, step=STEP)
+    _, after = jacobi_sampled_after_transfer(archive, stop_time=5.0, step=STEP)
+    assert_same(ec, after, "Ecos open_loop .ssp, 5 s")
+
+
+def test_without_a_parameter_set_name_ecos_applies_none(fmu_dir, tmp_path):
+    """Ecos' own rule (not SSP's): bindings apply only when their set is named; run_ecos
+    names the set of the bound .ssv files ("Run37_off" here)."""
+    d = copy_system("open_loop", tmp_path / "ol", fmu_dir)
+    named = ecos_host.run_ecos(d, stop_time=0.1, step=STEP, record=["ship.x"])
+    assert "Parameterset 'Run37_off' applied to 6 instances" in named["_log"]
+    with pytest.raises(ecos_host.EcosError) as err:  # FMU defaults: the plant finds no equilibrium
+        ecos_host.run_ecos(d, stop_time=0.1, step=STEP, record=["ship.x"], parameter_set="")
+    assert "Parameterset '' applied to 0 instances" in str(err.value)
+    assert "no static equilibrium" in str(err.value)
+
+
+def test_errors_reach_the_caller(fmu_dir, tmp_path):
+    d = copy_system("ik_compensation", tmp_path / "bad", fmu_dir)
+    ssv = d / "parameters" / "Run37" / "ik.ssv"
+    text = ssv.read_text(encoding="utf-8")
+    i = text.index('value="', text.index('name="W_11"')) + len('value="')
+    ssv.write_text(text[:i] + "-1.0" + text[text.index('"', i):], encoding="utf-8")
+    with pytest.raises(ecos_host.EcosError) as err:
+        ecos_host.run_ecos(d, stop_time=1.0, step=STEP)
+    msg = str(err.value)
+    print("\n" + msg[:600])
+    # Ecos itself goes on (init returns true, NaN outputs); run_ecos finds the FMU's message
+    assert msg.startswith("Ecos: FMU error (Ecos ignored it and went on): fmi2Error")
+    assert "positive definite" in msg and "IKController" in msg

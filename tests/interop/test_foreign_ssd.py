@@ -1,0 +1,148 @@
+"""An .ssd/.ssv written by another tool's conventions, read by our ssp reader and master:
+parameter names prefixed with the component name, values in other (display) units with
+their ssv:Units, one system-level parameter file with qualified names.  Each is either
+read correctly (same run as the shipped files) or refused with a message that names the
+file, the parameter and the problem."""
+
+import math
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from dualcrane import ssp
+
+from .conftest import SYSTEMS, copy_system
+
+pytest.importorskip("fmpy", reason="the foreign-system runs use the fmpy master")
+
+STOP = 3.0
+SET = "Run37_off"
+#: (component, parameter) -> (unit, factor from SI to that unit) written by the "other tool"
+DISPLAY = {("luff1", "position0"): ("deg", 180.0 / math.pi), ("luff2", "position0"): ("deg", 180.0 / math.pi),
+           ("ship", "pitch_amplitude_1"): ("deg", 180.0 / math.pi), ("hoist1", "position0"): ("mm", 1e3),
+           ("plant", "ds1"): ("mm", 1e3)}
+UNITS_XML = {"deg": '<ssc:Unit name="deg"><ssc:BaseUnit rad="1" factor="0.017453292519943295"/></ssc:Unit>',
+             "mm": '<ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit>',
+             "t": '<ssc:Unit name="t"><ssc:BaseUnit kg="1" factor="1000"/></ssc:Unit>'}
+PAYLOAD = ("plant.payload_x", "plant.payload_z", "plant.payload_theta", "plant.F1")
+
+
+def foreign_ssv(path, component, *, prefix=True, display=DISPLAY, extra_units=()):
+    """Rewrite a shipped .ssv the other tool's way: names 'component.variable', selected
+    Reals in other units (with ssv:Units definitions)."""
+    text = path.read_text(encoding="utf-8")
+    used = set(extra_units)
+
+    def param(m):
+        name, body = m.group(1), m.group(2)
+        if (component, name) in display:
+            unit, f = display[(component, name)]
+            v = float(re.search(r'value="([^"]+)"', body).group(1)) * f
+            body = re.sub(r'value="[^"]+"', f'value="{v!r}"', body)
+            body = re.sub(r'unit="[^"]+"', f'unit="{unit}"', body)
+            used.add(unit)
+        return f'<ssv:Parameter name="{component + "." if prefix else ""}{name}">{body}</ssv:Parameter>'
+
+    text = re.sub(r'<ssv:Parameter name="([^"]+)">(.*?)</ssv:Parameter>', param, text)
+    if used:
+        defs = "".join(UNITS_XML[u] for u in sorted(used))
+        text = text.replace("<ssv:Units>", "<ssv:Units>" + defs, 1) if "<ssv:Units>" in text else \
+            text.replace("</ssv:Parameters>", f"</ssv:Parameters>\n  <ssv:Units>{defs}</ssv:Units>", 1)
+    path.write_text(text, encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def reference(fmu_dir):
+    from dualcrane.master import simulate_system
+    res = simulate_system(SYSTEMS / "open_loop", stop_time=STOP, fmu_dirs=[fmu_dir])
+    assert res.ok, res.error
+    return res
+
+
+def refusal(d, fmu_dir) -> str:
+    """The message with which the master refuses the system (raised before the run)."""
+    with pytest.raises(ssp.SystemFileError) as err:
+        run(d, fmu_dir)
+    return str(err.value)
+
+
+def run(d, fmu_dir, **kw):
+    from dualcrane.master import simulate_system
+    return simulate_system(d, stop_time=STOP, fmu_dirs=[fmu_dir], **kw)
+
+
+def test_prefixed_names_and_units_in_component_files_are_read(reference, fmu_dir, tmp_path):
+    d = copy_system("open_loop", tmp_path / "foreign")
+    for f in sorted((d / "parameters" / SET).glob("*.ssv")):
+        foreign_ssv(f, f.stem)
+    assert ssp.validate(d / "parameters" / SET / "plant.ssv", "ssv") == []
+    s = ssp.load_system(d)
+    luff1 = {p.name: p for p in s.components["luff1"].parameters}
+    assert luff1["position0"].unit == "deg" and "luff1.position0" not in luff1  # prefix stripped
+    res = run(d, fmu_dir)
+    assert res.ok, res.error
+    for k in PAYLOAD + ("luff1.position", "hoist1.position", "ship.theta"):
+        np.testing.assert_allclose(res[k], reference[k], rtol=1e-9, atol=1e-12, err_msg=k)
+
+
+def test_one_system_level_file_with_qualified_names(reference, fmu_dir, tmp_path):
+    """All parameters in one system-level .ssv ('luff1.position0', ...), as e.g. the FMI
+    composers write it (libcosim and Ecos ignore system-level bindings; our master reads them)."""
+    d = copy_system("open_loop", tmp_path / "syslevel")
+    pdir = d / "parameters" / SET
+    params = []
+    for f in sorted(pdir.glob("*.ssv")):
+        foreign_ssv(f, f.stem)
+        body = f.read_text(encoding="utf-8")
+        params += re.findall(r'<ssv:Parameter name="[^"]+">.*?</ssv:Parameter>', body)
+    all_ssv = d / "parameters" / "all.ssv"
+    all_ssv.write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="all">\n'
+        "  <ssv:Parameters>\n    " + "\n    ".join(params) + "\n  </ssv:Parameters>\n"
+        "  <ssv:Units>" + UNITS_XML["deg"] + UNITS_XML["mm"] + "</ssv:Units>\n</ssv:ParameterSet>\n",
+        encoding="utf-8")
+    ssd = d / "SystemStructure.ssd"
+    text = ssd.read_text(encoding="utf-8")
+    text = re.sub(r"\s*<ssd:ParameterBindings>\s*<ssd:ParameterBinding source=\"parameters/[^\"]+\"/>\s*"
+                  r"</ssd:ParameterBindings>", "", text)
+    text = text.replace("    <ssd:Elements>", '    <ssd:ParameterBindings><ssd:ParameterBinding source='
+                        '"parameters/all.ssv"/></ssd:ParameterBindings>\n    <ssd:Elements>', 1)  # SSP 1.0 order
+    ssd.write_text(text, encoding="utf-8")
+    shutil.rmtree(pdir)
+    assert ssp.validate(ssd, "ssd") == []
+    s = ssp.load_system(d)
+    assert all(not c.parameters for c in s.components.values()) and len(s.parameters) == len(params)
+    res = run(d, fmu_dir)
+    assert res.ok, res.error
+    for k in PAYLOAD:
+        np.testing.assert_allclose(res[k], reference[k], rtol=1e-9, atol=1e-12, err_msg=k)
+
+
+def test_unit_defined_only_in_the_ssv_is_refused_with_a_message(fmu_dir, tmp_path):
+    """mp in tonnes ('t', defined in the file's ssv:Units): our master only converts units
+    it knows (dualcrane.ssp.KNOWN_UNITS), so it refuses -- naming file, parameter and unit --
+    instead of running with a wrong mass."""
+    d = copy_system("open_loop", tmp_path / "tonnes")
+    foreign_ssv(d / "parameters" / SET / "plant.ssv", "plant", display={("plant", "mp"): ("t", 1e-3)})
+    msg = refusal(d, fmu_dir)
+    assert "plant.ssv:" in msg and "parameter plant.mp" in msg and "unit 't' is not defined" in msg, msg
+
+
+def test_wrong_dimension_is_refused(fmu_dir, tmp_path):
+    d = copy_system("open_loop", tmp_path / "dim")
+    foreign_ssv(d / "parameters" / SET / "plant.ssv", "plant", display={("plant", "mp"): ("mm", 1.0)})
+    msg = refusal(d, fmu_dir)
+    assert "plant.ssv:" in msg and "cannot convert 'mm' to 'kg'" in msg, msg
+
+
+def test_prefix_of_another_name_is_refused(fmu_dir, tmp_path):
+    """'Plant.mp' / 'crane.plant.mp' (another tool's instance name) is no variable of the FMU."""
+    d = copy_system("open_loop", tmp_path / "other")
+    f = d / "parameters" / SET / "plant.ssv"
+    f.write_text(f.read_text(encoding="utf-8").replace('name="mp"', 'name="Crane.plant.mp"'), encoding="utf-8")
+    msg = refusal(d, fmu_dir)
+    assert "plant.ssv" in msg and "'Crane.plant.mp'" in msg and "has no variable" in msg, msg

@@ -1,0 +1,106 @@
+"""The shipped systems, unchanged, in libcosim (libcosimpy): same numbers as our fmpy
+master in Jacobi mode (libcosim's algorithm) at the same step, and the default
+(Gauss-Seidel) metrics within 5 %."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from dualcrane import libcosim_host
+
+from .conftest import SYSTEMS, assert_same, copy_system, metrics_of
+
+_WHY = libcosim_host.available()
+pytestmark = pytest.mark.skipif(_WHY is not None, reason=f"{_WHY} (pip install libcosimpy)")
+
+STOP = 20.0
+STEP = 0.01
+
+
+@pytest.fixture(scope="module")
+def ik_runs(fmu_dir, tmp_path_factory):
+    from dualcrane.master import simulate_system
+    d = copy_system("ik_compensation", tmp_path_factory.mktemp("lc") / "ik", fmu_dir)
+    return {
+        "libcosim": libcosim_host.run_libcosim(d, stop_time=STOP, step=STEP),
+        "jacobi": simulate_system(d, stop_time=STOP, step=STEP, algorithm="jacobi"),
+        "default": simulate_system(d, stop_time=STOP, step=STEP),
+        "dir": d,
+    }
+
+
+def test_ik_compensation_matches_the_jacobi_master(ik_runs):
+    assert ik_runs["jacobi"].ok and ik_runs["default"].ok
+    assert len(ik_runs["libcosim"]["time"]) == int(round(STOP / STEP)) + 1
+    assert_same(ik_runs["libcosim"], ik_runs["jacobi"].columns, "ik_compensation Run37, 20 s")
+
+
+def test_ik_compensation_metrics_within_5_percent_of_the_default_mode(ik_runs):
+    lc = metrics_of({k: v for k, v in ik_runs["libcosim"].items() if k != "_log"})
+    gs = metrics_of(ik_runs["default"].columns)
+    for k in ("J_l_theta", "J_rate", "J_power"):
+        print(f"{k}: libcosim {lc[k]:.6g}, fmpy gauss-seidel {gs[k]:.6g} ({100 * (lc[k] / gs[k] - 1):+.3f} %)")
+        assert lc[k] == pytest.approx(gs[k], rel=0.05), k
+
+
+def test_open_loop_ssp_archive_matches_the_jacobi_master(fmu_dir, tmp_path):
+    from dualcrane.master import simulate_system
+    from dualcrane.ssp_package import package_ssp
+    archive = package_ssp(SYSTEMS / "open_loop", fmu_dir, tmp_path / "T2.ssp", parameters="Table2_T8.75_rho0")
+    lc = libcosim_host.run_libcosim(archive, stop_time=10.0, step=STEP)
+    ours = simulate_system(archive, stop_time=10.0, step=STEP, algorithm="jacobi")
+    assert ours.ok
+    assert_same(lc, ours.columns, "open_loop Table2_T8.75_rho0 .ssp, 10 s")
+    assert np.max(np.abs(lc["plant.payload_x"])) > 0.1  # the resonant row really swings
+
+
+def test_osp_system_structure_runs_like_the_ssd(ik_runs, fmu_dir, tmp_path):
+    from dualcrane import osp
+    xml = osp.write_osp_folder(ik_runs["dir"], fmu_dir, tmp_path / "osp")
+    lc = libcosim_host.run_libcosim(xml, stop_time=5.0, step=None, osp=True)
+    n = len(lc["time"])
+    assert n == 501
+    ref = {k: v[:n] for k, v in ik_runs["libcosim"].items() if k != "_log"}
+    assert_same(lc, ref, "OspSystemStructure.xml vs SystemStructure.ssd in libcosim, 5 s")
+
+
+def test_errors_reach_the_caller(fmu_dir, tmp_path):
+    d = copy_system("ik_compensation", tmp_path / "bad", fmu_dir)
+    ssv = d / "parameters" / "Run37" / "ik.ssv"
+    text = ssv.read_text(encoding="utf-8")
+    start = text.index('name="W_11"')
+    i = text.index('value="', start) + len('value="')
+    ssv.write_text(text[:i] + "-1.0" + text[text.index('"', i):], encoding="utf-8")
+    with pytest.raises(libcosim_host.LibcosimError) as err:
+        libcosim_host.run_libcosim(d, stop_time=1.0, step=STEP)
+    msg = str(err.value)
+    print("\n" + msg[:600])
+    assert msg.startswith("libcosim: Model error: ik (IKController) at t=0.0: parameters W_11..W_44")
+    assert "positive definite" in msg
+
+
+def test_missing_fmu_is_reported(tmp_path):
+    d = copy_system("open_loop", tmp_path / "nofmu")
+    with pytest.raises(libcosim_host.LibcosimError) as err:
+        libcosim_host.run_libcosim(d, stop_time=1.0, step=STEP)
+    assert "ShipMotion.fmu" in str(err.value) or "resources" in str(err.value), str(err.value)[:400]
+
+
+def test_controller_swap_in_libcosim(fmu_dir, tmp_path):
+    """The one-attribute swap (systems/README.md) also holds in libcosim: HoldController in
+    ik_compensation gives the open_loop payload motion."""
+    from .test_controller_swap import swap_controller
+    hold = copy_system("ik_compensation", tmp_path / "hold", fmu_dir)
+    swap_controller(hold / "SystemStructure.ssd")
+    off = copy_system("open_loop", tmp_path / "off", fmu_dir)
+    shutil.rmtree(off / "parameters" / "Run37_off")
+    shutil.copytree(SYSTEMS / "ik_compensation" / "parameters" / "Run37", off / "parameters" / "Run37_off",
+                    ignore=shutil.ignore_patterns("ik.ssv"))
+    rec = ["plant.payload_x", "plant.payload_z", "plant.payload_theta", "luff1.position"]
+    a = libcosim_host.run_libcosim(hold, stop_time=5.0, step=STEP, record=rec + ["ik.beta1_dot_cmd"])
+    b = libcosim_host.run_libcosim(off, stop_time=5.0, step=STEP, record=rec)
+    assert np.all(a["ik.beta1_dot_cmd"] == 0.0)
+    for k in rec:
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12, err_msg=k)
+    assert np.max(np.abs(a["plant.payload_x"])) > 0.05
