@@ -147,7 +147,7 @@ class _Instance:
             self.call("setString", t, vr, [str(value)])
 
 
-def _coerce(var, p: ssp.Parameter, what: str):
+def _coerce(var, p: ssp.Parameter, what: str, units=None):
     """Check an ssv value against the variable's type and convert its unit."""
     vt = "Integer" if var.type == "Enumeration" else var.type
     ok = {"Real": ("Real", "Integer"), "Integer": ("Integer",), "Boolean": ("Boolean",), "String": ("String",)}
@@ -155,7 +155,7 @@ def _coerce(var, p: ssp.Parameter, what: str):
         raise ssp.SystemFileError(f"{p.origin}: {what}: the file gives a {p.type} but the variable is {var.type}")
     value = p.value
     if vt == "Real":
-        f, o = ssp.unit_conversion({}, p.unit, getattr(var, "unit", None) or (var.declaredType.unit if var.declaredType else None), f"{p.origin}: {what}")
+        f, o = ssp.unit_conversion(units or {}, p.unit, getattr(var, "unit", None) or (var.declaredType.unit if var.declaredType else None), f"{p.origin}: {what}")
         value = f * float(value) + o
     return value
 
@@ -354,7 +354,7 @@ class Master:
             if var.causality not in ("parameter", "input") or var.variability == "constant":
                 raise ssp.SystemFileError(f"{p.origin}: {what} is a {var.causality} ({var.variability}); only "
                                           "parameters and inputs can be set")
-            out.append((inst_name, var, _coerce(var, p, what), p.origin))
+            out.append((inst_name, var, _coerce(var, p, what, {**self.system.units, **p.units}), p.origin))
 
         replaced, extra = {}, []
         for ps in parameter_sets:
@@ -372,7 +372,7 @@ class Master:
             elif ps.exists():
                 for p in ssp.read_ssv(ps):
                     inst, var = ssp.split_qualified(p.name, comps)
-                    extra.append((inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin)))
+                    extra.append((inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin, p.units)))
             else:
                 raise ssp.SystemFileError(f"{ps}: no such parameter file or folder")
         for name, comp in comps.items():
@@ -380,7 +380,7 @@ class Master:
                 add(name, p)
         for p in self.system.parameters:
             inst, var = ssp.split_qualified(p.name, comps)
-            add(inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin))
+            add(inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin, p.units))
         for inst, p in extra:
             add(inst, p)
         for text in overrides:

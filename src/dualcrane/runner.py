@@ -95,7 +95,7 @@ def collect_values(system: ssp.System, parameter_sets=(), overrides=()) -> dict:
 
 def _si(p: ssp.Parameter):
     if p.type == "Real" and p.unit:
-        u = ssp.KNOWN_UNITS.get(p.unit)
+        u = p.units.get(p.unit) or ssp.KNOWN_UNITS.get(p.unit)
         if u is not None:
             return u.factor * float(p.value) + u.offset
     return p.value

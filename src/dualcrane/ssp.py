@@ -76,6 +76,7 @@ class Parameter:
     value: object
     unit: str | None = None
     origin: str = ""
+    units: dict = field(default_factory=dict)  # ssv:Units of the file it came from
 
 
 @dataclass
@@ -233,7 +234,22 @@ def _value(el, typ, where):
         raise SystemFileError(f"{where}: value {v!r} is not a valid {typ}") from None
 
 
+def _units(parent) -> dict:
+    """ssc:Unit definitions below an ssd:Units or ssv:Units element."""
+    out = {}
+    if parent is None:
+        return out
+    for u in parent.findall(_q("ssc", "Unit")):
+        b = u.find(_q("ssc", "BaseUnit"))
+        exps = tuple(int(b.get(k, 0)) if b is not None else 0 for k in _BASE)
+        f = float(b.get("factor", 1.0)) if b is not None else 1.0
+        o = float(b.get("offset", 0.0)) if b is not None else 0.0
+        out[u.get("name")] = Unit(u.get("name"), exps, f, o)
+    return out
+
+
 def _parameter_set(root, path) -> list[Parameter]:
+    units = _units(root.find(_q("ssv", "Units")))
     out = []
     for p in root.iter(_q("ssv", "Parameter")):
         name = p.get("name")
@@ -245,7 +261,7 @@ def _parameter_set(root, path) -> list[Parameter]:
         t = typed[0]
         typ = _local(t)
         out.append(Parameter(name, typ, _value(t, typ, f"{_where(path, t)}: parameter {name!r}"), t.get("unit"),
-                             _where(path, t)))
+                             _where(path, t), units))
     return out
 
 
@@ -344,14 +360,7 @@ def load_system(location, workdir=None) -> System:
             raise SystemFileError(f"{_where(ssd, child)}: ssd:{_local(child)} is not supported")
     if sysel.find(_q("ssd", "Connectors")) is not None and len(sysel.find(_q("ssd", "Connectors"))):
         raise SystemFileError(f"{_where(ssd, sysel)}: connectors on the system itself are not supported")
-    units = root.find(_q("ssd", "Units"))
-    if units is not None:
-        for u in units.findall(_q("ssc", "Unit")):
-            b = u.find(_q("ssc", "BaseUnit"))
-            exps = tuple(int(b.get(k, 0)) if b is not None else 0 for k in _BASE)
-            f = float(b.get("factor", 1.0)) if b is not None else 1.0
-            o = float(b.get("offset", 0.0)) if b is not None else 0.0
-            system.units[u.get("name")] = Unit(u.get("name"), exps, f, o)
+    system.units.update(_units(root.find(_q("ssd", "Units"))))
     elements = sysel.find(_q("ssd", "Elements"))
     for el in (elements if elements is not None else []):
         if not isinstance(el.tag, str):

@@ -122,14 +122,17 @@ def test_one_system_level_file_with_qualified_names(reference, fmu_dir, tmp_path
         np.testing.assert_allclose(res[k], reference[k], rtol=1e-9, atol=1e-12, err_msg=k)
 
 
-def test_unit_defined_only_in_the_ssv_is_refused_with_a_message(fmu_dir, tmp_path):
-    """mp in tonnes ('t', defined in the file's ssv:Units): our master only converts units
-    it knows (dualcrane.ssp.KNOWN_UNITS), so it refuses -- naming file, parameter and unit --
-    instead of running with a wrong mass."""
+def test_unit_defined_only_in_the_ssv_is_converted(reference, fmu_dir, tmp_path):
+    """mp in tonnes ('t', defined only in the file's ssv:Units): converted to kg, the run is
+    the shipped one."""
     d = copy_system("open_loop", tmp_path / "tonnes")
     foreign_ssv(d / "parameters" / SET / "plant.ssv", "plant", display={("plant", "mp"): ("t", 1e-3)})
-    msg = refusal(d, fmu_dir)
-    assert "plant.ssv:" in msg and "parameter plant.mp" in msg and "unit 't' is not defined" in msg, msg
+    text = (d / "parameters" / SET / "plant.ssv").read_text()
+    assert 'unit="t"' in text and '<ssc:Unit name="t">' in text
+    res = run(d, fmu_dir)
+    assert res.ok, res.error
+    for k in PAYLOAD:
+        np.testing.assert_allclose(res[k], reference[k], rtol=1e-9, atol=1e-12, err_msg=k)
 
 
 def test_wrong_dimension_is_refused(fmu_dir, tmp_path):
