@@ -1,29 +1,12 @@
 """Fixtures of the interoperability tests: the FMUs built once per session, and helpers."""
 
-import os
 import shutil
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEMS = ROOT / "systems"
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    """Every FMU of fmus/ (build_all), in a session directory; $DUALCRANE_FMU_DIR points at it."""
-    from dualcrane import fmubuild
-    d = tmp_path_factory.mktemp("interop_fmus")
-    fmubuild.build_all(d)
-    old = os.environ.get("DUALCRANE_FMU_DIR")
-    os.environ["DUALCRANE_FMU_DIR"] = str(d)
-    yield d
-    if old is None:
-        os.environ.pop("DUALCRANE_FMU_DIR", None)
-    else:
-        os.environ["DUALCRANE_FMU_DIR"] = old
 
 
 def copy_system(name, dest: Path, fmu_dir: Path | None = None) -> Path:

@@ -2,7 +2,6 @@
 
 import concurrent.futures as cf
 import multiprocessing as mp
-import os
 
 import pytest
 
@@ -33,15 +32,3 @@ def full_reproduction():
     return _compute([r[:2] for r in TABLE2], list(TABLE4))
 
 
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    from dualcrane import fmubuild
-    d = tmp_path_factory.mktemp("fmus")
-    fmubuild.build_all(d)
-    old = os.environ.get("DUALCRANE_FMU_DIR")
-    os.environ["DUALCRANE_FMU_DIR"] = str(d)
-    yield d
-    if old is None:
-        os.environ.pop("DUALCRANE_FMU_DIR", None)
-    else:
-        os.environ["DUALCRANE_FMU_DIR"] = old
