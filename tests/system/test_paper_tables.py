@@ -90,3 +90,26 @@ def test_full_table2_medians(full_reproduction):
             per_key[k].append(e)
     for k, errs in per_key.items():
         assert statistics.median(errs) <= MEDIAN_LIMIT[k], f"median {k}: {100 * statistics.median(errs):.2f} %"
+
+
+@pytest.mark.slow
+def test_the_tables_through_the_fmus_match_the_core(full_reproduction, fmu_dir):
+    """Table 2 and Table 4 through the FMUs reproduce the dissertation as well as the core:
+    every value within 1 % of the core's (0.5 % for the closed-loop metrics), except the
+    excluded chaotic row."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    from dualcrane.paper_data import TABLE4
+    tasks = [("table2", tuple(r[:2]), "fmpy") for r in TABLE2 if tuple(r[:2]) not in TABLE2_NOT_REPRODUCIBLE]
+    tasks += [("run", n, "fmpy") for n in TABLE4]
+    with cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn")) as ex:
+        fmu = dict(ex.map(paper._task, tasks))
+    for kind, key, _ in tasks:
+        core, ours = full_reproduction[(kind, key)], fmu[(kind, key, "fmpy")]
+        keys = ("X_max", "Z_max", "theta_max_deg", "J_l", "J_theta", "J_l_theta") if kind == "table2" else \
+            ("J_rate", "J_power_kW", "J_L_theta")
+        tol = 0.01 if kind == "table2" else 0.005
+        for k in keys:
+            if abs(core[k]) > 1e-6:
+                assert ours[k] == pytest.approx(core[k], rel=tol), (key, k)
