@@ -57,7 +57,15 @@ _ANGULAR_Y = ("theta", "beta1", "beta2", "rho", "tau")
 
 
 def schema_dir() -> Path:
-    return Path(os.environ.get("OSP_SCHEMA_DIR", DEFAULT_SCHEMA_DIR))
+    """$OSP_SCHEMA_DIR, else shared/schemas/osp beside the source checkout (where the
+    project's shared folder is laid), else DEFAULT_SCHEMA_DIR."""
+    if os.environ.get("OSP_SCHEMA_DIR"):
+        return Path(os.environ["OSP_SCHEMA_DIR"])
+    for parent in Path(__file__).resolve().parents:
+        cand = parent / "shared" / "schemas" / "osp"
+        if cand.is_dir():
+            return cand
+    return DEFAULT_SCHEMA_DIR
 
 
 # --------------------------------------------------------------------------------------
