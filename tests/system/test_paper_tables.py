@@ -95,8 +95,8 @@ def test_full_table2_medians(full_reproduction):
 @pytest.mark.slow
 def test_the_tables_through_the_fmus_match_the_core(full_reproduction, fmu_dir):
     """Table 2 and Table 4 through the FMUs reproduce the dissertation as well as the core:
-    every value within 1 % of the core's (0.5 % for the closed-loop metrics), except the
-    excluded chaotic row."""
+    open loop within 1e-4 of the core's values (measured: 6e-7 over 1000 s), closed loop
+    within 0.5 % (measured: 0.1 %, the first-order hold of the commands at h = 0.01 s)."""
     import concurrent.futures as cf
     import multiprocessing as mp
 
@@ -109,7 +109,7 @@ def test_the_tables_through_the_fmus_match_the_core(full_reproduction, fmu_dir):
         core, ours = full_reproduction[(kind, key)], fmu[(kind, key, "fmpy")]
         keys = ("X_max", "Z_max", "theta_max_deg", "J_l", "J_theta", "J_l_theta") if kind == "table2" else \
             ("J_rate", "J_power_kW", "J_L_theta")
-        tol = 0.01 if kind == "table2" else 0.005
+        tol = 1e-4 if kind == "table2" else 0.005
         for k in keys:
             if abs(core[k]) > 1e-6:
                 assert ours[k] == pytest.approx(core[k], rel=tol), (key, k)
