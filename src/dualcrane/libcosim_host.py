@@ -59,7 +59,6 @@ def to_ns(t: float) -> int:
 # the child process
 # --------------------------------------------------------------------------------------
 def _child(spec: dict) -> dict:
-    import ctypes
     from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
 
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
