@@ -35,3 +35,15 @@ def read_csv(path) -> dict:
     if data.shape[0] == 0:
         raise ValueError(f"{path}: no data rows")
     return {FROM_CSV.get(h, h): data[:, i] for i, h in enumerate(header)}
+
+
+def write_csv(path, columns: dict, header: dict | None = None) -> None:
+    """Write equal-length columns as CSV (repr floats: exact round trip); ``header`` maps
+    a column name to the header written for it."""
+    import numpy as np
+    names = list(columns)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(",".join(header.get(n, n) if header else n for n in names) + "\n")
+        if names and len(columns[names[0]]):
+            for row in np.column_stack([np.asarray(columns[n], dtype=float) for n in names]):
+                f.write(",".join(repr(float(v)) for v in row) + "\n")

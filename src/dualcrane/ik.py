@@ -147,17 +147,6 @@ def _jacobian_rows(geom, ts, xsd, zsd, tsd, b1, b2, L1, L2, r1, r2, tp, x8d, z8d
     return [A0, A1, A2], [y0, y1, y2]
 
 
-def rho_dot(geom: CraneGeometry, s: IKInputs, x):
-    """rho_I1', rho_I2' (rad/s) implied by the rates x (Eq. IV.7)."""
-    b1d, b2d, L1d, L2d = x
-    ts, tsd = s.theta_s, s.theta_s_dot
-    r1 = (s.xs_dot - geom.ds1 * math.sin(ts) * tsd + geom.Lb1 * math.sin(s.beta1 - ts) * (b1d - tsd)
-          - L1d * math.sin(s.rho_I1) + geom.dp1 * math.sin(s.theta_p) * s.theta_p_dot - s.x8_dot) / (s.Lh1 * math.cos(s.rho_I1))
-    r2 = (-s.xs_dot - geom.ds2 * math.sin(ts) * tsd + geom.Lb2 * math.sin(s.beta2 + ts) * (b2d + tsd)
-          - L2d * math.sin(s.rho_I2) + geom.dp2 * math.sin(s.theta_p) * s.theta_p_dot + s.x8_dot) / (s.Lh2 * math.cos(s.rho_I2))
-    return r1, r2
-
-
 # --- weighting matrices (Chapter V) ------------------------------------------------------------
 
 #: Constant power weights active in the Appendix D listing ("power weighting scheme #3").

@@ -63,13 +63,8 @@ class CoSimResult:
         return self.columns[key]
 
     def to_csv(self, path) -> None:
-        names = list(self.columns)
-        data = np.column_stack([self.columns[n] for n in names]) if names and len(self.columns["time"]) else None
-        with open(path, "w", encoding="utf-8") as f:
-            f.write(",".join(names) + "\n")
-            if data is not None:
-                for row in data:
-                    f.write(",".join(repr(float(v)) for v in row) + "\n")
+        from .columns import write_csv
+        write_csv(path, self.columns)
 
 
 class _Instance:
@@ -400,16 +395,6 @@ class Master:
         return out
 
     # --- running -----------------------------------------------------------------------
-    def _transfer(self, t, targets=None):
-        """Set the inputs of ``targets`` (default: all, in order) from their producers."""
-        for name in (targets or self.order):
-            groups = {}
-            for c, src, sv, dst, dv, f, o in self._connections:
-                if dst.name == name:
-                    groups.setdefault(src.name, []).append((sv, dv, f, o))
-            for src_name, items in groups.items():
-                self._transfer_group(t, src_name, name, items)
-
     def _plan(self):
         """Per consumer: [(producer, [src vr], [dst vr], factor array, offset array)] (Real)."""
         plan = {}
@@ -454,11 +439,12 @@ class Master:
                                   start_time) from None
         # inputs before anyone leaves initialization (the plant finds its equilibrium from
         # the crane inputs), then leave it in dependency order, re-propagating each time
-        self._transfer(start_time)
+        plan = self._plan()
+        self._propagate(start_time, plan)
         for name in self.order:
-            self._transfer(start_time, [name])
+            self._set_inputs(start_time, plan, name)
             self.instances[name].call("exitInitializationMode", start_time)
-        self._transfer(start_time)
+        self._propagate(start_time, plan)
         self.initialized = True
 
     def run(self, stop_time: float, step: float, *, start_time: float = 0.0, record=None,
@@ -519,13 +505,16 @@ class Master:
                     self._transfer_group(t, src.name, name, other)
             return
         for name in self.order:
-            dst = self.instances[name]
-            for src, svr, dvr, f, o, other in plan[name]:
-                if svr:
-                    vals = f * np.asarray(src.call("getReal", t, svr)) + o
-                    dst.call("setReal", t, dvr, list(vals))
-                if other:
-                    self._transfer_group(t, src.name, name, other)
+            self._set_inputs(t, plan, name)
+
+    def _set_inputs(self, t, plan, name):
+        """Set the inputs of one component from its producers' current outputs."""
+        dst = self.instances[name]
+        for src, svr, dvr, f, o, other in plan[name]:
+            if svr:
+                dst.call("setReal", t, dvr, list(f * np.asarray(src.call("getReal", t, svr)) + o))
+            if other:
+                self._transfer_group(t, src.name, name, other)
 
     def _recorders(self, record):
         out = []

@@ -7,7 +7,6 @@ taken relative to the first sample, x~ = x - x(0), in the inertial frame (ERRATA
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -82,7 +81,3 @@ def input_calibration(t, x_s, z_s, theta_s, payload_length: float, include_pitch
     "input calibration" of Chapter VI, L1486)."""
     th = theta_s if include_pitch else np.zeros_like(np.asarray(theta_s, dtype=float))
     return displacement_metrics(t, x_s, z_s, th, payload_length)["J_l_theta"]
-
-
-def is_finite_number(v) -> bool:
-    return isinstance(v, (int, float)) and math.isfinite(v)

@@ -125,10 +125,6 @@ def compare_value(paper, ours):
     return abs(ours - paper) / abs(paper)
 
 
-def max_of(v):
-    return max(v) if isinstance(v, list) else v
-
-
 # --- reproduction of the tables -----------------------------------------------------------
 
 def _metrics(sc: Scenario, engine: str):

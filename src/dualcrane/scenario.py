@@ -127,10 +127,5 @@ class Result:
 
     def to_csv(self, path, prefix: dict | None = None) -> None:
         """Write every column; ``prefix`` maps column -> 'instance.variable' header."""
-        names = list(self.columns)
-        header = [prefix.get(n, n) if prefix else n for n in names]
-        data = np.column_stack([np.asarray(self.columns[n], dtype=float) for n in names]) if names else np.zeros((0, 0))
-        with open(path, "w", encoding="utf-8") as f:
-            f.write(",".join(header) + "\n")
-            for row in data:
-                f.write(",".join(repr(float(v)) for v in row) + "\n")
+        from .columns import write_csv
+        write_csv(path, self.columns, prefix)

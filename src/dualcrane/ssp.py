@@ -24,7 +24,6 @@ This module needs lxml and the SSP schemas that ship with fmpy, but not fmpy's r
 from __future__ import annotations
 
 import math
-import os
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
@@ -427,10 +426,3 @@ def split_qualified(name: str, components) -> tuple[str, str]:
         raise SystemFileError(f"parameter {name!r}: expected 'component.variable' with a component of the system "
                               f"({', '.join(components)})")
     return head, tail
-
-
-def relpath(p) -> str:
-    try:
-        return os.path.relpath(p)
-    except ValueError:
-        return str(p)
