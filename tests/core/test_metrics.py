@@ -23,14 +23,14 @@ def test_displacement_metrics_of_a_sinusoid():
 
 
 def test_j_l_theta_adds_the_rotation_in_quadrature():
-    # x and 24*theta in quadrature with equal amplitude: sqrt(x^2 + (L theta)^2) = A exactly
+    # x = A sin and L theta = A sin: sqrt(x^2 + (L theta)^2) = sqrt(2) A |sin|, whose mean over
+    # whole periods is sqrt(2) 2A/pi (the "+" that L642 misses; without it the product term
+    # z^2 (L theta)^2 would vanish here, since z = 0)
     A = 0.3
-    x, th = A * np.sin(W * T), A / 24.0 * np.cos(W * T)
-    m = metrics.displacement_metrics(T, x + 0.0, np.zeros_like(T), th - th[0] + th[0], 24.0)
-    # x~ = x - x(0) = x, theta~ = theta - theta(0): shift by the first sample
-    xt, tt = x - x[0], 24.0 * (th - th[0])
-    assert m["J_l_theta"] == pytest.approx(np.sum(np.sqrt(xt ** 2 + tt ** 2)[:-1] * 0.001) / 100.0, rel=1e-12)
-    assert m["J_l_theta"] > max(m["J_l"], m["J_theta"])
+    x, th = A * np.sin(W * T), A / 24.0 * np.sin(W * T)
+    m = metrics.displacement_metrics(T, x, np.zeros_like(T), th, 24.0)
+    assert m["J_l_theta"] == pytest.approx(math.sqrt(2) * 2 * A / math.pi, rel=1e-4)
+    assert m["J_theta"] == pytest.approx(2 * A / math.pi, rel=1e-4)
 
 
 def test_rate_and_power_metrics():
