@@ -25,8 +25,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import check_nonnegative
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .errors import (NonFiniteInputError, ParameterError, SimulationError, SlackCableError,
+                     check_nonnegative)
 from .geometry import CraneGeometry
+from .ship import ShipState
 
 #: Jib inertia about its hinge that reproduces J_power (ERRATA.md), kg m^2.
 IB_PAPER = 5.0e6
@@ -249,7 +254,6 @@ class PlantSimulator:
 
     def __init__(self, params: PlantParams, y0, *, rtol: float = 1e-10, atol: float = 1e-10,
                  extrapolation: str = "taylor"):
-        from .errors import ParameterError
         if extrapolation not in ("taylor", "hold"):
             raise ParameterError(f"extrapolation={extrapolation!r} is not 'taylor' or 'hold'")
         self.params = params
@@ -260,7 +264,6 @@ class PlantSimulator:
     def inputs_at(self, ship0, crane0, tau):
         """Ship state and crane tuple at tau seconds into a step that started from the
         sampled (ship0, crane0), by the chosen extrapolation."""
-        from .ship import ShipState
         if self.extrapolation == "hold":
             return ship0, tuple(crane0)
         sx = taylor(ship0.x, ship0.x_dot, ship0.x_ddot, tau)
@@ -273,10 +276,6 @@ class PlantSimulator:
         return sh, tuple(cr)
 
     def step(self, t: float, h: float, ship0, crane0):
-        import numpy as np
-        from scipy.integrate import solve_ivp
-
-        from .errors import NonFiniteInputError, SimulationError, SlackCableError
         vals = (ship0.x, ship0.x_dot, ship0.x_ddot, ship0.z, ship0.z_dot, ship0.z_ddot,
                 ship0.theta, ship0.theta_dot, ship0.theta_ddot) + tuple(crane0)
         if not all(math.isfinite(v) for v in vals):
