@@ -440,11 +440,13 @@ class Master:
         # inputs before anyone leaves initialization (the plant finds its equilibrium from
         # the crane inputs), then leave it in dependency order, re-propagating each time
         plan = self._plan()
-        self._propagate(start_time, plan)
+        for name in self.order:
+            self._set_inputs(start_time, plan, name)
         for name in self.order:
             self._set_inputs(start_time, plan, name)
             self.instances[name].call("exitInitializationMode", start_time)
-        self._propagate(start_time, plan)
+        for name in self.order:
+            self._set_inputs(start_time, plan, name)
         self.initialized = True
 
     def run(self, stop_time: float, step: float, *, start_time: float = 0.0, record=None,
