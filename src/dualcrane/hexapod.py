@@ -312,6 +312,52 @@ def check_limits(traj: Trajectory, limits: HexapodLimits | None = None, *, raise
     return report
 
 
+class MotionBase:
+    """The motion base followed one instant at a time (what the ShipMotion FMU does each
+    communication point): ``at(state, t)`` gives the LegState (arrays of shape (6,)) and
+    the limit violations at that instant, earliest-first order of `check_limits`."""
+
+    def __init__(self, geometry: HexapodGeometry | None = None, limits: HexapodLimits | None = None):
+        self.geometry = geometry or HexapodGeometry()
+        self.limits = limits or HexapodLimits()
+
+    def at(self, state, t: float):
+        q, qd, qdd = pose_from_ship([state])
+        ls = legs(self.geometry, q, qd, qdd)
+        report = check_limits(Trajectory(np.array([float(t)]), q, qd, qdd, ls), self.limits, raise_error=False)
+        return LegState(ls.length[0], ls.stroke[0], ls.rate[0], ls.acceleration[0], ls.vectors[0]), report.violations
+
+
+LIMIT_MODES = ("error", "flag", "off")
+_LIMIT_NAMES = POSE_DOFS + ("stroke", "speed", "acceleration")
+
+
+def from_parameters(values: dict):
+    """(MotionBase, mode) from the ShipMotion FMU's parameter names (SI, angles in rad):
+    ``hexapod_base_radius``, ``hexapod_platform_radius``, ``hexapod_neutral_height``,
+    ``hexapod_reference_offset``, ``hexapod_base_angle_1..6``, ``hexapod_platform_angle_1..6``,
+    ``hexapod_limit_<surge|sway|heave|roll|pitch|yaw|stroke|speed|acceleration>`` and
+    ``hexapod_limits`` (error | flag | off); absent names take the defaults."""
+    g0, l0 = HexapodGeometry(), HexapodLimits()
+    mode = str(values.get("hexapod_limits", "error")).strip().lower()
+    if mode not in LIMIT_MODES:
+        raise ParameterError(f"parameter 'hexapod_limits' = {values.get('hexapod_limits')!r} is invalid: must be "
+                             f"one of {', '.join(LIMIT_MODES)}")
+
+    def angles(which, default_deg):
+        return tuple(math.degrees(float(values[f"hexapod_{which}_angle_{i + 1}"]))
+                     if f"hexapod_{which}_angle_{i + 1}" in values else default_deg[i] for i in range(6))
+
+    geometry = HexapodGeometry(
+        float(values.get("hexapod_base_radius", g0.base_radius)),
+        float(values.get("hexapod_platform_radius", g0.platform_radius)),
+        angles("base", g0.base_angles_deg), angles("platform", g0.platform_angles_deg),
+        float(values.get("hexapod_neutral_height", g0.neutral_height)),
+        float(values.get("hexapod_reference_offset", g0.reference_offset)))
+    limits = HexapodLimits(**{n: float(values.get(f"hexapod_limit_{n}", getattr(l0, n))) for n in _LIMIT_NAMES})
+    return MotionBase(geometry, limits), mode
+
+
 def workspace_margin(geometry: HexapodGeometry | None = None, limits: HexapodLimits | None = None) -> dict:
     """Largest |stroke| (m) needed to hold each single-DOF extreme of the specified ranges
     (+-surge, +-sway, ...), per DOF; all must be below ``limits.stroke`` for a usable geometry."""
@@ -329,5 +375,5 @@ def workspace_margin(geometry: HexapodGeometry | None = None, limits: HexapodLim
 
 
 __all__ = ["INCH", "POSE_DOFS", "HexapodGeometry", "HexapodLimits", "HexapodLimitError", "rotation", "legs",
-           "LegState", "pose_from_ship", "Trajectory", "trajectory", "LimitReport", "check_limits",
+           "LegState", "MotionBase", "from_parameters", "LIMIT_MODES", "pose_from_ship", "Trajectory", "trajectory", "LimitReport", "check_limits",
            "workspace_margin"]

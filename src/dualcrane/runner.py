@@ -9,11 +9,16 @@ Table 4 runs in ``ik_compensation`` (control on), their control-off twin is the
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
 from . import ssp
 from .errors import DualCraneError
+
+
+#: shipped closed-loop systems whose control-off twin is ``open_loop`` with the same parameter folder
+CLOSED_LOOP_SYSTEMS = ("ik_compensation", "lab_model")
 
 
 class RunError(DualCraneError, ValueError):
@@ -51,7 +56,7 @@ def resolve(name: str, control: str = "on"):
         raise RunError(f"unknown scenario {name!r}; shipped: {', '.join(sorted(known))} "
                        f"(systems folder {systems_dir()})")
     system, params = known[name]
-    if control == "off" and system.name == "ik_compensation":
+    if control == "off" and system.name in CLOSED_LOOP_SYSTEMS:
         return system.parent / "open_loop", params
     if control == "on" and system.name == "open_loop" and not name.endswith("_off"):
         pass  # an open-loop run (Table 2): "on" has no meaning, run it as it is
@@ -107,21 +112,16 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
 
     from .geometry import CraneGeometry
     from .plant import PlantParams
+    from .motion import motion_from_parameters
     from .scenario import Scenario
-    from .ship import ShipMotion, Sinusoid
     plant = values.get("plant", {})
     gkeys = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
     geom = CraneGeometry(**{k: float(plant[k]) for k in gkeys if k in plant})
     params = PlantParams(geom, **{k: float(plant[k]) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2") if k in plant})
-    ship = values.get("ship", {})
-    comps = []
-    for dof in ("surge", "heave", "pitch"):
-        for k in range(1, 10):
-            a = float(ship.get(f"{dof}_amplitude_{k}", 0.0))
-            if a != 0.0:
-                comps.append(Sinusoid(dof, a, float(ship.get(f"{dof}_period_{k}", 10.0)),
-                                      float(ship.get(f"{dof}_phase_{k}", 0.0))))
-    motion = ShipMotion(tuple(comps), float(ship.get("ramp_time", 5.0)))
+    try:
+        motion = motion_from_parameters(values.get("ship", {}), n_slots=None)
+    except DualCraneError as exc:
+        raise RunError(f"ship: {exc}") from exc
     acts = [values.get(n, {}) for n in ("luff1", "luff2", "hoist1", "hoist2")]
     if any("position0" not in a for a in acts):
         raise RunError("the reference engine needs position0 of luff1, luff2, hoist1 and hoist2")
@@ -161,6 +161,42 @@ def stop_time(case, system: ssp.System, parameter_sets) -> float:
     return float(system.stop_time or 100.0)
 
 
+def ship_extras(res, motion, ship_values: dict) -> None:
+    """Add the ShipMotion FMU's other outputs to a reference result, computed from the same
+    motion: ``ship.elevation`` and, with ``hexapod`` on, the legs' strokes, rates and
+    accelerations and ``ship.hexapod_limit_exceeded``.  In limit mode 'error' a violation
+    cuts the rows at its time (as the FMU stops the co-simulation there) and becomes
+    ``res.error``, unless the run already stopped earlier."""
+    import numpy as np
+
+    from . import hexapod
+    t = np.asarray(res.columns["time"], dtype=float)
+    res.columns["ship.elevation"] = np.array([motion.elevation(x) for x in t]) if hasattr(motion, "elevation") \
+        else np.zeros_like(t)
+    if not bool(ship_values.get("hexapod", False)) or t.size == 0:
+        return
+    base, mode = hexapod.from_parameters(ship_values)
+    traj = hexapod.Trajectory(t, *hexapod.pose_from_ship([motion.evaluate(float(x)) for x in t]), None)
+    traj.legs = hexapod.legs(base.geometry, traj.pose, traj.rates, traj.accelerations)
+    for q, arr in (("stroke", traj.legs.stroke), ("rate", traj.legs.rate), ("acceleration", traj.legs.acceleration)):
+        for i in range(6):
+            res.columns[f"ship.leg_{q}_{i + 1}"] = arr[:, i]
+    report = hexapod.check_limits(traj, base.limits, raise_error=False)
+    if mode == "off":
+        res.columns["ship.hexapod_limit_exceeded"] = np.zeros_like(t)
+        return
+    flags = np.zeros(t.size, dtype=bool)
+    for f in list(report.legs.values()) + list(report.pose.values()):
+        flags |= f if f.ndim == 1 else np.any(f, axis=1)
+    res.columns["ship.hexapod_limit_exceeded"] = flags.astype(float)
+    if mode == "error" and report.violations:
+        first = report.violations[0]
+        if res.error is None or first.time < getattr(res.error, "time", math.inf):
+            keep = t < first.time
+            res.columns = {k: np.asarray(v)[keep] for k, v in res.columns.items()}
+            res.error = first
+
+
 def _geometry_for_metrics(values):
     from .geometry import CraneGeometry
     plant = values.get("plant", {})
@@ -191,6 +227,7 @@ def run_one(case, progress=None, log=None):
         sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=case.step)
         res = simulate(sc, progress=(lambda t, T: progress(t, T)) if progress else None)
         res.columns = {TO_CSV.get(k, k): v for k, v in res.columns.items()}
+        ship_extras(res, sc.ship, values.get("ship", {}))
     elif case.engine == "fmpy":
         from .master import simulate_system
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,

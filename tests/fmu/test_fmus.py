@@ -600,6 +600,13 @@ INIT_FAILURES = [  # (FMU, values set in initialization mode, strings the error 
     ("HoistActuator", {"position0": float("nan")}, ["'position0' = nan"]),
     ("ShipMotion", {"surge_amplitude_2": 1.0, "surge_period_2": 0.0}, ["'surge_period_2' = 0.0"]),
     ("ShipMotion", {"ramp_time": -1.0}, ["'ramp_time' = -1.0"]),
+    ("ShipMotion", {"motion_source": "waves"}, ["'motion_source' = 'waves'", "sinusoids, seaway, recorded"]),
+    ("ShipMotion", {"motion_source": "seaway", "Hs": -1.0}, ["'Hs' = -1.0"]),
+    ("ShipMotion", {"motion_source": "seaway", "rao_file": "no_such_rao.csv"}, ["no_such_rao.csv"]),
+    ("ShipMotion", {"motion_source": "recorded"}, ["'record_file' is empty"]),
+    ("ShipMotion", {"froude_scale": 0.0}, ["'froude_scale' = 0.0"]),
+    ("ShipMotion", {"hexapod": True, "hexapod_limits": "maybe"}, ["'hexapod_limits' = 'maybe'"]),
+    ("ShipMotion", {"hexapod": True, "hexapod_base_radius": -0.1}, ["base_radius"]),
 ]
 
 
