@@ -39,19 +39,9 @@ _PLANT = core_plant.PlantParams()
 #: theta_p = 0, rho_I = 0) of the default rig, so that the FMU alone starts consistent.
 _C0 = configure(_GEOM, 5.0, 0.0, 0.0)
 
-GEOMETRY = (  # name, unit, description, start
-    ("ds1", "m", "distance from the ship-frame origin (point 1) to the crane 1 jib hinge (point 2), along +x", _GEOM.ds1),
-    ("ds2", "m", "distance from the ship-frame origin to the crane 2 jib hinge (point 3), along -x", _GEOM.ds2),
-    ("Lb1", "m", "jib length of crane 1 (ERRATA: 24 sqrt(2) m)", _GEOM.Lb1),
-    ("Lb2", "m", "jib length of crane 2", _GEOM.Lb2),
-    ("dp1", "m", "payload centre of mass to end 6, where hoist cable 1 is attached", _GEOM.dp1),
-    ("dp2", "m", "payload centre of mass to end 7, where hoist cable 2 is attached", _GEOM.dp2),
-    ("mp", "kg", "payload mass", _GEOM.mp),
-    ("Jp", "kg.m2", "payload moment of inertia about its centre of mass (default: Eq. III.1 "
-                    "mp/12 (3 + (dp1+dp2)^2) for the default mp, dp1, dp2; not recomputed when they change)",
-     _GEOM.Jp),
-    ("g", "m/s2", "gravitational acceleration (acts along +z, down)", _GEOM.g),
-)
+GEOMETRY = fmuvars.geometry_parameters({  # name, unit, description, start
+    "Jp": " (default: Eq. III.1 mp/12 (3 + (dp1+dp2)^2) for the default mp, dp1, dp2; not recomputed when they "
+          "change)"})
 PLANT = (
     ("c_x", "N.s/m", "viscous damping of the inertial payload velocity x8' (end of Chapter II; 0 = none)", 0.0),
     ("c_z", "N.s/m", "viscous damping of the inertial payload velocity z8'", 0.0),

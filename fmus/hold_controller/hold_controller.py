@@ -25,17 +25,7 @@ _GEOM = CraneGeometry()
 _C0 = configure(_GEOM, 5.0, 0.0, 0.0)  # the IK controller's default inputs
 
 _IGNORED = " (accepted for the IKController interface, not used: the hold controller commands 0)"
-GEOMETRY = (
-    ("ds1", "m", "distance from the ship-frame origin to the crane 1 jib hinge, along +x", _GEOM.ds1),
-    ("ds2", "m", "distance from the ship-frame origin to the crane 2 jib hinge, along -x", _GEOM.ds2),
-    ("Lb1", "m", "jib length of crane 1", _GEOM.Lb1),
-    ("Lb2", "m", "jib length of crane 2", _GEOM.Lb2),
-    ("dp1", "m", "payload centre of mass to end 6 (cable 1)", _GEOM.dp1),
-    ("dp2", "m", "payload centre of mass to end 7 (cable 2)", _GEOM.dp2),
-    ("mp", "kg", "payload mass" + _IGNORED, _GEOM.mp),
-    ("Jp", "kg.m2", "payload inertia" + _IGNORED, _GEOM.Jp),
-    ("g", "m/s2", "gravitational acceleration" + _IGNORED, _GEOM.g),
-)
+GEOMETRY = fmuvars.geometry_parameters({n: _IGNORED for n in ("mp", "Jp", "g")})
 INPUTS = (  # name, unit, description, start: the IKController's inputs, same order
     ("x_s", "m", "ship surge: inertial x of the ship-frame origin (point 1)", 0.0),
     ("z_s", "m", "ship heave: inertial z of the ship-frame origin, positive DOWN", 0.0),

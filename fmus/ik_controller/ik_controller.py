@@ -30,18 +30,9 @@ from dualcrane.ship import ShipState  # noqa: E402
 _GEOM = CraneGeometry()
 _C0 = configure(_GEOM, 5.0, 0.0, 0.0)  # default inputs: Table 4 "+5 m", theta_p = 0, rho_I = 0
 
-GEOMETRY = (
-    ("ds1", "m", "distance from the ship-frame origin (point 1) to the crane 1 jib hinge, along +x", _GEOM.ds1),
-    ("ds2", "m", "distance from the ship-frame origin to the crane 2 jib hinge, along -x", _GEOM.ds2),
-    ("Lb1", "m", "jib length of crane 1 (ERRATA: 24 sqrt(2) m)", _GEOM.Lb1),
-    ("Lb2", "m", "jib length of crane 2", _GEOM.Lb2),
-    ("dp1", "m", "payload centre of mass to end 6 (cable 1)", _GEOM.dp1),
-    ("dp2", "m", "payload centre of mass to end 7 (cable 2)", _GEOM.dp2),
-    ("mp", "kg", "payload mass (force balance, Eq. IV.1)", _GEOM.mp),
-    ("Jp", "kg.m2", "payload inertia: not used by the controller; accepted so that one geometry parameter "
-                    "set fits plant and controller", _GEOM.Jp),
-    ("g", "m/s2", "gravitational acceleration (force balance, Eq. IV.1)", _GEOM.g),
-)
+GEOMETRY = fmuvars.geometry_parameters({
+    "mp": " (force balance, Eq. IV.1)", "g": " (force balance, Eq. IV.1)",
+    "Jp": ": not used by the controller; accepted so that one geometry parameter set fits plant and controller"})
 INPUTS = (  # name, unit, description, start
     ("x_s", "m", "ship surge: inertial x of the ship-frame origin (point 1)", 0.0),
     ("z_s", "m", "ship heave: inertial z of the ship-frame origin, positive DOWN", 0.0),

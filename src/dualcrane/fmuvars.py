@@ -151,6 +151,30 @@ _KINDS = ("Real", "Integer", "Boolean", "String")
 _DEFAULT_VALUE = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 
 
+#: The crane geometry parameters shared by the plant and the controllers (name, unit,
+#: description); the defaults are `dualcrane.geometry.CraneGeometry`'s.
+GEOMETRY_PARAMETERS = (
+    ("ds1", "m", "distance from the ship-frame origin (point 1) to the crane 1 jib hinge (point 2), along +x"),
+    ("ds2", "m", "distance from the ship-frame origin to the crane 2 jib hinge (point 3), along -x"),
+    ("Lb1", "m", "jib length of crane 1 (ERRATA: 24 sqrt(2) m)"),
+    ("Lb2", "m", "jib length of crane 2"),
+    ("dp1", "m", "payload centre of mass to end 6, where hoist cable 1 is attached"),
+    ("dp2", "m", "payload centre of mass to end 7, where hoist cable 2 is attached"),
+    ("mp", "kg", "payload mass"),
+    ("Jp", "kg.m2", "payload moment of inertia about its centre of mass"),
+    ("g", "m/s2", "gravitational acceleration (acts along +z, down)"),
+)
+
+
+def geometry_parameters(notes: dict | None = None) -> tuple:
+    """(name, unit, description, default) of the crane geometry, with ``notes[name]``
+    appended to a description (what this FMU does with the value)."""
+    from .geometry import CraneGeometry
+    g = CraneGeometry()
+    notes = notes or {}
+    return tuple((n, u, d + notes.get(n, ""), getattr(g, n)) for n, u, d in GEOMETRY_PARAMETERS)
+
+
 def default_initial(causality: str, variability: str) -> str | None:
     """FMI 2.0 default of the ``initial`` attribute (None where it must be absent)."""
     return _INITIAL[(causality, variability)][1]
