@@ -43,7 +43,7 @@ if str(SRC) not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from dualcrane import paper  # noqa: E402
+from dualcrane import labmodel, motion, paper  # noqa: E402
 from dualcrane import paper_data as pd  # noqa: E402
 from dualcrane.fmuvars import UNITS  # noqa: E402
 
@@ -59,8 +59,6 @@ GENERATION_TOOL = "dualcrane systems/generate.py"
 SCENARIO_ANNOTATION = "dualcrane.scenario"
 #: ShipMotion.fmu has three sinusoid slots per degree of freedom
 SHIP_SLOTS = 3
-#: placeholder period of an unused ship slot (amplitude 0; the FMU's own default)
-UNUSED_PERIOD = 10.0
 BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 #: instance -> (model = FMU file stem, role)
@@ -105,6 +103,14 @@ SYSTEMS = {
         "description": "dualcrane closed loop: ship motion, IK motion compensator, four actuators "
                        "(first-order hold of the commands), payload plant",
     },
+    "lab_model": {
+        "components": ("ship", "ik", "luff1", "luff2", "hoist1", "hoist2", "plant"),
+        "connections": _PLANT_CONNECTIONS + _IK_CONNECTIONS,
+        "title": "the 1/32 scale model of Chapter VII on its hexapod motion base",
+        "description": "dualcrane 1/32 laboratory model (Chapter VII): full-scale ship motion Froude-scaled by the "
+                       "ship component (froude_scale = 1/32), which also computes the hexapod leg strokes; IK "
+                       "motion compensator, four actuators and payload plant at model scale",
+    },
 }
 DEFAULT_RUN = "Run37"
 
@@ -122,7 +128,25 @@ def parameter_sets() -> dict:
     ik = {DEFAULT_RUN: paper.run_scenario(DEFAULT_RUN)}
     for name in pd.TABLE4:
         ik.setdefault(name, paper.run_scenario(name))
-    return {"open_loop": open_loop, "ik_compensation": ik}
+    for sc in sea_scenarios():
+        ik[sc.name] = sc
+    lab = {case: labmodel.lab_scenario(case) for case in labmodel.CASES}
+    return {"open_loop": open_loop, "ik_compensation": ik, "lab_model": lab}
+
+
+def sea_scenarios() -> list:
+    """Example irregular-sea sets: the Run37 rig and controller (with the true row 3 of the
+    Jacobian, since a sea is not symmetric) in a JONSWAP sea through the shipped box-barge
+    RAOs; the uncontrolled twin is `dualcrane run <set> --control off`."""
+    out = []
+    for hs, tp in ((2.0, 10.0),):
+        ship = motion.motion_from_parameters({"motion_source": "seaway", "spectrum": "jonswap", "Hs": hs, "Tp": tp,
+                                              "gamma": 3.3, "seed": 1, "n_components": 200, "ramp_time": 5.0})
+        out.append(paper.run_scenario(DEFAULT_RUN).with_(
+            name=f"Sea_JONSWAP_Hs{hs:g}_Tp{tp:g}", ship=ship, ik_row3="derived",
+            description=f"Run37 rig and W in a JONSWAP sea, Hs {hs:g} m, Tp {tp:g} s, gamma 3.3, seed 1, "
+                        "box-barge example RAOs"))
+    return out
 
 
 def _geometry(sc):
@@ -131,19 +155,16 @@ def _geometry(sc):
 
 
 def ship_parameters(sc):
-    slots = {dof: [] for dof in ("surge", "heave", "pitch")}
-    for c in sc.ship.components:
-        slots[c.dof].append(c)
-    out = []
-    for dof, comps in slots.items():
-        if len(comps) > SHIP_SLOTS:
-            raise ValueError(f"{sc.name}: {len(comps)} {dof} components, ShipMotion.fmu has {SHIP_SLOTS}")
-        for k in range(1, SHIP_SLOTS + 1):
-            c = comps[k - 1] if k <= len(comps) else None
-            out += [(f"{dof}_amplitude_{k}", float(c.amplitude) if c else 0.0),
-                    (f"{dof}_period_{k}", float(c.period) if c else UNUSED_PERIOD),
-                    (f"{dof}_phase_{k}", float(c.phase) if c else 0.0)]
-    return out + [("ramp_time", float(sc.ship.ramp_time))]
+    """The ship's sinusoid slots; a lab-model set gives the full-scale motion with its
+    Froude scale (the FMU scales it, so one motion drives either scale) and turns on the
+    motion-base legs."""
+    if sc.name in labmodel.CASES:
+        full = labmodel.full_scale_scenario(sc.name)
+        return motion.parameters_of(full.ship, labmodel.LAMBDA, SHIP_SLOTS) + [("hexapod", True),
+                                                                              ("hexapod_limits", "error")]
+    if isinstance(sc.ship, motion.PrescribedMotion):
+        return list(sc.ship.parameters)
+    return motion.parameters_of(sc.ship, 1.0, SHIP_SLOTS)
 
 
 def actuator_parameters(sc, position0):
@@ -376,7 +397,11 @@ def render_readme(system, sets) -> str:
     unconnected = {"open_loop": "The actuators' `rate_command` and `rate_command_dot` are not connected (0): "
                                 "the cranes hold their initial state.",
                    "ik_compensation": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected "
-                                      "(0: hold the payload still)."}[system]
+                                      "(0: hold the payload still).",
+                   "lab_model": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected "
+                                "(0: hold the payload still). The ship's motion-base outputs (`leg_stroke_k`, "
+                                "`leg_rate_k`, `leg_acceleration_k`, `hexapod_limit_exceeded`) are not connected: "
+                                "the master records them with the payload motion."}[system]
     L += ["", unconnected, "", "## Parameter sets", "",
           f"`parameters/<set>/<instance>.ssv`, one SSP 1.0 parameter set per instance, all named `<set>`. "
           f"`SystemStructure.ssd` binds **`{default_name}`** (the default scenario); "
@@ -384,10 +409,20 @@ def render_readme(system, sets) -> str:
           "| set | stop time (s) | description |", "| --- | --- | --- |"]
     for name, sc in sets.items():
         L.append(f"| `{name}` | {sc.duration:g} | {sc.description} |")
+    if system == "lab_model":
+        L += ["", "Each set is one Table 6 scenario (Chapter VII). The ship component gets the **full-scale** "
+              "motion (1 m at 15 s, 5 deg at 12 s) and `froude_scale` = 1/32, so it outputs 31.25 mm at 2.65 s "
+              "and 5 deg at 2.12 s; plant, IK and actuators get the Froude-scaled crane "
+              "(`dualcrane.labmodel`, which states the assumed model dimensions). `hexapod` = true: the ship "
+              "component also outputs the six leg strokes, rates and accelerations of the motion base "
+              "(`dualcrane.hexapod`, assumed joint geometry) and stops the run with an error naming leg, time "
+              "and value if an Appendix F limit is exceeded (`hexapod_limits`). The uncontrolled twin of a set "
+              "is the `open_loop` system with this set's folder (`dualcrane run <set> --control off`); "
+              "`dualcrane lab` runs all ten cases and compares them with Table 6."]
     if system == "open_loop":
         L += ["", "The control-off variant of a Table 4 run is this system with that run's parameter directory "
               "`../ik_compensation/parameters/<run>/` (its `ik.ssv` is simply not used; the other instances' "
-              "files are the same as for the cranes-held run)."]
+              "files are the same as for the cranes-held run); likewise for the sets of `../lab_model/`."]
     return "\n".join(L) + "\n"
 
 

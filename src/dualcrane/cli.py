@@ -78,8 +78,9 @@ def cmd_run(args) -> int:
     results, metrics = {}, {}
     for case in cases:
         what = case.scenario or case.system
+        step = "the run's own" if case.step is None else f"{case.step:g} s"
         print(f"{case.label}: {what} [{'control ' + case.control if case.scenario else 'system'}] on the "
-              f"{case.engine} engine, step {case.step:g} s" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
+              f"{case.engine} engine, step {step}" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
         prog = Progress(case.label, enabled=not args.quiet)
         try:
             res, m = run_one(case, progress=prog, log=lambda msg: print(f"  {msg}"))
@@ -132,6 +133,58 @@ def cmd_paper(args) -> int:
     if rows:
         print("Table 2 median relative error: " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in med.items() if v is not None))
     return 0
+
+
+def _lab_fmpy_run(results_dir):
+    """labmodel.table6's runner for the FMUs: the shipped systems/lab_model set (control off:
+    open_loop with the same set), each run's columns written to results_dir if given."""
+    from types import SimpleNamespace
+
+    from .columns import FROM_CSV
+    from .runner import run_one
+    from .sweep import Case
+
+    def run(sc):
+        control = "on" if sc.control == "ik" else "off"
+        label = sc.name if control == "on" else f"{sc.name}_off"
+        res, _ = run_one(Case(label, scenario=sc.name, control=control, engine="fmpy"))
+        if results_dir is not None:
+            res.to_csv(Path(results_dir) / f"{label}.csv")
+        return SimpleNamespace(columns={FROM_CSV.get(k, k): v for k, v in res.columns.items()}, error=res.error)
+    return run
+
+
+def cmd_lab(args) -> int:
+    from . import labmodel
+    out = Path(args.out)
+    results = Path(args.results) if args.results else None
+    if results is not None:
+        results.mkdir(parents=True, exist_ok=True)
+    prog = Progress("lab", enabled=not args.quiet)
+    t0 = time.perf_counter()
+    if args.engine == "fmpy":
+        table = labmodel.table6(run=_lab_fmpy_run(results), progress=prog, engine="fmpy")
+        stem = "report_lab_fmu"
+    else:
+        if results is not None:
+            raise SystemExit("dualcrane lab: --results needs --engine fmpy (use `dualcrane run <set> --engine "
+                             "reference` for one reference run's CSV)")
+        table = labmodel.table6(progress=prog, jobs=args.jobs)
+        stem = "report_lab"
+    prog.close()
+    md, js = labmodel.write_report(table, out / f"{stem}.md", out / f"{stem}.json")
+    print(f"wrote {md} and {js} in {time.perf_counter() - t0:.0f} s ({args.engine} engine)")
+    print(f"{'case':16s} {'control':12s} {'J_L+theta (mm)':>15s} {'Table 6 sim.':>13s} {'model':>7s}")
+    status = 0
+    for case, row in table["cases"].items():
+        for key in ("uncontrolled", "controlled"):
+            e = row[key]
+            j = e["simulated_mm"]
+            print(f"{case:16s} {key:12s} {j if j is not None else float('nan'):15.2f} "
+                  f"{e['table_simulation_mm']:13.1f} {e['table_model_mm']:7.1f}" + (f"  ERROR {e['error']}"
+                                                                                    if e.get("error") else ""))
+            status = status or (1 if e.get("error") else 0)
+    return status
 
 
 def cmd_metrics(args) -> int:
@@ -322,7 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
                         "(default: both for the default scenario, else on)")
     r.add_argument("--stop-time", type=float, help="simulated time, s (default: the system's DefaultExperiment)")
-    r.add_argument("--step", type=float, default=0.01, help="communication / output step, s (default 0.01)")
+    r.add_argument("--step", type=float, help="communication / output step, s (default: a shipped run's own, "
+                                              "0.01 s at full scale, 0.01/sqrt(32) s for the lab model; else 0.01)")
     r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
     r.add_argument("--record", nargs="+", metavar="INSTANCE.VAR",
                    help="record only these outputs (default: every output of every FMU); the metrics need "
@@ -347,6 +401,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="reference: the monolithic core (default); fmpy: the same runs through the FMUs")
     pp.add_argument("--quiet", action="store_true")
     pp.set_defaults(func=cmd_paper)
+
+    lb = sub.add_parser("lab", help="Table 6: the 1/32 scale model of Chapter VII (ten runs) and its hexapod",
+                        description="Run the five Chapter VII scenarios at 1/32 scale, uncontrolled and with the IK "
+                                    "control (systems/lab_model; the assumed model dimensions are in "
+                                    "dualcrane.labmodel), compare J_L+theta with Table 6 and report what each case "
+                                    "asks of the hexapod motion base; writes report_lab.md/.json (reference engine) "
+                                    "or report_lab_fmu.md/.json (FMUs).")
+    lb.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
+                    help="reference: the monolithic core (default, ~1 min on 2 cores); fmpy: the FMUs (~6 min)")
+    lb.add_argument("--jobs", type=int, default=2, help="worker processes of the reference engine (default 2)")
+    lb.add_argument("--results", help="folder for each run's CSV (payload motion with the hexapod leg strokes; "
+                                      "fmpy engine)")
+    lb.add_argument("--out", default="validation", help="report folder (default validation/)")
+    lb.add_argument("--quiet", action="store_true", help="no progress line")
+    lb.set_defaults(func=cmd_lab)
 
     m = sub.add_parser("metrics", help="metrics of a result CSV (J_l, J_theta, J_l+theta, J_rate, J_power, maxima)")
     m.add_argument("csv")
@@ -374,7 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"))
     sw.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
     sw.add_argument("--stop-time", type=float)
-    sw.add_argument("--step", type=float, default=0.01)
+    sw.add_argument("--step", type=float, help="communication / output step, s (default: each run's own, else 0.01)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
     sw.add_argument("--quiet", action="store_true")

@@ -101,8 +101,10 @@ class PrescribedMotion:
     """A ship motion with ``evaluate(t) -> ShipState`` and ``elevation(t)`` (m, positive up;
     0 unless the source is a sea), at the Froude scale of its parameters."""
 
-    def __init__(self, motion, source: str, lam: float = 1.0, sea=None):
+    def __init__(self, motion, source: str, lam: float = 1.0, sea=None, parameters=None):
         self.source = source
+        #: the FMU parameters [(name, value)] that describe this motion (for system files)
+        self.parameters = list(parameters or [])
         self.lam = lam
         self.full_scale = motion
         self.sea = sea
@@ -129,8 +131,10 @@ def motion_from_parameters(values: dict, *, base_dir=None, n_slots: int | None =
     ramp = _number(values, "ramp_time", lambda v: v >= 0.0, "finite and >= 0")
     lam = _number(values, "froude_scale", lambda v: v > 0.0, "finite and > 0 (1 = full scale, 1/32 = the lab model)")
     sea = None
+    used = [("motion_source", source), ("ramp_time", ramp)] + ([("froude_scale", lam)] if lam != 1.0 else [])
     if source == "sinusoids":
         motion = ShipMotion(sinusoids(values, n_slots), ramp)
+        used = parameters_of(motion, lam) if n_slots else used
     elif source == "seaway":
         kind = _choice(values, "spectrum", SPECTRA)
         hs = _number(values, "Hs", lambda v: v > 0.0, "finite and > 0")
@@ -139,12 +143,15 @@ def motion_from_parameters(values: dict, *, base_dir=None, n_slots: int | None =
             gamma = _number(values, "gamma", lambda v: v >= 1.0, "finite and >= 1")
             spectrum = sw.Jonswap(hs, tp, gamma)
         else:
+            gamma = 1.0
             spectrum = sw.PiersonMoskowitz(hs, tp)
         seed = _number(values, "seed", lambda v: v >= 0, "an integer >= 0", integer=True)
         n = _number(values, "n_components", lambda v: 1 <= v <= 100000, "an integer in 1..100000", integer=True)
         rao_file = str(_get(values, "rao_file") or "")
         rao = sw.RAO.from_csv(resolve_path(rao_file, base_dir)) if rao_file else sw.example_rao()
         motion = sea = sw.Seaway(spectrum, rao, n_components=n, seed=seed, ramp_time=ramp)
+        used += [("spectrum", kind), ("Hs", hs), ("Tp", tp), ("gamma", gamma), ("seed", seed),
+                 ("n_components", n), ("rao_file", rao_file)]
     else:
         from .recorded import RecordedMotion
         path = str(_get(values, "record_file") or "")
@@ -153,7 +160,8 @@ def motion_from_parameters(values: dict, *, base_dir=None, n_slots: int | None =
                                  "(time [s] and any of surge [m], heave [m], pitch [rad])")
         kind = _choice(values, "record_interpolation", INTERPOLATIONS)
         motion = RecordedMotion.from_csv(resolve_path(path, base_dir), kind=kind, ramp_time=ramp)
-    return PrescribedMotion(motion, source, lam, sea)
+        used += [("record_file", path), ("record_interpolation", kind)]
+    return PrescribedMotion(motion, source, lam, sea, used)
 
 
 def parameters_of(motion: ShipMotion, lam: float = 1.0, n_slots: int = N_SLOTS) -> list:

@@ -2,7 +2,8 @@
 
 For each run: payload x, z, theta against the ship motion (Figures 40, 64); beta,
 beta_dot, L_h, L_h_dot (Figure 65); the inertial hoist-fall angles rho_I (Figure 66);
-cable tensions (Figure 67); jib torques; power (Figure 68).  Several runs (for example
+cable tensions (Figure 67); jib torques; power (Figure 68); with a motion base, its leg
+strokes, rates and accelerations against the Appendix F limits; in a sea, the wave elevation.  Several runs (for example
 control on and off) are overlaid, labelled by name.  Inputs are column dicts with the
 core's signal names (see `dualcrane.columns`), SI units; plots use deg, kN, kW.
 """
@@ -97,4 +98,30 @@ def plot_runs(runs: dict, out_dir, title: str = "") -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
         save(fig, name)
+
+    legs = [k for k in ("stroke", "rate", "acceleration") if _has(first, f"ship.leg_{k}_1")]
+    if legs and np.any(np.asarray(first["ship.leg_stroke_1"]) != 0.0):
+        # the motion base (ShipMotion with hexapod on; off, the legs stay 0): the first run drives it
+        from .hexapod import HexapodLimits
+        lim = HexapodLimits()
+        fig, ax = plt.subplots(len(legs), 1, figsize=(9, 2.6 * len(legs) + 1), sharex=True, squeeze=False)
+        for a, q in zip(ax[:, 0], legs):
+            for i in range(1, 7):
+                a.plot(first["time"], 1e3 * first[f"ship.leg_{q}_{i}"], lw=0.8, label=f"leg {i}")
+            limit = 1e3 * {"stroke": lim.stroke, "rate": lim.speed, "acceleration": lim.acceleration}[q]
+            if q == "stroke" or np.max(np.abs(1e3 * first[f"ship.leg_{q}_1"])) > 0.2 * limit:
+                for sgn in (-1, 1):
+                    a.axhline(sgn * limit, color="r", ls="--", lw=0.8)
+            a.set_ylabel({"stroke": "stroke (mm)", "rate": "leg rate (mm/s)", "acceleration": "leg accel. (mm/s2)"}[q])
+            a.grid(True, alpha=0.3)
+        ax[0, 0].legend(fontsize=7, ncol=6, loc="upper right")
+        ax[-1, 0].set_xlabel("time (s)")
+        save(fig, "motion_base_legs")
+    if _has(first, "ship.elevation") and np.any(np.asarray(first["ship.elevation"]) != 0.0):
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        ax.plot(first["time"], first["ship.elevation"], "b", lw=0.8)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("wave elevation (m, up)")
+        ax.grid(True, alpha=0.3)
+        save(fig, "wave_elevation")
     return written

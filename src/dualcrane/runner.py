@@ -146,18 +146,33 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
     return Scenario(**kw)
 
 
+def _annotation(case, parameter_sets, key):
+    if case.scenario and parameter_sets:
+        from .ssp_package import parameter_set_info
+        files = sorted(Path(parameter_sets[0]).glob("*.ssv"))
+        return parameter_set_info(files[0]).get(key) if files else None
+    return None
+
+
+def step_size(case, parameter_sets) -> float:
+    """The communication / output step: --step, else the shipped run's own (its parameter
+    set's annotation: 0.01 s for the full-scale runs, 0.01 sqrt(1/32) s for the lab model),
+    else 0.01 s."""
+    if case.step is not None:
+        return float(case.step)
+    step = _annotation(case, parameter_sets, "stepSize")
+    return float(step) if step is not None else 0.01
+
+
 def stop_time(case, system: ssp.System, parameter_sets) -> float:
     """The run's duration: --stop-time, else the shipped run's own (its parameter set's
     dualcrane.scenario annotation: 1000 s for Table 2, 100 s for Table 4), else the
     system's DefaultExperiment, else 100 s."""
     if case.stop_time is not None:
         return float(case.stop_time)
-    if case.scenario and parameter_sets:
-        from .ssp_package import parameter_set_info
-        files = sorted(Path(parameter_sets[0]).glob("*.ssv"))
-        stop = parameter_set_info(files[0]).get("stopTime") if files else None
-        if stop is not None:
-            return float(stop)
+    stop = _annotation(case, parameter_sets, "stopTime")
+    if stop is not None:
+        return float(stop)
     return float(system.stop_time or 100.0)
 
 
@@ -220,18 +235,19 @@ def run_one(case, progress=None, log=None):
         system_dir, parameter_sets = Path(case.system), list(case.parameters)
         system = ssp.load_system(system_dir)
     stop = stop_time(case, system, parameter_sets)
+    step = step_size(case, parameter_sets)
     values = collect_values(system, parameter_sets, overrides)
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
     if case.engine == "reference":
         from .reference import simulate
-        sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=case.step)
+        sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=step)
         res = simulate(sc, progress=(lambda t, T: progress(t, T)) if progress else None)
         res.columns = {TO_CSV.get(k, k): v for k, v in res.columns.items()}
         ship_extras(res, sc.ship, values.get("ship", {}))
     elif case.engine == "fmpy":
         from .master import simulate_system
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,
-                              stop_time=stop, step=case.step, algorithm=case.algorithm, progress=progress, log=log,
+                              stop_time=stop, step=step, algorithm=case.algorithm, progress=progress, log=log,
                               record=getattr(case, "record", None),
                               skip_unknown_components=bool(case.scenario))
     else:

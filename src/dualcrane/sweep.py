@@ -27,7 +27,7 @@ class Case:
     engine: str = "fmpy"
     control: str = "on"
     stop_time: float | None = None
-    step: float = 0.01
+    step: float | None = None           # None: the shipped run's own step, else 0.01 s
     algorithm: str = "gauss-seidel"
     record: list | None = None           # 'instance.variable' to record (fmpy engine; default all)
 

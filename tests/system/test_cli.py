@@ -82,3 +82,31 @@ def test_seaway_command_is_reproducible_and_has_the_sea_state(tmp_path):
     import numpy as np
     eta = np.loadtxt(tmp_path / "a.csv", delimiter=",", skiprows=1, usecols=1)
     assert 4 * np.std(eta) == pytest.approx(2.5, rel=0.05)
+
+
+def test_lab_run_writes_the_hexapod_legs_next_to_the_payload_motion(fmu_dir, tmp_path):
+    """Uncontrolled heave of the lab model (Table 6): with symmetric cables the payload follows
+    the heave rigidly (payload z - z0 = z_s to the integration tolerance), and the CSV carries
+    the six leg strokes equal to the core's leg kinematics of the same motion."""
+    import math
+
+    import numpy as np
+
+    from dualcrane import hexapod, labmodel
+    p = _cli(["run", "--scenario", "Lab_heave", "--control", "off", "--stop-time", "4", "--out", str(tmp_path),
+              "--quiet"], tmp_path, fmu_dir)
+    assert "step the run's own" in p.stdout
+    rows = list(csv.DictReader((tmp_path / "Lab_heave_off.csv").open()))
+    t = np.array([float(r["time"]) for r in rows])
+    assert t[1] == pytest.approx(0.01 * math.sqrt(1 / 32), rel=1e-12)  # the lab set's own step
+    z_s = np.array([float(r["ship.z"]) for r in rows])
+    z = np.array([float(r["plant.payload_z"]) for r in rows])
+    assert np.max(np.abs(z_s)) == pytest.approx(0.03125, rel=1e-2)
+    # rigid heave: the plant FMU integrates each of the 2263 steps with atol 1e-10 (m), so the
+    # error may accumulate to ~2e-7 m; 1e-7 m is still 3e-6 of the 31.25 mm motion
+    assert np.max(np.abs((z - z[0]) - z_s)) < 1e-7
+    traj = hexapod.trajectory(labmodel.lab_scenario("Lab_heave").ship, t)
+    for i in range(6):
+        got = np.array([float(r[f"ship.leg_stroke_{i + 1}"]) for r in rows])
+        assert np.max(np.abs(got - traj.legs.stroke[:, i])) < 1e-12  # the same core function, repr floats
+    assert (tmp_path / "plots" / "motion_base_legs.png").is_file()

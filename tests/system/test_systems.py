@@ -24,6 +24,8 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import pytest
 
+from dualcrane import labmodel
+
 etree = pytest.importorskip("lxml.etree")
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -37,7 +39,8 @@ NS = {
     "dc": "urn:dualcrane:ssp:1",
 }
 PREFIX = {uri: p for p, uri in NS.items()}
-SYSTEM_NAMES = ("open_loop", "ik_compensation")
+SYSTEM_NAMES = ("open_loop", "ik_compensation", "lab_model")
+CLOSED_LOOP = ("ik_compensation", "lab_model")
 COMPONENT_MODELS = {"ship": "ShipMotion", "ik": "IKController", "luff1": "LuffActuator", "luff2": "LuffActuator",
                     "hoist1": "HoistActuator", "hoist2": "HoistActuator", "plant": "DualCranePlant"}
 SSD_FILES = sorted(SYSTEMS.glob("*/SystemStructure.ssd"))
@@ -130,7 +133,9 @@ def test_there_are_the_two_systems_and_a_parameter_set_for_every_run():
     sets = {s: sorted(p.name for p in (SYSTEMS / s / "parameters").iterdir()) for s in SYSTEM_NAMES}
     assert len(sets["open_loop"]) == len(pd.TABLE2) + 1 == 26  # 25 Table 2 rows + the default Run37_off
     assert "Run37_off" in sets["open_loop"] and "Table2_T8.05_rho-7.5" in sets["open_loop"]
-    assert sets["ik_compensation"] == sorted(pd.TABLE4)  # every Table 4 run, the default Run37 among them
+    # every Table 4 run (the default Run37 among them) and the irregular-sea example
+    assert sets["ik_compensation"] == sorted(list(pd.TABLE4) + ["Sea_JONSWAP_Hs2_Tp10"])
+    assert sets["lab_model"] == sorted(labmodel.CASES)  # the five Table 6 scenarios
     for s in SYSTEM_NAMES:
         readme = (SYSTEMS / s / "README.md").read_text(encoding="utf-8")
         assert "| instance | FMU | role |" in readme and "## Connections" in readme
@@ -139,7 +144,10 @@ def test_there_are_the_two_systems_and_a_parameter_set_for_every_run():
 def test_every_file_validates_against_the_ssp_1_0_schemas(schemas):
     from dualcrane import paper_data as pd
 
-    assert len(SSV_FILES) == (len(pd.TABLE2) + 1) * 6 + len(pd.TABLE4) * 7 == 156 + 39 * 7
+    # open loop: 25 Table 2 rows + Run37_off, 6 components; closed loop: 39 Table 4 runs + the sea
+    # example, 7 components; lab model: 5 Table 6 scenarios, 7 components
+    assert len(SSV_FILES) == (len(pd.TABLE2) + 1) * 6 + (len(pd.TABLE4) + 1) * 7 + len(labmodel.CASES) * 7 \
+        == 156 + 40 * 7 + 35
     for path in SSD_FILES + SSV_FILES:
         doc = etree.parse(str(path))
         assert schemas[path.suffix].validate(doc), f"{path}: {schemas[path.suffix].error_log.last_error}"
@@ -251,9 +259,18 @@ def test_every_ssv_parameter_exists_in_its_fmu_with_its_type_and_unit(model_desc
 
 
 # --- the values are the scenarios' ------------------------------------------------------------
-def scenario_of(system, set_name):
-    from dualcrane import paper
+SEA_PARAMETERS = {"motion_source": "seaway", "spectrum": "jonswap", "Hs": 2.0, "Tp": 10.0, "gamma": 3.3, "seed": 1,
+                  "n_components": 200, "ramp_time": 5.0, "rao_file": ""}
 
+
+def scenario_of(system, set_name):
+    from dualcrane import motion, paper
+
+    if system == "lab_model":
+        return labmodel.lab_scenario(set_name)
+    if set_name.startswith("Sea_"):
+        return paper.run_scenario("Run37").with_(name=set_name, ship=motion.motion_from_parameters(SEA_PARAMETERS),
+                                                 ik_row3="derived")
     if set_name.startswith("Table2_"):
         t, rho = set_name[len("Table2_T"):].split("_rho")
         return paper.table2_scenario(float(t), float(rho))
@@ -272,13 +289,23 @@ def test_parameter_values_are_the_scenarios_exactly():
             ann = p["plant"][3]
             assert (float(ann["stopTime"]), float(ann["stepSize"]), ann["name"]) == (sc.duration, sc.output_step, sc.name)
             ship = p["ship"][1]
-            assert ship["ramp_time"][1] == sc.ship.ramp_time
+            if system == "lab_model":  # the full-scale motion, scaled by the FMU (Table 7)
+                motion_def = labmodel.full_scale_ship(d.name)
+                assert ship["froude_scale"][1] == labmodel.LAMBDA and ship["hexapod"][1] is True
+                assert ship["hexapod_limits"][1] == "error"
+            else:
+                motion_def = sc.ship
+                assert "froude_scale" not in ship and "hexapod" not in ship
+            if d.name.startswith("Sea_"):
+                assert {n: v for n, (_, v, _) in ship.items()} == SEA_PARAMETERS
+                continue
+            assert ship["ramp_time"][1] == motion_def.ramp_time
             used = {}
-            for comp in sc.ship.components:
+            for comp in motion_def.components:
                 k = used[comp.dof] = used.get(comp.dof, 0) + 1
                 assert ship[f"{comp.dof}_amplitude_{k}"][1] == comp.amplitude  # pitch in rad
                 assert ship[f"{comp.dof}_period_{k}"][1] == comp.period
-            assert sum(1 for n, v in ship.items() if "amplitude" in n and v[1] != 0.0) == len(sc.ship.components)
+            assert sum(1 for n, v in ship.items() if "amplitude" in n and v[1] != 0.0) == len(motion_def.components)
             for comp, pos in zip(("luff1", "luff2", "hoist1", "hoist2"), (c.beta1, c.beta2, c.Lh1, c.Lh2)):
                 a = p[comp][1]
                 assert (a["position0"][1], a["bandwidth"][1], a["damping"][1]) == \
@@ -286,7 +313,7 @@ def test_parameter_values_are_the_scenarios_exactly():
             plant = p["plant"][1]
             assert (plant["payload_x0"][1], plant["payload_z0"][1], plant["payload_theta0"][1]) == (c.x8, c.z8, c.theta_p)
             assert plant["Lb1"][1] == sc.geom.Lb1 and plant["Ib1"][1] == sc.plant.Ib1
-            if system == "ik_compensation":
+            if system in CLOSED_LOOP:
                 ik = p["ik"][1]
                 W = sc.weighting()
                 assert [ik[f"W_{i}{i}"][1] for i in range(1, 5)] == list(np.diag(W))
@@ -309,6 +336,11 @@ def test_control_off_variant_is_the_open_loop_system_with_the_runs_files(gen):
         for comp in open_components:
             _, params, _, _ = read_ssv(SYSTEMS / "ik_compensation" / "parameters" / name / f"{comp}.ssv")
             assert {n: v for n, (_, v, _) in params.items()} == dict(gen.component_parameters(off, comp)), (name, comp)
+    for case in labmodel.CASES:  # the uncontrolled Table 6 runs: open_loop + lab_model/parameters/<case>/
+        off = labmodel.lab_scenario(case, control="off")
+        for comp in open_components:
+            _, params, _, _ = read_ssv(SYSTEMS / "lab_model" / "parameters" / case / f"{comp}.ssv")
+            assert {n: v for n, (_, v, _) in params.items()} == dict(gen.component_parameters(off, comp)), (case, comp)
     # and the committed open-loop default is exactly that for Run37
     for comp in open_components:
         a = read_ssv(SYSTEMS / "open_loop" / "parameters" / "Run37_off" / f"{comp}.ssv")[1]
