@@ -8,7 +8,10 @@ columns, e.g. ``time [s],surge [m],heave [m],pitch [rad]``; names are case-insen
 * ``surge``, ``heave``, ``pitch`` (at least one; a missing one is zero): surge and heave in
   ``m`` or ``mm``, pitch in ``rad`` or ``deg`` (converted to SI).  Signs as everywhere in
   dualcrane: surge + towards the bow, heave + **down**, pitch + bow up;
-* ``sway``, ``roll``, ``yaw`` (out of the plane) are accepted and ignored.
+* ``sway``, ``roll``, ``yaw`` (out of the plane) are accepted and ignored;
+* a result of ``dualcrane run`` or ``dualcrane seaway`` is a record too: its columns
+  ``time``, ``ship.x``, ``ship.z``, ``ship.theta`` are SI by definition (no unit needed) and
+  its other columns (``ship.*``, ``plant.*``, ``elevation``, ...) are ignored.
 
 Interpolation: each DOF is an interpolating spline through the samples, ``kind``
 "quintic" (default; scipy make_interp_spline k=5, not-a-knot ends: position and its first
@@ -46,6 +49,10 @@ UNITS = {
     "pitch": {"rad": 1.0, "deg": math.pi / 180.0},
 }
 IGNORED = ("sway", "roll", "yaw")
+#: a dualcrane result CSV (`dualcrane run`, `dualcrane seaway`) replays as a record: its SI
+#: columns need no unit in the header
+RESULT_COLUMNS = {"time": ("time", "s"), "ship.x": ("surge", "m"), "ship.z": ("heave", "m"),
+                  "ship.theta": ("pitch", "rad")}
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\[\s*([^\]]*?)\s*\]\s*$")
 
 
@@ -111,9 +118,14 @@ class RecordedMotion:
         found = {}
         for j, col in enumerate(tab.columns):
             m = _HEADER.match(col)
-            if not m:
+            if m:
+                name, unit = m.group(1).lower(), m.group(2)
+            elif col in RESULT_COLUMNS:
+                name, unit = RESULT_COLUMNS[col]
+            elif "." in col or col == "elevation":
+                continue  # another column of a dualcrane result or `dualcrane seaway` file
+            else:
                 raise DataFileError(path, "column header must be 'name [unit]', e.g. 'heave [m]'", None, col)
-            name, unit = m.group(1).lower(), m.group(2)
             if name in IGNORED:
                 continue
             if name not in UNITS:

@@ -110,3 +110,34 @@ def test_lab_run_writes_the_hexapod_legs_next_to_the_payload_motion(fmu_dir, tmp
         got = np.array([float(r[f"ship.leg_stroke_{i + 1}"]) for r in rows])
         assert np.max(np.abs(got - traj.legs.stroke[:, i])) < 1e-12  # the same core function, repr floats
     assert (tmp_path / "plots" / "motion_base_legs.png").is_file()
+
+
+def test_a_sea_state_file_replays_as_recorded_motion_through_the_fmus(fmu_dir, tmp_path):
+    """`dualcrane seaway` writes a sea; the ship FMU replays that file (motion_source =
+    recorded, quintic spline through the 0.05 s samples) in a run of the open-loop system and
+    reproduces the sea's analytic motion; running past the record's end stops the run with
+    the file and the time named, keeping the rows before."""
+    import numpy as np
+
+    from dualcrane import seaway
+    _cli(["seaway", "--hs", "2", "--tp", "10", "--duration", "40", "--step", "0.05", "--seed", "3", "--ramp-time", "5",
+          "--output", "sea.csv"], tmp_path, fmu_dir)
+    replay = ["run", "--scenario", "Run37", "--control", "off", "--set", "ship.motion_source=recorded",
+              "--set", "ship.record_file=sea.csv", "--set", "ship.ramp_time=0", "--out", str(tmp_path), "--quiet",
+              "--plots", "none"]
+    _cli(replay + ["--stop-time", "30"], tmp_path, fmu_dir)
+    rows = list(csv.DictReader((tmp_path / "Run37_off.csv").open()))
+    t = np.array([float(r["time"]) for r in rows])
+    sea = seaway.Seaway(seaway.Jonswap(2.0, 10.0, 3.3), seaway.example_rao(), n_components=200, seed=3, ramp_time=5.0)
+    want = sea.motion(t)
+    for col, key in (("ship.x", "x"), ("ship.z", "z"), ("ship.theta", "theta"), ("ship.z_ddot", "z_ddot")):
+        got = np.array([float(r[col]) for r in rows])
+        # quintic interpolation of a sea whose energy lies below ~2 rad/s, sampled at 0.05 s:
+        # error ~ (omega h)^6 of the motion, far below 1e-4 of its peak (accelerations: 1e-3)
+        tol = (1e-3 if key.endswith("ddot") else 1e-4) * np.max(np.abs(want[key]))
+        assert np.max(np.abs(got - want[key])) < tol, col
+    p = _cli(replay + ["--stop-time", "45"], tmp_path, fmu_dir, check=False)
+    assert p.returncode == 1
+    assert "sea.csv" in p.stderr and "past the end of the record (it ends at t=40 s)" in p.stderr
+    n = len((tmp_path / "Run37_off.csv").read_text().splitlines()) - 1
+    assert n == 4001  # 0 ... 40 s at 0.01 s: the rows up to the record's end are kept
