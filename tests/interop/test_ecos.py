@@ -80,3 +80,17 @@ def test_errors_reach_the_caller(fmu_dir, tmp_path):
     # Ecos itself goes on (init returns true, NaN outputs); run_ecos finds the FMU's message
     assert msg.startswith("Ecos: FMU error (Ecos ignored it and went on): fmi2Error")
     assert "positive definite" in msg and "IKController" in msg
+
+
+def test_lab_model_archive_with_the_hexapod(fmu_dir, tmp_path):
+    """The lab model (ship FMU with froude_scale, hexapod and String parameters) in Ecos: the
+    ship's outputs (no inputs, so independent of when a host samples), the leg strokes among
+    them, and the states equal our Jacobi master's."""
+    from dualcrane.ssp_package import package_ssp
+    archive = package_ssp(SYSTEMS / "lab_model", fmu_dir, tmp_path / "lab.ssp", parameters="Lab_pitch")
+    step = 0.01 / 32 ** 0.5
+    ec = ecos_host.run_ecos(archive, stop_time=2.0, step=step)
+    before, _ = jacobi_sampled_after_transfer(archive, stop_time=2.0, step=step)
+    ship = [k for k in ec if k.startswith("ship.")]
+    assert "ship.leg_stroke_3" in ship and np.max(np.abs(ec["ship.leg_stroke_3"])) > 0.005
+    assert_same({k: ec[k] for k in ["time"] + ship + list(STATES[3:])}, before, "Ecos lab model vs fmpy jacobi")

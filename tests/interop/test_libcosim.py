@@ -104,3 +104,23 @@ def test_controller_swap_in_libcosim(fmu_dir, tmp_path):
     for k in rec:
         np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12, err_msg=k)
     assert np.max(np.abs(a["plant.payload_x"])) > 0.05
+
+
+@pytest.mark.parametrize("system, set_name, stop, step", [
+    # the lab model's own step 0.01 / sqrt(32) s, on libcosim's nanosecond grid
+    ("lab_model", "Lab_combined", 3.0, 1767767e-9),
+    ("ik_compensation", "Sea_JONSWAP_Hs2_Tp10", 10.0, STEP),
+])
+def test_sea_state_and_lab_model_archives_match_the_jacobi_master(fmu_dir, tmp_path, system, set_name, stop, step):
+    """The ship FMU's String/Integer/Boolean parameters (motion_source, spectrum, seed, hexapod,
+    froude_scale) reach it through libcosim's SSP loader: every output, the leg strokes and the
+    wave elevation among them, equals our Jacobi master's."""
+    from dualcrane.master import simulate_system
+    from dualcrane.ssp_package import package_ssp
+    archive = package_ssp(SYSTEMS / system, fmu_dir, tmp_path / f"{set_name}.ssp", parameters=set_name)
+    lc = libcosim_host.run_libcosim(archive, stop_time=stop, step=step)
+    ours = simulate_system(archive, stop_time=stop, step=step, algorithm="jacobi")
+    assert ours.ok
+    assert_same(lc, ours.columns, f"{system} {set_name} .ssp, {stop} s")
+    key = "ship.leg_stroke_1" if system == "lab_model" else "ship.elevation"
+    assert np.max(np.abs(lc[key])) > 0.005  # the hexapod / the sea really took part
