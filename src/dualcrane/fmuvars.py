@@ -353,6 +353,10 @@ class FmuStateMixin:
 
     STATE_ATTRS: tuple[str, ...] = ()
 
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        use_vendored(kwargs.get("resources"))
+
     def fmu_get_state(self) -> dict:
         return {a: getattr(self, a) for a in self.STATE_ATTRS}
 
@@ -523,9 +527,10 @@ def bootstrap(adapter_file: str) -> str:
     ``dualcrane/``. All FMUs in one process share one interpreter and thus one
     ``sys.modules['dualcrane']`` (the first FMU's copy, or the host's own). This
     function refuses (ImportError -> fmi2Instantiate returns NULL with a fatal log) if the
-    loaded dualcrane has a different ``__version__`` than the vendored one, and appends
-    the vendored directory to ``dualcrane.__path__`` so that later (lazy) submodule
-    imports still resolve after the first FMU's unzip directory is deleted.
+    loaded dualcrane has a different ``__version__`` than the vendored one, and puts the
+    vendored directory first on ``dualcrane.__path__`` so that later (lazy) submodule
+    imports still resolve after the first FMU's unzip directory is deleted (every later
+    instance does the same for its own copy: :func:`use_vendored`).
 
     It also works around a pythonfmu 0.7.0 reference-counting bug: at every
     fmi2Instantiate the C wrapper re-executes the adapter file in the module's globals
@@ -545,20 +550,37 @@ def bootstrap(adapter_file: str) -> str:
     import dualcrane
 
     _GLOBALS_KEEPALIVE.append(sys._getframe(1).f_globals)
+    use_vendored(Path(adapter_file).resolve().parent)
+    return str(Path(dualcrane.__file__).resolve().parent)
 
-    loaded = str(Path(dualcrane.__file__).resolve().parent)
-    vendored = Path(adapter_file).resolve().parent / "dualcrane"
+
+def use_vendored(resources) -> None:
+    """Check an FMU instance's vendored ``dualcrane`` (``<resources>/dualcrane``) against the
+    loaded one and put it FIRST on ``dualcrane.__path__``.
+
+    Called by :func:`bootstrap` and at every instantiation (``FmuStateMixin.__init__``):
+    our wrapper imports an adapter module only once per process, so a later instance of an
+    FMU (e.g. a second ``fmpy.simulate_fmu``, which deletes the first unzip directory)
+    would otherwise resolve lazy submodule imports and package data
+    (`dualcrane.seaway.example_rao_path`) in a directory that no longer exists.  A
+    vendored copy of another version raises ImportError (fmi2Instantiate fails with it)."""
+    if not resources:
+        return
+    import dualcrane
+
+    vendored = Path(resources).resolve() / "dualcrane"
     init = vendored / "__init__.py"
-    if init.is_file():
-        m = _VERSION_RE.search(init.read_text(encoding="utf-8"))
-        want = m.group(1) if m else None
-        have = getattr(dualcrane, "__version__", None)
-        if want != have:
-            raise ImportError(
-                f"FMU vendors dualcrane {want} ({vendored}) but dualcrane {have} is already "
-                f"loaded in this process from {loaded}; FMUs built from different dualcrane "
-                "versions cannot share one process"
-            )
-        if str(vendored) not in list(dualcrane.__path__):
-            dualcrane.__path__.append(str(vendored))
-    return loaded
+    if not init.is_file():
+        return
+    m = _VERSION_RE.search(init.read_text(encoding="utf-8"))
+    want = m.group(1) if m else None
+    have = getattr(dualcrane, "__version__", None)
+    if want != have:
+        loaded = Path(dualcrane.__file__).resolve().parent
+        raise ImportError(
+            f"FMU vendors dualcrane {want} ({vendored}) but dualcrane {have} is already "
+            f"loaded in this process from {loaded}; FMUs built from different dualcrane "
+            "versions cannot share one process"
+        )
+    path = [p for p in dualcrane.__path__ if p != str(vendored)]
+    dualcrane.__path__[:] = [str(vendored)] + path

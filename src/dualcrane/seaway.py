@@ -336,10 +336,17 @@ def write_box_barge_table(path) -> RAO:
     return rao
 
 
-def example_rao_path():
-    """Path of the shipped box-barge table."""
-    from importlib.resources import files
-    return files("dualcrane") / "data" / "rao_box_barge.csv"
+def example_rao_path() -> str:
+    """Path of the shipped box-barge table: the first ``data/rao_box_barge.csv`` along the
+    package's search path (inside an FMU the live vendored copy comes first, see
+    `dualcrane.fmuvars.use_vendored`)."""
+    import dualcrane
+    for d in dualcrane.__path__:
+        p = os.path.join(d, "data", "rao_box_barge.csv")
+        if os.path.isfile(p):
+            return p
+    raise DataFileError("dualcrane/data/rao_box_barge.csv", "the shipped example RAO table is missing from the "
+                                                             f"package (searched {list(dualcrane.__path__)})")
 
 
 def example_rao() -> RAO:

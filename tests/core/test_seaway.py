@@ -1,6 +1,7 @@
 """Irregular seas: spectra, the random-phase realization, RAO tables (dualcrane.seaway)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,7 +164,7 @@ def test_shipped_table_is_the_box_barge_model_and_has_the_long_wave_limits():
     for d in ("surge", "heave", "pitch"):
         assert np.allclose(rao.amplitude[d], ref.amplitude[d], rtol=1e-9, atol=1e-15)
         assert np.allclose(rao.phase[d], ref.phase[d], rtol=0, atol=1e-9)
-    text = example_rao_path().read_text()
+    text = Path(example_rao_path()).read_text()
     assert "box barge" in text and "heave + DOWN" in text
     w = 0.05
     assert rao("heave", w)[0] == pytest.approx(1.0, abs=0.01)

@@ -499,7 +499,9 @@ def test_two_different_fmus_each_vendoring_dualcrane(toy_fmu, gain_fmu):
     lag_pkg = str(Path(lag_dir).resolve() / "resources" / "dualcrane")
     gain_pkg = str(Path(gain_dir).resolve() / "resources" / "dualcrane")
     assert str(Path(dc_file).resolve().parent) == lag_pkg  # first FMU's copy is shared
-    assert [str(Path(p).resolve()) for p in paths] == [lag_pkg, gain_pkg]
+    # the latest instance's copy first (fmuvars.use_vendored): lazy imports and package data
+    # resolve in a directory that exists as long as that instance lives
+    assert [str(Path(p).resolve()) for p in paths] == [gain_pkg, lag_pkg]
     assert str(Path(late_file).resolve().parent) == gain_pkg
     assert abs(y_lag - lag_exact(0.0, 1.0, 0.5, 0.4)) <= 1e-12
     assert y_gain == 3.0 * (1.0 / 3.0) and y_gain2 == 6.0 * (1.0 / 3.0)

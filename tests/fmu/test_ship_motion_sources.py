@@ -18,7 +18,7 @@ from dualcrane import hexapod, motion, scaling, seaway
 from dualcrane.recorded import RecordedMotion
 from dualcrane.ship import ShipMotion, Sinusoid
 
-from fmu_helpers import ERROR, OK, Instance, WARNING
+from fmu_helpers import ERROR, OK, ROOT, Instance, WARNING
 
 SAME_CORE = 1e-12
 POSE = ("x", "x_dot", "x_ddot", "z", "z_dot", "z_ddot", "theta", "theta_dot", "theta_ddot")
@@ -165,3 +165,39 @@ def test_hexapod_limit_is_an_error_naming_leg_time_and_value_or_a_flag(fmus):
 def test_hexapod_off_leaves_the_legs_at_zero(fmus):
     rows = run(fmus["ShipMotion"], dict(HEX, hexapod=False), 0.0, 0.05, 20)
     assert all(v[f"leg_stroke_{i}"] == 0.0 and v[f"leg_rate_{i}"] == 0.0 for _, v in rows for i in range(1, 7))
+
+
+def test_a_second_simulate_fmu_in_the_same_process_finds_the_lazily_imported_core(fmus, tmp_path):
+    """fmpy.simulate_fmu deletes its unzip directory after each run, and our wrapper imports
+    an adapter only once per process: a later run that needs a core module or data file
+    the first run did not (recorded motion, the shipped RAO table) must find them in its
+    own unzip directory.  A fresh interpreter that never imports the host's dualcrane."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    record = _record(tmp_path)
+    code = textwrap.dedent(f"""
+        import json, sys
+        from fmpy import simulate_fmu
+        fmu = {str(fmus["ShipMotion"])!r}
+        out = []
+        for sv in ({{"surge_amplitude_1": 1.0, "surge_period_1": 8.0}},
+                   {{"motion_source": "recorded", "record_file": {str(record)!r}}},
+                   {{"motion_source": "seaway", "Hs": 2.0, "Tp": 9.0}}):
+            r = simulate_fmu(fmu, stop_time=1.0, step_size=0.1, start_values=sv, output=["x", "z"])
+            out.append([float(r["x"][-1]), float(r["z"][-1])])
+        assert "dualcrane" in sys.modules and not sys.modules["dualcrane"].__file__.startswith({str(ROOT)!r})
+        print(json.dumps(out))
+    """)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "DUALCRANE_FMU_DIR")}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=str(tmp_path),
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    rec = RecordedMotion.from_csv(record, ramp_time=5.0).evaluate(1.0)  # the FMU default ramp
+    assert close(got[1][0], rec.x) and close(got[1][1], rec.z)
+    sea = seaway.Seaway(seaway.Jonswap(2.0, 9.0), seaway.example_rao(), ramp_time=5.0).evaluate(1.0)
+    assert close(got[2][1], sea.z)
