@@ -320,12 +320,19 @@ class MotionBase:
     def __init__(self, geometry: HexapodGeometry | None = None, limits: HexapodLimits | None = None):
         self.geometry = geometry or HexapodGeometry()
         self.limits = limits or HexapodLimits()
+        self._pose_limits = np.array([getattr(self.limits, d) for d in POSE_DOFS])
 
     def at(self, state, t: float):
         q, qd, qdd = pose_from_ship([state])
         ls = legs(self.geometry, q, qd, qdd)
-        report = check_limits(Trajectory(np.array([float(t)]), q, qd, qdd, ls), self.limits, raise_error=False)
-        return LegState(ls.length[0], ls.stroke[0], ls.rate[0], ls.acceleration[0], ls.vectors[0]), report.violations
+        out = LegState(ls.length[0], ls.stroke[0], ls.rate[0], ls.acceleration[0], ls.vectors[0])
+        lim = self.limits
+        if (np.max(np.abs(out.stroke)) <= lim.stroke and np.max(np.abs(out.rate)) <= lim.speed
+                and np.max(np.abs(out.acceleration)) <= lim.acceleration
+                and np.all(np.abs(q[0]) <= self._pose_limits)):
+            return out, []  # the usual case, without building the messages
+        report = check_limits(Trajectory(np.array([float(t)]), q, qd, qdd, ls), lim, raise_error=False)
+        return out, report.violations
 
 
 LIMIT_MODES = ("error", "flag", "off")
