@@ -7,10 +7,10 @@ with the monolithic reference (`dualcrane.reference`, DOP853 at rtol 1e-10).
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
-import multiprocessing as mp
 from pathlib import Path
+
+from .parallel import map_tasks
 
 RUNS = ("Run07", "Run21J", "Run24J")
 STEPS = (0.02, 0.01, 0.005, 0.001)
@@ -57,12 +57,7 @@ def measure(runs=RUNS, steps=STEPS, jobs: int = 2, algorithm: str = "gauss-seide
             raise ValueError(f"step {h} is not a multiple of the reference sampling {REFERENCE_SAMPLE} s")
     tasks = ([(r, "reference", REFERENCE_SAMPLE, algorithm) for r in runs]
              + [(r, "fmpy", h, algorithm) for r in runs for h in steps])
-    out = {}
-    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-        for i, (task, value) in enumerate(ex.map(_task, tasks)):
-            out[task] = value
-            if progress:
-                progress(i + 1, len(tasks))
+    out = dict(map_tasks(_task, tasks, jobs, progress))
     report = {"algorithm": algorithm, "runs": {}}
     for r in runs:
         ref_cols = out[(r, "reference", REFERENCE_SAMPLE, algorithm)][0]

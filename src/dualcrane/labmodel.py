@@ -354,15 +354,9 @@ def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference") ->
     results = {}
     wall0 = _time.perf_counter()
     if run is None and jobs > 1:
-        import concurrent.futures as cf
-        import multiprocessing as mp
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-            futures = [ex.submit(_task, it) for it in items]
-            for i, fut in enumerate(cf.as_completed(futures)):
-                item, m = fut.result()
-                results[item] = m
-                if progress:
-                    progress(i + 1, len(items), f"{item[0]} ({item[1]})")
+        from .parallel import map_tasks
+        results = dict(map_tasks(_task, items, jobs, progress and (
+            lambda i, n, item: progress(i, n, f"{item[0]} ({item[1]})"))))
     else:
         runner = run or reference_run
         for i, (case, control) in enumerate(items):

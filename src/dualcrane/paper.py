@@ -207,26 +207,12 @@ def _task(task):
 def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference") -> dict:
     """Run Table 2 and the Table 4 runs (all by default) in ``jobs`` worker processes and
     return the report dictionary (table units, per-crane values as [crane 1, crane 2])."""
-    import concurrent.futures as cf
-    import multiprocessing as mp
+    from .parallel import map_tasks
 
     rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]
     names = list(runs) if runs is not None else list(pd.TABLE4)
     tasks = [("run", n, engine) for n in names] + [("table2", r, engine) for r in rows]
-    results = {}
-    if jobs <= 1:
-        for i, task in enumerate(tasks):
-            results[task] = _task(task)[1]
-            if progress:
-                progress(i + 1, len(tasks), task)
-    else:
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-            futures = [ex.submit(_task, t) for t in tasks]
-            for i, fut in enumerate(cf.as_completed(futures)):
-                task, value = fut.result()
-                results[task] = value
-                if progress:
-                    progress(i + 1, len(tasks), task)
+    results = dict(map_tasks(_task, tasks, jobs, progress))
     report = {"engine": engine, "table2": [], "runs": {}, "calibration": {}}
     for r in rows:
         report["table2"].append(results[("table2", r, engine)])

@@ -7,11 +7,11 @@ overrides, engine).  Cases run in parallel; a case that fails is reported in its
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import itertools
-import multiprocessing as mp
 from dataclasses import dataclass, field
+
+from .parallel import map_tasks
 
 SUMMARY_KEYS = ("J_l", "J_theta", "J_l_theta", "X_max", "Z_max", "theta_max", "J_rate", "J_power", "power_max")
 PER_CRANE_KEYS = ("tension_max", "torque_max", "hoist_rate_max", "luff_rate_max")
@@ -62,19 +62,7 @@ def run_case(case: Case) -> dict:
 
 
 def run_sweep(cases: list[Case], out_csv, jobs: int = 2, progress=None) -> list[dict]:
-    rows = [None] * len(cases)
-    if jobs <= 1:
-        for i, c in enumerate(cases):
-            rows[i] = run_case(c)
-            if progress:
-                progress(i + 1, len(cases))
-    else:
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(run_case, c): i for i, c in enumerate(cases)}
-            for n, f in enumerate(cf.as_completed(futs)):
-                rows[futs[f]] = f.result()
-                if progress:
-                    progress(n + 1, len(cases))
+    rows = map_tasks(run_case, cases, jobs, progress)
     keys = ["label", "error", *SUMMARY_KEYS] + [f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)]
     with open(out_csv, "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=keys)
