@@ -418,7 +418,9 @@ def render_readme(system, sets) -> str:
               "(`dualcrane.hexapod`, assumed joint geometry) and stops the run with an error naming leg, time "
               "and value if an Appendix F limit is exceeded (`hexapod_limits`). The uncontrolled twin of a set "
               "is the `open_loop` system with this set's folder (`dualcrane run <set> --control off`); "
-              "`dualcrane lab` runs all ten cases and compares them with Table 6."]
+              "`dualcrane lab` runs all ten cases and compares them with Table 6. Note: `dualcrane run` "
+              "prints J_L+theta with the lever dp1 + dp2 of Chapter III; Table 6's values (and `dualcrane lab`) "
+              "need half of it (`dualcrane.labmodel.metric_lever`, evidence in validation/report_lab.md)."]
     if system == "open_loop":
         L += ["", "The control-off variant of a Table 4 run is this system with that run's parameter directory "
               "`../ik_compensation/parameters/<run>/` (its `ik.ssv` is simply not used; the other instances' "
