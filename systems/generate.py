@@ -137,7 +137,7 @@ def parameter_sets() -> dict:
 def sea_scenarios() -> list:
     """Example irregular-sea sets: the Run37 rig and controller (with the true row 3 of the
     Jacobian, since a sea is not symmetric) in a JONSWAP sea through the shipped box-barge
-    RAOs; the uncontrolled twin is `dualcrane run <set> --control off`."""
+    RAOs; the uncontrolled twin is `dualcrane run --scenario <set> --control off`."""
     out = []
     for hs, tp in ((2.0, 10.0),):
         ship = motion.motion_from_parameters({"motion_source": "seaway", "spectrum": "jonswap", "Hs": hs, "Tp": tp,
@@ -417,7 +417,7 @@ def render_readme(system, sets) -> str:
               "component also outputs the six leg strokes, rates and accelerations of the motion base "
               "(`dualcrane.hexapod`, assumed joint geometry) and stops the run with an error naming leg, time "
               "and value if an Appendix F limit is exceeded (`hexapod_limits`). The uncontrolled twin of a set "
-              "is the `open_loop` system with this set's folder (`dualcrane run <set> --control off`); "
+              "is the `open_loop` system with this set's folder (`dualcrane run --scenario <set> --control off`); "
               "`dualcrane lab` runs all ten cases and compares them with Table 6. Note: `dualcrane run` "
               "prints J_L+theta with the lever dp1 + dp2 of Chapter III; Table 6's values (and `dualcrane lab`) "
               "need half of it (`dualcrane.labmodel.metric_lever`, evidence in validation/report_lab.md)."]

@@ -78,9 +78,8 @@ def cmd_run(args) -> int:
     results, metrics = {}, {}
     for case in cases:
         what = case.scenario or case.system
-        step = "the run's own" if case.step is None else f"{case.step:g} s"
         print(f"{case.label}: {what} [{'control ' + case.control if case.scenario else 'system'}] on the "
-              f"{case.engine} engine, step {step}" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
+              f"{case.engine} engine" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
         prog = Progress(case.label, enabled=not args.quiet)
         try:
             res, m = run_one(case, progress=prog, log=lambda msg: print(f"  {msg}"))
@@ -167,7 +166,7 @@ def cmd_lab(args) -> int:
         stem = "report_lab_fmu"
     else:
         if results is not None:
-            raise SystemExit("dualcrane lab: --results needs --engine fmpy (use `dualcrane run <set> --engine "
+            raise SystemExit("dualcrane lab: --results needs --engine fmpy (use `dualcrane run --scenario <set> --engine "
                              "reference` for one reference run's CSV)")
         table = labmodel.table6(progress=prog, jobs=args.jobs)
         stem = "report_lab"
@@ -374,9 +373,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--control", choices=("on", "off", "both"),
                    help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
                         "(default: both for the default scenario, else on)")
-    r.add_argument("--stop-time", type=float, help="simulated time, s (default: the system's DefaultExperiment)")
+    r.add_argument("--stop-time", type=float, help="simulated time, s (default: a shipped run's own, else the "
+                                                   "system's DefaultExperiment)")
     r.add_argument("--step", type=float, help="communication / output step, s (default: a shipped run's own, "
-                                              "0.01 s at full scale, 0.01/sqrt(32) s for the lab model; else 0.01)")
+                                              "0.01 s at full scale, 0.01/sqrt(32) s for the lab model; else the "
+                                              "system's osp:FixedStepAlgorithm baseStepSize; else 0.01)")
     r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
     r.add_argument("--record", nargs="+", metavar="INSTANCE.VAR",
                    help="record only these outputs (default: every output of every FMU); the metrics need "

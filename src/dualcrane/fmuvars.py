@@ -527,10 +527,10 @@ def bootstrap(adapter_file: str) -> str:
     ``dualcrane/``. All FMUs in one process share one interpreter and thus one
     ``sys.modules['dualcrane']`` (the first FMU's copy, or the host's own). This
     function refuses (ImportError -> fmi2Instantiate returns NULL with a fatal log) if the
-    loaded dualcrane has a different ``__version__`` than the vendored one, and puts the
-    vendored directory first on ``dualcrane.__path__`` so that later (lazy) submodule
-    imports still resolve after the first FMU's unzip directory is deleted (every later
-    instance does the same for its own copy: :func:`use_vendored`).
+    loaded dualcrane has a different ``__version__`` than the vendored one, and adds the
+    vendored directory to ``dualcrane.__path__`` so that later (lazy) submodule imports
+    still resolve after the first FMU's unzip directory is deleted (every later instance
+    does the same for its own copy: :func:`use_vendored`).
 
     It also works around a pythonfmu 0.7.0 reference-counting bug: at every
     fmi2Instantiate the C wrapper re-executes the adapter file in the module's globals
@@ -556,7 +556,8 @@ def bootstrap(adapter_file: str) -> str:
 
 def use_vendored(resources) -> None:
     """Check an FMU instance's vendored ``dualcrane`` (``<resources>/dualcrane``) against the
-    loaded one and put it FIRST on ``dualcrane.__path__``.
+    loaded one and add it to ``dualcrane.__path__``: first if the loaded package is itself
+    an FMU's copy, after the host's own package otherwise.
 
     Called by :func:`bootstrap` and at every instantiation (``FmuStateMixin.__init__``):
     our wrapper imports an adapter module only once per process, so a later instance of an
@@ -582,5 +583,11 @@ def use_vendored(resources) -> None:
             f"loaded in this process from {loaded}; FMUs built from different dualcrane "
             "versions cannot share one process"
         )
-    path = [p for p in dualcrane.__path__ if p != str(vendored)]
-    dualcrane.__path__[:] = [str(vendored)] + path
+    loaded = Path(dualcrane.__file__).resolve()
+    # the host's own checkout or installation stays first (its later imports must not come
+    # from an FMU's temporary copy); a package that an FMU supplied gives way to the copy of
+    # the instance being created.  Directories that no longer exist are dropped.
+    from_fmu = loaded.parent.parent.name == "resources" and (
+        not loaded.is_file() or (loaded.parent.parent.parent / "modelDescription.xml").is_file())
+    path = [p for p in dualcrane.__path__ if p != str(vendored) and Path(p).is_dir()]
+    dualcrane.__path__[:] = [str(vendored)] + path if from_fmu else path + [str(vendored)]

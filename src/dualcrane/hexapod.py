@@ -351,17 +351,27 @@ def from_parameters(values: dict):
         raise ParameterError(f"parameter 'hexapod_limits' = {values.get('hexapod_limits')!r} is invalid: must be "
                              f"one of {', '.join(LIMIT_MODES)}")
 
+    def num(name, default, positive=True):
+        raw = values.get(name, default)
+        try:
+            v = float(raw)
+        except (TypeError, ValueError):
+            v = math.nan
+        if not math.isfinite(v) or (positive and v <= 0.0):
+            raise ParameterError(f"parameter '{name}' = {raw!r} is invalid: must be finite"
+                                 + (" and > 0" if positive else ""))
+        return v
+
     def angles(which, default_deg):
-        return tuple(math.degrees(float(values[f"hexapod_{which}_angle_{i + 1}"]))
-                     if f"hexapod_{which}_angle_{i + 1}" in values else default_deg[i] for i in range(6))
+        return tuple(math.degrees(num(f"hexapod_{which}_angle_{i + 1}", math.radians(default_deg[i]), False))
+                     for i in range(6))
 
     geometry = HexapodGeometry(
-        float(values.get("hexapod_base_radius", g0.base_radius)),
-        float(values.get("hexapod_platform_radius", g0.platform_radius)),
+        num("hexapod_base_radius", g0.base_radius), num("hexapod_platform_radius", g0.platform_radius),
         angles("base", g0.base_angles_deg), angles("platform", g0.platform_angles_deg),
-        float(values.get("hexapod_neutral_height", g0.neutral_height)),
-        float(values.get("hexapod_reference_offset", g0.reference_offset)))
-    limits = HexapodLimits(**{n: float(values.get(f"hexapod_limit_{n}", getattr(l0, n))) for n in _LIMIT_NAMES})
+        num("hexapod_neutral_height", g0.neutral_height),
+        num("hexapod_reference_offset", g0.reference_offset, positive=False))
+    limits = HexapodLimits(**{n: num(f"hexapod_limit_{n}", getattr(l0, n)) for n in _LIMIT_NAMES})
     return MotionBase(geometry, limits), mode
 
 

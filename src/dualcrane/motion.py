@@ -112,7 +112,13 @@ class PrescribedMotion:
         self._sq = math.sqrt(lam)
 
     def evaluate(self, t: float) -> ShipState:
-        return self._motion.evaluate(t)
+        if self.lam == 1.0:
+            return self._motion.evaluate(t)
+        from .recorded import RecordEndError
+        try:
+            return self._motion.evaluate(t)
+        except RecordEndError as exc:  # name both clocks: the record's and the simulation's
+            raise RecordEndError(exc.path, exc.record_time, exc.end, model_time=float(t)) from None
 
     def elevation(self, t: float) -> float:
         if self.sea is None:

@@ -59,9 +59,14 @@ _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*\[\s*([^\]]*?)\s*\]\s*$")
 class RecordEndError(SimulationError):
     """Ship motion was asked for outside the recorded time span."""
 
-    def __init__(self, path: str, time: float, end: float):
+    def __init__(self, path: str, time: float, end: float, model_time: float | None = None):
         where = "before the start (t = 0 s)" if time < 0 else f"past the end of the record (it ends at t={end:.6g} s)"
-        super().__init__(f"recorded ship motion {path}: requested t={time:.6g} s, {where}", time)
+        scaled = "" if model_time is None else \
+            f" of the record (simulation time t={model_time:.6g} s: the record is Froude-scaled)"
+        super().__init__(f"recorded ship motion {path}: requested t={time:.6g} s{scaled}, {where}",
+                         time if model_time is None else model_time)
+        self.path = path
+        self.record_time = time
         self.end = end
 
 

@@ -154,14 +154,31 @@ def _annotation(case, parameter_sets, key):
     return None
 
 
-def step_size(case, parameter_sets) -> float:
+def step_size(case, system: ssp.System, parameter_sets) -> float:
     """The communication / output step: --step, else the shipped run's own (its parameter
     set's annotation: 0.01 s for the full-scale runs, 0.01 sqrt(1/32) s for the lab model),
-    else 0.01 s."""
+    else the system's (DefaultExperiment, osp:FixedStepAlgorithm baseStepSize), else 0.01 s."""
     if case.step is not None:
         return float(case.step)
     step = _annotation(case, parameter_sets, "stepSize")
+    if step is None:
+        step = system.step
     return float(step) if step is not None else 0.01
+
+
+def flag(name: str, value) -> bool:
+    """A Boolean parameter as the FMU reads it: a bool, 0/1, or 'true'/'false' (--set gives
+    strings); anything else is an error naming the parameter."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)) and value in (0, 1):
+        return bool(value)
+    text = str(value).strip().lower()
+    if text in ("true", "1", "1.0"):
+        return True
+    if text in ("false", "0", "0.0"):
+        return False
+    raise RunError(f"parameter '{name}' = {value!r} is invalid: must be true or false")
 
 
 def stop_time(case, system: ssp.System, parameter_sets) -> float:
@@ -176,21 +193,57 @@ def stop_time(case, system: ssp.System, parameter_sets) -> float:
     return float(system.stop_time or 100.0)
 
 
-def ship_extras(res, motion, ship_values: dict) -> None:
+def motion_base(ship_values: dict):
+    """(MotionBase, limit mode) of the ship component's parameters, or None with hexapod
+    off; a bad parameter is a RunError naming it (as the FMU refuses it at initialization)."""
+    from . import hexapod
+    if not flag("hexapod", ship_values.get("hexapod", False)):
+        return None
+    try:
+        return hexapod.from_parameters(ship_values)
+    except DualCraneError as exc:
+        raise RunError(f"ship: invalid motion-base parameters: {exc}") from exc
+
+
+def _until_record_end(sc):
+    """A recorded motion that ends before the run: run up to the last communication point
+    inside the record and return the error the FMU raises at the next one (the FMU engine
+    keeps the rows up to there; the adaptive reference would otherwise probe past the end
+    and stop before its first row)."""
+    from .recorded import RecordEndError
+    full = getattr(sc.ship, "full_scale", None)
+    end = getattr(full, "end", None)
+    if end is None:
+        return sc, None
+    lam = getattr(sc.ship, "lam", 1.0)
+    end_model = end * math.sqrt(lam)
+    n = int(math.floor(end_model / sc.output_step + 1e-9))
+    if n * sc.output_step >= sc.duration - 1e-12:
+        return sc, None
+    t_next = (n + 1) * sc.output_step
+    return sc.with_(duration=n * sc.output_step), RecordEndError(full.source, t_next / math.sqrt(lam), end,
+                                                                 model_time=t_next)
+
+
+def ship_extras(res, motion, base) -> None:
     """Add the ShipMotion FMU's other outputs to a reference result, computed from the same
-    motion: ``ship.elevation`` and, with ``hexapod`` on, the legs' strokes, rates and
-    accelerations and ``ship.hexapod_limit_exceeded``.  In limit mode 'error' a violation
-    cuts the rows at its time (as the FMU stops the co-simulation there) and becomes
-    ``res.error``, unless the run already stopped earlier."""
+    motion: ``ship.elevation``, the legs' strokes, rates and accelerations and
+    ``ship.hexapod_limit_exceeded`` (zeros with ``base`` None: hexapod off, as the FMU).  In
+    limit mode 'error' a violation cuts the rows at its time (as the FMU stops the
+    co-simulation there) and becomes ``res.error``, unless the run already stopped earlier."""
     import numpy as np
 
     from . import hexapod
     t = np.asarray(res.columns["time"], dtype=float)
     res.columns["ship.elevation"] = np.array([motion.elevation(x) for x in t]) if hasattr(motion, "elevation") \
         else np.zeros_like(t)
-    if not bool(ship_values.get("hexapod", False)) or t.size == 0:
+    if base is None or t.size == 0:
+        for q in ("stroke", "rate", "acceleration"):
+            for i in range(6):
+                res.columns[f"ship.leg_{q}_{i + 1}"] = np.zeros_like(t)
+        res.columns["ship.hexapod_limit_exceeded"] = np.zeros_like(t)
         return
-    base, mode = hexapod.from_parameters(ship_values)
+    base, mode = base
     traj = hexapod.Trajectory(t, *hexapod.pose_from_ship([motion.evaluate(float(x)) for x in t]), None)
     traj.legs = hexapod.legs(base.geometry, traj.pose, traj.rates, traj.accelerations)
     for q, arr in (("stroke", traj.legs.stroke), ("rate", traj.legs.rate), ("acceleration", traj.legs.acceleration)):
@@ -235,15 +288,21 @@ def run_one(case, progress=None, log=None):
         system_dir, parameter_sets = Path(case.system), list(case.parameters)
         system = ssp.load_system(system_dir)
     stop = stop_time(case, system, parameter_sets)
-    step = step_size(case, parameter_sets)
+    step = step_size(case, system, parameter_sets)
+    if log is not None:
+        log(f"{stop:g} s simulated, step {step:.6g} s")
     values = collect_values(system, parameter_sets, overrides)
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
     if case.engine == "reference":
         from .reference import simulate
         sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=step)
+        base = motion_base(values.get("ship", {}))  # bad motion-base parameters: refused before the run
+        sc, record_end = _until_record_end(sc)
         res = simulate(sc, progress=(lambda t, T: progress(t, T)) if progress else None)
         res.columns = {TO_CSV.get(k, k): v for k, v in res.columns.items()}
-        ship_extras(res, sc.ship, values.get("ship", {}))
+        if record_end is not None and res.error is None:
+            res.error = record_end
+        ship_extras(res, sc.ship, base)
     elif case.engine == "fmpy":
         from .master import simulate_system
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,

@@ -120,6 +120,7 @@ class System:
     units: dict = field(default_factory=dict)
     start_time: float | None = None
     stop_time: float | None = None
+    step: float | None = None  # osp:FixedStepAlgorithm baseStepSize of the DefaultExperiment
     root: Path | None = None
 
 
@@ -416,6 +417,12 @@ def load_system(location, workdir=None) -> System:
     if de is not None:
         system.start_time = float(de.get("startTime")) if de.get("startTime") else None
         system.stop_time = float(de.get("stopTime")) if de.get("stopTime") else None
+        for fs in de.iter("{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm"):
+            try:
+                system.step = float(fs.get("baseStepSize"))
+            except (TypeError, ValueError):
+                raise SystemFileError(f"{_where(ssd, fs)}: osp:FixedStepAlgorithm baseStepSize="
+                                      f"{fs.get('baseStepSize')!r} is not a number of seconds") from None
     return system
 
 

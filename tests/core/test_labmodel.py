@@ -166,7 +166,9 @@ def test_table6_bookkeeping_and_report(tmp_path):
 
 # --- the reproduction (slow: ~3 min) ---------------------------------------------------------
 
-#: Accepted range of ours / Table 6 simulation, from the study in labmodel's docstring:
+#: Accepted range of ours / Table 6 simulation, from the study in labmodel's docstring.
+#: These bands are set around our present results: they catch a regression of the lab
+#: model and keep the documented gaps honest, they do not claim agreement with Table 6.
 #: uncontrolled surge/pitch/combined depend on the model's unknown dimensions (Table 6 lies
 #: between our 1/32 rig and a 37 m / 32 jib); the controlled residuals are 1.2-5 x lower (as
 #: ERRATA.md reports for the full-scale combined runs); heave is exact (input) and pure

@@ -145,3 +145,15 @@ def test_bad_files_name_the_problem(tmp_path, text, match):
     with pytest.raises(DataFileError, match=match) as err:
         RecordedMotion.from_csv(p)
     assert str(p) in str(err.value)
+
+
+def test_past_the_end_of_a_froude_scaled_record_names_both_clocks(record):
+    """At lambda = 1/32 the simulation time t is the record time t / sqrt(32): the error gives
+    the record's time and end and the simulation time (its .time, as every run error)."""
+    from dualcrane.motion import motion_from_parameters
+    m = motion_from_parameters({"motion_source": "recorded", "record_file": str(record), "ramp_time": 0.0,
+                                "froude_scale": 1 / 32})
+    t_model = 61.0 / math.sqrt(32)
+    with pytest.raises(RecordEndError, match=r"requested t=61 s of the record \(simulation time t=10.78") as info:
+        m.evaluate(t_model)
+    assert info.value.time == pytest.approx(t_model) and info.value.end == pytest.approx(60.0)

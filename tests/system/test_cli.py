@@ -95,7 +95,7 @@ def test_lab_run_writes_the_hexapod_legs_next_to_the_payload_motion(fmu_dir, tmp
     from dualcrane import hexapod, labmodel
     p = _cli(["run", "--scenario", "Lab_heave", "--control", "off", "--stop-time", "4", "--out", str(tmp_path),
               "--quiet"], tmp_path, fmu_dir)
-    assert "step the run's own" in p.stdout
+    assert f"step {0.01 * math.sqrt(1 / 32):.6g} s" in p.stdout  # the lab set's own step, printed
     rows = list(csv.DictReader((tmp_path / "Lab_heave_off.csv").open()))
     t = np.array([float(r["time"]) for r in rows])
     assert t[1] == pytest.approx(0.01 * math.sqrt(1 / 32), rel=1e-12)  # the lab set's own step

@@ -1,0 +1,72 @@
+"""What the two engines of `dualcrane.runner` do with the ship component's parameters, as a
+user gives them (`--set` values are strings): both engines must agree on what runs, what
+stops and which rows are kept."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dualcrane import runner
+from dualcrane.recorded import RecordEndError
+from dualcrane.sweep import Case
+
+LAB_STEP = 0.01 * math.sqrt(1 / 32)
+
+
+def run(engine, **kw):
+    return runner.run_one(Case("case", engine=engine, **kw))[0]
+
+
+@pytest.mark.parametrize("text, on", [("false", False), ("0", False), ("true", True), ("1", True)])
+def test_boolean_set_values_mean_the_same_in_both_engines(fmu_dir, text, on):
+    """`--set ship.hexapod=false` must turn the legs off in the reference engine too (the
+    string 'false' is not truthy there); Lab_heave: 31.25 mm heave, inside every limit."""
+    res = {e: run(e, scenario="Lab_heave", control="off", stop_time=0.5, overrides=[f"ship.hexapod={text}"])
+           for e in ("fmpy", "reference")}
+    for e, r in res.items():
+        assert r.error is None, e
+        peak = np.max(np.abs(r.columns["ship.leg_stroke_1"]))
+        assert (peak > 1e-4) if on else (peak == 0.0), (e, text)
+    ship = {e: sorted(k for k in r.columns if k.startswith("ship.") and "_dot" not in k) for e, r in res.items()}
+    assert ship["fmpy"] == ship["reference"]  # the same ship outputs, legs included, on or off
+
+
+def test_a_boolean_that_is_not_one_is_refused_naming_it():
+    with pytest.raises(runner.RunError, match=r"'hexapod' = 'maybe' is invalid: must be true or false"):
+        run("reference", scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
+
+
+def test_bad_motion_base_parameters_are_refused_before_the_run_with_the_fmu_names():
+    for text, needle in (("ship.hexapod_limit_stroke=abc", "'hexapod_limit_stroke' = 'abc'"),
+                         ("ship.hexapod_base_radius=-1", "'hexapod_base_radius' = -1.0"),
+                         ("ship.hexapod_limits=bogus", "'hexapod_limits' = 'bogus'")):
+        with pytest.raises(runner.RunError, match="ship: invalid motion-base parameters") as info:
+            run("reference", scenario="Lab_heave", stop_time=100.0, overrides=[text])
+        assert needle in str(info.value), text
+
+
+def test_a_record_shorter_than_the_run_keeps_the_same_rows_in_both_engines(fmu_dir, tmp_path):
+    """The reference engine's adaptive integrator would probe the motion at the stop time and
+    stop before its first row; it now runs to the record's last communication point and
+    reports the error the FMU reports at the next one."""
+    t = np.arange(0.0, 3.0 + 1e-9, 0.05)
+    rec = tmp_path / "short.csv"
+    rec.write_text("time [s],surge [m]\n" + "".join(f"{x!r},{0.5 * math.sin(0.8 * x)!r}\n" for x in t.tolist()))
+    over = ["ship.motion_source=recorded", f"ship.record_file={rec}", "ship.ramp_time=0"]
+    res = {e: run(e, scenario="Run37", control="off", stop_time=5.0, overrides=over) for e in ("fmpy", "reference")}
+    ref = res["reference"]
+    assert isinstance(ref.error, RecordEndError) and "short.csv" in str(ref.error)
+    assert "past the end of the record (it ends at t=3 s)" in str(ref.error)
+    assert "short.csv" in str(res["fmpy"].error) and "ends at t=3 s" in str(res["fmpy"].error)
+    assert len(ref.columns["time"]) == len(res["fmpy"].columns["time"]) == 301  # 0 ... 3 s at 0.01 s
+    np.testing.assert_allclose(ref.columns["ship.x"], res["fmpy"].columns["ship.x"], rtol=0, atol=1e-12)
+
+
+def test_a_system_folder_runs_at_its_own_base_step(fmu_dir):
+    """systems/lab_model's DefaultExperiment gives osp:FixedStepAlgorithm baseStepSize =
+    0.01 / sqrt(32) s: run as a folder (not as a shipped scenario) it uses that step."""
+    r = run("fmpy", system=str(runner.systems_dir() / "lab_model"), stop_time=0.1)
+    assert r.error is None
+    t = r.columns["time"]
+    assert t[1] == pytest.approx(LAB_STEP, rel=1e-12) and len(t) == int(math.floor(0.1 / LAB_STEP + 1e-9)) + 1
