@@ -58,7 +58,7 @@ SOURCE_PARAMETERS = (
      "directory, or a file:// URI"),
     ("record_file", "String", None, _D["record_file"],
      "recorded: CSV time series, header 'time [s]' and any of 'surge [m]', 'heave [m]', 'pitch [rad]' (mm, deg "
-     "accepted); relative to the working directory, or a file:// URI"),
+     "accepted); absolute, a file:// URI, or relative to the working directory"),
     ("record_interpolation", "String", None, _D["record_interpolation"],
      "recorded: 'quintic' (continuous jerk) or 'cubic' spline through the samples"),
 )

@@ -248,6 +248,21 @@ def _units(parent) -> dict:
     return out
 
 
+#: String parameters whose names end so are file names (ShipMotion's record_file, rao_file)
+FILE_SUFFIX = "_file"
+
+
+def local_data_file(name: str, value, base: Path) -> Path | None:
+    """The file a String parameter ``*_file`` names relative to ``base`` (the folder of the
+    .ssv or .ssd that sets it), if it is a relative name of an existing file there; else None
+    (absolute names, file:// URIs and names not found there are passed on unchanged)."""
+    text = str(value)
+    if not name.endswith(FILE_SUFFIX) or not text or ":" in text.split("/")[0] or Path(text).is_absolute():
+        return None
+    f = (Path(base) / text).resolve()
+    return f if f.is_file() else None
+
+
 def _parameter_set(root, path) -> list[Parameter]:
     units = _units(root.find(_q("ssv", "Units")))
     out = []
@@ -260,8 +275,11 @@ def _parameter_set(root, path) -> list[Parameter]:
                                   f"{[_local(c) for c in typed]}")
         t = typed[0]
         typ = _local(t)
-        out.append(Parameter(name, typ, _value(t, typ, f"{_where(path, t)}: parameter {name!r}"), t.get("unit"),
-                             _where(path, t), units))
+        value = _value(t, typ, f"{_where(path, t)}: parameter {name!r}")
+        if typ == "String":  # a data file next to the parameter file travels with it
+            local = local_data_file(name, value, Path(path).parent)
+            value = str(local) if local is not None else value
+        out.append(Parameter(name, typ, value, t.get("unit"), _where(path, t), units))
     return out
 
 

@@ -48,6 +48,22 @@ def _relative(uri: str, what: str) -> PurePosixPath:
     return PurePosixPath(*[p for p in path.parts if p != "."])
 
 
+def data_files(ssv_path, rel_dir: PurePosixPath) -> dict:
+    """{archive entry: file} of the data files an .ssv names relative to itself (String
+    parameters ``*_file``, e.g. ShipMotion's ``record_file``), so that they travel with it."""
+    from .ssp import local_data_file
+    out = {}
+    for p in ET.parse(ssv_path).getroot().iter(_q("ssv", "Parameter")):
+        s = p.find(_q("ssv", "String"))
+        if s is None:
+            continue
+        f = local_data_file(p.get("name", ""), s.get("value", ""), Path(ssv_path).parent)
+        if f is not None:
+            rel = _relative(s.get("value"), f"{ssv_path}: parameter {p.get('name')!r}")
+            out[(rel_dir / rel).as_posix()] = f
+    return out
+
+
 def parameter_set_info(ssv_path) -> dict:
     """``name`` of an .ssv's ParameterSet and, if it has a ``dualcrane.scenario``
     annotation, its ``scenario``, ``component``, ``control``, ``startTime``, ``stopTime``,
@@ -137,6 +153,7 @@ def package_ssp(system_dir, fmu_dir, out_path, parameters=None) -> Path:
                 if not path.is_file():
                     raise FileNotFoundError(f"component {comp.get('name')!r}: parameter file {path} not found")
                 entries[rel.as_posix()] = path
+                entries.update(data_files(path, rel.parent))
     else:
         set_dir = _resolve_parameters(system_dir, parameters)
         stop_times, steps = set(), set()
@@ -153,6 +170,7 @@ def package_ssp(system_dir, fmu_dir, out_path, parameters=None) -> Path:
             rel = PurePosixPath("parameters", set_dir.name, f"{name}.ssv")
             _relative(rel.as_posix(), f"parameter set {set_dir.name!r}")
             entries[rel.as_posix()] = ssv
+            entries.update(data_files(ssv, rel.parent))
             bindings = comp.find(_q("ssd", "ParameterBindings"))
             if bindings is None:
                 bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))

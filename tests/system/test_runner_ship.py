@@ -70,3 +70,44 @@ def test_a_system_folder_runs_at_its_own_base_step(fmu_dir):
     assert r.error is None
     t = r.columns["time"]
     assert t[1] == pytest.approx(LAB_STEP, rel=1e-12) and len(t) == int(math.floor(0.1 / LAB_STEP + 1e-9)) + 1
+
+
+def test_a_record_next_to_its_parameter_file_travels_with_it(fmu_dir, tmp_path, monkeypatch):
+    """A ship.ssv with record_file="rec.csv" means the rec.csv beside it: for our master and
+    the reference engine (from any working directory) and inside an .ssp packaged from it."""
+    import zipfile
+
+    from dualcrane.master import simulate_system
+    from dualcrane.recorded import RecordedMotion
+    from dualcrane.ssp_package import package_ssp
+
+    src = runner.systems_dir() / "open_loop" / "parameters" / "Run37_off"
+    sets = tmp_path / "my_sets" / "Recorded"
+    sets.mkdir(parents=True)
+    for f in src.glob("*.ssv"):
+        text = f.read_text()
+        if f.stem == "ship":
+            text = text.replace("  </ssv:Parameters>",
+                                '    <ssv:Parameter name="motion_source"><ssv:String value="recorded"/></ssv:Parameter>\n'
+                                '    <ssv:Parameter name="record_file"><ssv:String value="rec.csv"/></ssv:Parameter>\n'
+                                "  </ssv:Parameters>")
+        (sets / f.name).write_text(text)
+    t = np.arange(0.0, 10.0 + 1e-9, 0.05)
+    (sets / "rec.csv").write_text("time [s],heave [m]\n" + "".join(f"{x!r},{0.4 * math.sin(0.6 * x)!r}\n"
+                                                                   for x in t.tolist()))
+    want = RecordedMotion.from_csv(sets / "rec.csv", ramp_time=5.0)  # the set's ramp_time
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    system = str(runner.systems_dir() / "open_loop")
+    for engine in ("fmpy", "reference"):
+        r = run(engine, system=system, parameters=[str(sets)], stop_time=3.0)
+        assert r.error is None, (engine, r.error)
+        z = [want.evaluate(float(x)).z for x in r.columns["time"]]
+        np.testing.assert_allclose(r.columns["ship.z"], z, rtol=0, atol=1e-12, err_msg=engine)
+    archive = package_ssp(runner.systems_dir() / "open_loop", fmu_dir, tmp_path / "rec.ssp", parameters=str(sets))
+    assert "parameters/Recorded/rec.csv" in zipfile.ZipFile(archive).namelist()
+    res = simulate_system(archive, stop_time=3.0, step=0.01)
+    assert res.ok, res.error
+    np.testing.assert_allclose(res.columns["ship.z"], [want.evaluate(float(x)).z for x in res.columns["time"]],
+                               rtol=0, atol=1e-12)
