@@ -349,6 +349,20 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
+def _algorithm_option(p) -> None:
+    p.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"),
+                   help="co-simulation algorithm of the fmpy engine (default gauss-seidel; jacobi is what libcosim "
+                        "and Ecos do)")
+
+
+def _jobs_option(p, what: str = "") -> None:
+    p.add_argument("--jobs", type=int, default=2, help=f"worker processes{what} (default 2: the machine's cores)")
+
+
+def _quiet_option(p) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dualcrane", description=(
         "Coordinated control of two ship-mounted luffing-jib cranes lifting one payload "
@@ -386,21 +400,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--plots", help="folder for PNG plots (default OUT/plots; 'none' to skip)")
     r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
                    help="fmpy: the FMU co-simulation (default); reference: the same scenario on the monolithic core")
-    r.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"),
-                   help="co-simulation algorithm of the fmpy engine (default gauss-seidel)")
-    r.add_argument("--quiet", action="store_true", help="no progress line")
+    _algorithm_option(r)
+    _quiet_option(r)
     r.set_defaults(func=cmd_run)
 
     pp = sub.add_parser("paper", help="reproduce Tables 2, 4 and 5 and write the validation report",
                         description="Run all of Table 2 (1000 s each) and every run of Table 4 (100 s each) on the "
                                     "reference model in worker processes and write report.md and report.json.")
     pp.add_argument("--out", default="validation", help="output folder (default validation/)")
-    pp.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    _jobs_option(pp)
     pp.add_argument("--runs", help="comma-separated subset of Table 4 runs (default all)")
     pp.add_argument("--table2", choices=("all", "none"), default="all", help="run Table 2 (default all)")
     pp.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
                     help="reference: the monolithic core (default); fmpy: the same runs through the FMUs")
-    pp.add_argument("--quiet", action="store_true")
+    _quiet_option(pp)
     pp.set_defaults(func=cmd_paper)
 
     lb = sub.add_parser("lab", help="Table 6: the 1/32 scale model of Chapter VII (ten runs) and its hexapod",
@@ -411,11 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
                                     "or report_lab_fmu.md/.json (FMUs).")
     lb.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
                     help="reference: the monolithic core (default, ~1 min on 2 cores); fmpy: the FMUs (~6 min)")
-    lb.add_argument("--jobs", type=int, default=2, help="worker processes of the reference engine (default 2)")
+    _jobs_option(lb, " of the reference engine")
     lb.add_argument("--results", help="folder for each run's CSV (payload motion with the hexapod leg strokes; "
                                       "fmpy engine)")
     lb.add_argument("--out", default="validation", help="report folder (default validation/)")
-    lb.add_argument("--quiet", action="store_true", help="no progress line")
+    _quiet_option(lb)
     lb.set_defaults(func=cmd_lab)
 
     m = sub.add_parser("metrics", help="metrics of a result CSV (J_l, J_theta, J_l+theta, J_rate, J_power, maxima)")
@@ -440,14 +453,16 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="override for every case")
     sw.add_argument("--vary", action="append", metavar="INSTANCE.VAR=V1,V2,...",
                     help="a sweep axis (repeat for a grid), e.g. --vary ik.W_11=1,1e3,1e6")
-    sw.add_argument("--control", choices=("on", "off"), default="on")
-    sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"))
-    sw.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
-    sw.add_argument("--stop-time", type=float)
+    sw.add_argument("--control", choices=("on", "off"), default="on",
+                    help="for shipped closed-loop runs: IK control on (default) or off (cranes held)")
+    sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
+                    help="fmpy: the FMU co-simulation (default); reference: the monolithic core")
+    _algorithm_option(sw)
+    sw.add_argument("--stop-time", type=float, help="simulated time, s (default: each run's own)")
     sw.add_argument("--step", type=float, help="communication / output step, s (default: each run's own, else 0.01)")
-    sw.add_argument("--jobs", type=int, default=2)
+    _jobs_option(sw)
     sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
-    sw.add_argument("--quiet", action="store_true")
+    _quiet_option(sw)
     sw.set_defaults(func=cmd_sweep)
 
     ac = sub.add_parser("accuracy", help="co-simulation error against the monolithic reference versus the step h",
@@ -456,10 +471,10 @@ def build_parser() -> argparse.ArgumentParser:
                                     "cosim_accuracy.md/.json.")
     ac.add_argument("--runs", help="comma-separated runs (default Run07,Run21J,Run24J)")
     ac.add_argument("--steps", help="comma-separated steps in s (default 0.02,0.01,0.005,0.001)")
-    ac.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
-    ac.add_argument("--jobs", type=int, default=2)
+    _algorithm_option(ac)
+    _jobs_option(ac)
     ac.add_argument("--out", default="validation", help="output folder (default validation/)")
-    ac.add_argument("--quiet", action="store_true")
+    _quiet_option(ac)
     ac.set_defaults(func=cmd_accuracy)
 
     sp = sub.add_parser("ssp", help="package a system folder as a self-contained .ssp archive (FMUs inside)",
