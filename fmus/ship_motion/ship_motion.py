@@ -129,6 +129,7 @@ class ShipMotion(fmuvars.FmuStateMixin, Fmi2Slave):
         self._flag = 0.0
         self._warned = set()
         self._mode = "error"
+        self._preview = None  # (parameters, ShipState at startTime) read in initialization mode
         for dof, unit, what in DOFS:
             for k in range(1, N_COMPONENTS + 1):
                 fmuvars.register(self, f"{dof}_amplitude_{k}", "parameter", "fixed", unit,
@@ -163,10 +164,16 @@ class ShipMotion(fmuvars.FmuStateMixin, Fmi2Slave):
     def _output(self, name):
         state = self._state
         if state is None:  # initialization mode: the values at startTime for the current parameters
-            try:
-                state = self._build().evaluate(self._t)
-            except (DualCraneError, ValueError, TypeError, OSError):
-                return math.nan  # reported by exitInitializationMode
+            key = (self._t, tuple(self._values().items()))
+            if self._preview is None or self._preview[0] != key:
+                # once per parameter set, not once per output (a sea or a record file is costly)
+                try:
+                    self._preview = (key, self._build().evaluate(self._t))
+                except (DualCraneError, ValueError, TypeError, OSError):
+                    self._preview = (key, None)  # reported by exitInitializationMode
+            state = self._preview[1]
+            if state is None:
+                return math.nan
         return getattr(state, name)
 
     def _extra(self, name):
@@ -184,9 +191,7 @@ class ShipMotion(fmuvars.FmuStateMixin, Fmi2Slave):
         self._state = self._motion.evaluate(t)
         if self._base is None:
             return
-        self._legs, violations = self._base.at(self._state, t)
-        if self._mode == "off":
-            violations = []
+        self._legs, violations = self._base.at(self._state, t, check=self._mode != "off")
         self._flag = 1.0 if violations else 0.0
         if violations and self._mode == "error":
             fmuvars.fail(self, f"{violations[0]} (set hexapod_limits = 'flag' to continue with a flag)", time=t)

@@ -69,3 +69,32 @@ def check_nonnegative(name: str, value) -> float:
     if v < 0.0:
         raise ParameterError(f"parameter {name}={value!r} must be >= 0")
     return v
+
+
+def number_parameter(values: dict, name: str, default, ok, requirement: str, integer: bool = False):
+    """``values[name]`` (or ``default``) as a float (an int with ``integer``) that is finite
+    and satisfies ``ok``; else ParameterError "parameter 'name' = raw is invalid: must be
+    <requirement>" (the wording of the FMUs' own parameter checks)."""
+    raw = values.get(name, default)
+    try:
+        v = float(raw)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and (not integer or v == int(v)) and ok(v)):
+        raise ParameterError(f"parameter '{name}' = {raw!r} is invalid: must be {requirement}")
+    return int(v) if integer else v
+
+
+def parse_boolean(value) -> bool:
+    """A Boolean as SSP/FMI files and ``--set`` give it: a bool, 0/1, or the xs:boolean words
+    'true'/'false'/'1'/'0' (any case); anything else raises ValueError."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)) and value in (0, 1):
+        return bool(value)
+    text = str(value).strip().lower()
+    if text in ("true", "1", "1.0"):
+        return True
+    if text in ("false", "0", "0.0"):
+        return False
+    raise ValueError(f"{value!r} is not a Boolean (true, false, 1 or 0)")

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError, SimulationError, check_finite, check_positive
+from .errors import ParameterError, SimulationError, check_finite, check_positive, number_parameter
 
 INCH = 0.0254
 POSE_DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -315,19 +315,20 @@ def check_limits(traj: Trajectory, limits: HexapodLimits | None = None, *, raise
 class MotionBase:
     """The motion base followed one instant at a time (what the ShipMotion FMU does each
     communication point): ``at(state, t)`` gives the LegState (arrays of shape (6,)) and
-    the limit violations at that instant, earliest-first order of `check_limits`."""
+    the limit violations at that instant, earliest-first order of `check_limits` (none
+    looked for with ``check=False``)."""
 
     def __init__(self, geometry: HexapodGeometry | None = None, limits: HexapodLimits | None = None):
         self.geometry = geometry or HexapodGeometry()
         self.limits = limits or HexapodLimits()
         self._pose_limits = np.array([getattr(self.limits, d) for d in POSE_DOFS])
 
-    def at(self, state, t: float):
+    def at(self, state, t: float, check: bool = True):
         q, qd, qdd = pose_from_ship([state])
         ls = legs(self.geometry, q, qd, qdd)
         out = LegState(ls.length[0], ls.stroke[0], ls.rate[0], ls.acceleration[0], ls.vectors[0])
         lim = self.limits
-        if (np.max(np.abs(out.stroke)) <= lim.stroke and np.max(np.abs(out.rate)) <= lim.speed
+        if not check or (np.max(np.abs(out.stroke)) <= lim.stroke and np.max(np.abs(out.rate)) <= lim.speed
                 and np.max(np.abs(out.acceleration)) <= lim.acceleration
                 and np.all(np.abs(q[0]) <= self._pose_limits)):
             return out, []  # the usual case, without building the messages
@@ -352,15 +353,9 @@ def from_parameters(values: dict):
                              f"one of {', '.join(LIMIT_MODES)}")
 
     def num(name, default, positive=True):
-        raw = values.get(name, default)
-        try:
-            v = float(raw)
-        except (TypeError, ValueError):
-            v = math.nan
-        if not math.isfinite(v) or (positive and v <= 0.0):
-            raise ParameterError(f"parameter '{name}' = {raw!r} is invalid: must be finite"
-                                 + (" and > 0" if positive else ""))
-        return v
+        if positive:
+            return number_parameter(values, name, default, lambda v: v > 0.0, "finite and > 0")
+        return number_parameter(values, name, default, lambda v: True, "finite")
 
     def angles(which, default_deg):
         return tuple(math.degrees(num(f"hexapod_{which}_angle_{i + 1}", math.radians(default_deg[i]), False))

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from . import ssp
-from .errors import DualCraneError
+from .errors import DualCraneError, parse_boolean
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 #: Tolerance for comparing the step grid with a stop time, relative to the step.
@@ -387,8 +387,7 @@ class Master:
                 raise ssp.SystemFileError(f"--set {text!r}: instance {inst!r} has no variable {var!r}")
             typ = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}.get(v.type, "String")
             try:
-                val = {"Real": float, "Integer": int, "Boolean": lambda s: s.lower() in ("1", "true", "yes"),
-                       "String": str}[typ](raw)
+                val = {"Real": float, "Integer": int, "Boolean": parse_boolean, "String": str}[typ](raw)
             except ValueError:
                 raise ssp.SystemFileError(f"--set {text!r}: {raw!r} is not a valid {v.type}") from None
             add(inst, ssp.Parameter(var, typ, val, None, f"--set {text}"))

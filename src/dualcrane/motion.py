@@ -26,7 +26,8 @@ import math
 import os
 from urllib.parse import unquote, urlparse
 
-from .errors import ParameterError
+from .errors import ParameterError, number_parameter
+from .recorded import RecordedMotion, RecordEndError
 from .scaling import ScaledMotion
 from .ship import DOFS, ShipMotion, ShipState, Sinusoid
 
@@ -71,14 +72,7 @@ def _choice(values, name, allowed):
 
 
 def _number(values, name, ok, requirement, default=None, integer=False):
-    raw = values.get(name, DEFAULTS.get(name, default))
-    try:
-        v = float(raw)
-    except (TypeError, ValueError):
-        v = math.nan
-    if not (math.isfinite(v) and (not integer or v == int(v)) and ok(v)):
-        raise ParameterError(f"parameter '{name}' = {raw!r} is invalid: must be {requirement}")
-    return int(v) if integer else v
+    return number_parameter(values, name, DEFAULTS.get(name, default), ok, requirement, integer)
 
 
 def sinusoids(values: dict, n_slots: int | None = N_SLOTS):
@@ -114,7 +108,6 @@ class PrescribedMotion:
     def evaluate(self, t: float) -> ShipState:
         if self.lam == 1.0:
             return self._motion.evaluate(t)
-        from .recorded import RecordEndError
         try:
             return self._motion.evaluate(t)
         except RecordEndError as exc:  # name both clocks: the record's and the simulation's
@@ -159,7 +152,6 @@ def motion_from_parameters(values: dict, *, base_dir=None, n_slots: int | None =
         used += [("spectrum", kind), ("Hs", hs), ("Tp", tp), ("gamma", gamma), ("seed", seed),
                  ("n_components", n), ("rao_file", rao_file)]
     else:
-        from .recorded import RecordedMotion
         path = str(_get(values, "record_file") or "")
         if not path:
             raise ParameterError("parameter 'record_file' is empty: motion_source 'recorded' needs a CSV file "

@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from . import ssp
-from .errors import DualCraneError
+from .errors import DualCraneError, parse_boolean
 
 
 #: shipped closed-loop systems whose control-off twin is ``open_loop`` with the same parameter folder
@@ -167,18 +167,12 @@ def step_size(case, system: ssp.System, parameter_sets) -> float:
 
 
 def flag(name: str, value) -> bool:
-    """A Boolean parameter as the FMU reads it: a bool, 0/1, or 'true'/'false' (--set gives
-    strings); anything else is an error naming the parameter."""
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, (int, float)) and value in (0, 1):
-        return bool(value)
-    text = str(value).strip().lower()
-    if text in ("true", "1", "1.0"):
-        return True
-    if text in ("false", "0", "0.0"):
-        return False
-    raise RunError(f"parameter '{name}' = {value!r} is invalid: must be true or false")
+    """A Boolean parameter as the master gives it to the FMU (`errors.parse_boolean`; --set
+    gives strings); anything else is an error naming the parameter."""
+    try:
+        return parse_boolean(value)
+    except ValueError:
+        raise RunError(f"parameter '{name}' = {value!r} is invalid: must be true or false") from None
 
 
 def stop_time(case, system: ssp.System, parameter_sets) -> float:
@@ -244,15 +238,14 @@ def ship_extras(res, motion, base) -> None:
         res.columns["ship.hexapod_limit_exceeded"] = np.zeros_like(t)
         return
     base, mode = base
-    traj = hexapod.Trajectory(t, *hexapod.pose_from_ship([motion.evaluate(float(x)) for x in t]), None)
-    traj.legs = hexapod.legs(base.geometry, traj.pose, traj.rates, traj.accelerations)
+    traj = hexapod.trajectory(motion, t, base.geometry)
     for q, arr in (("stroke", traj.legs.stroke), ("rate", traj.legs.rate), ("acceleration", traj.legs.acceleration)):
         for i in range(6):
             res.columns[f"ship.leg_{q}_{i + 1}"] = arr[:, i]
-    report = hexapod.check_limits(traj, base.limits, raise_error=False)
     if mode == "off":
         res.columns["ship.hexapod_limit_exceeded"] = np.zeros_like(t)
         return
+    report = hexapod.check_limits(traj, base.limits, raise_error=False)
     flags = np.zeros(t.size, dtype=bool)
     for f in list(report.legs.values()) + list(report.pose.values()):
         flags |= f if f.ndim == 1 else np.any(f, axis=1)

@@ -29,7 +29,7 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
-from .errors import DualCraneError
+from .errors import DualCraneError, parse_boolean
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -37,6 +37,7 @@ NS = {
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
     "ssb": "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",  # libcosim's step annotation
 }
 _TYPES = ("Real", "Integer", "Boolean", "String")
 FMU_TYPE = "application/x-fmu-sharedlibrary"
@@ -226,9 +227,9 @@ def _value(el, typ, where):
         if typ == "Integer":
             return int(v)
         if typ == "Boolean":
-            if v not in ("true", "false", "1", "0"):
+            if v not in ("true", "false", "1", "0"):  # xs:boolean is case-sensitive in a file
                 raise ValueError(v)
-            return v in ("true", "1")
+            return parse_boolean(v)
         return v
     except (TypeError, ValueError):
         raise SystemFileError(f"{where}: value {v!r} is not a valid {typ}") from None
@@ -435,7 +436,7 @@ def load_system(location, workdir=None) -> System:
     if de is not None:
         system.start_time = float(de.get("startTime")) if de.get("startTime") else None
         system.stop_time = float(de.get("stopTime")) if de.get("stopTime") else None
-        for fs in de.iter("{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm"):
+        for fs in de.iter(_q("osp", "FixedStepAlgorithm")):
             try:
                 system.step = float(fs.get("baseStepSize"))
             except (TypeError, ValueError):

@@ -32,9 +32,14 @@ def test_boolean_set_values_mean_the_same_in_both_engines(fmu_dir, text, on):
     assert ship["fmpy"] == ship["reference"]  # the same ship outputs, legs included, on or off
 
 
-def test_a_boolean_that_is_not_one_is_refused_naming_it():
+def test_a_boolean_that_is_not_one_is_refused_naming_it(fmu_dir):
+    """One Boolean parser (errors.parse_boolean) for .ssv files, the master's --set and the
+    reference engine: the master used to read 'maybe' as false."""
+    from dualcrane.ssp import SystemFileError
     with pytest.raises(runner.RunError, match=r"'hexapod' = 'maybe' is invalid: must be true or false"):
         run("reference", scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
+    with pytest.raises(SystemFileError, match=r"--set 'ship.hexapod=maybe': 'maybe' is not a valid Boolean"):
+        run("fmpy", scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
 
 
 def test_bad_motion_base_parameters_are_refused_before_the_run_with_the_fmu_names():
