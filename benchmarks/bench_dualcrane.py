@@ -53,8 +53,8 @@ def report(title: str, times: dict, unit: str = "s") -> None:
 
 
 def engines(fmu_dir: Path, repeat: int) -> None:
-    from dualcrane import runner
-    from dualcrane.sweep import Case
+    from dualcrane.experiments import runner
+    from dualcrane.experiments.sweep import Case
 
     def run(engine, algorithm="gauss-seidel"):
         return lambda: runner.run_one(Case("Run37", scenario="Run37", engine=engine, stop_time=20.0,
@@ -116,7 +116,7 @@ def ship(fmu_dir: Path, repeat: int) -> None:
 
 
 def wrapper(fmu_dir: Path, repeat: int) -> None:
-    from dualcrane import fmubuild
+    from dualcrane.fmu import build as fmubuild
     other = Path(tempfile.mkdtemp(prefix="dualcrane_bench_pythonfmu_"))
     fmu = fmubuild.build_fmu(ROOT / "fmus" / "ship_motion" / "ship_motion.py", other, wrapper="pythonfmu")
     params = {"surge_amplitude_1": 1.0, "surge_period_1": 8.75}
@@ -137,7 +137,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     import os
 
-    from dualcrane import fmubuild
+    from dualcrane.fmu import build as fmubuild
     fmu_dir = Path(args.fmus) if args.fmus else Path(tempfile.mkdtemp(prefix="dualcrane_bench_fmus_"))
     if not (fmu_dir / "ShipMotion.fmu").exists():
         fmubuild.build_all(fmu_dir)

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Generate the SSP 1.0 system files under ``systems/`` from the one table of scenario
-definitions (``dualcrane.paper.run_scenario`` / ``table2_scenario``).
+definitions (``dualcrane.experiments.paper.run_scenario`` / ``table2_scenario``).
 
     python systems/generate.py           # (re)write every generated file
     python systems/generate.py --check   # exit 1 and list the files that differ
@@ -43,17 +43,15 @@ if str(SRC) not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from dualcrane import labmodel, motion, paper  # noqa: E402
-from dualcrane import paper_data as pd  # noqa: E402
-from dualcrane.fmuvars import UNITS  # noqa: E402
+from dualcrane.experiments import labmodel
 
-NS = {
-    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-    "dc": "urn:dualcrane:ssp:1",
-}
+from dualcrane.fmu import interface as motion
+
+from dualcrane.experiments import paper  # noqa: E402
+from dualcrane.experiments import paper_data as pd  # noqa: E402
+from dualcrane.cosim.ssp import NS  # noqa: E402
+from dualcrane.fmu.runtime import UNITS  # noqa: E402
+
 GENERATION_TOOL = "dualcrane systems/generate.py"
 #: ssc:Annotation type of the run information in every generated .ssv
 SCENARIO_ANNOTATION = "dualcrane.scenario"
@@ -217,7 +215,8 @@ def component_parameters(sc, component):
 _INTERFACE_CODE = r"""
 import json, sys
 from pythonfmu.builder import get_model_class
-from dualcrane import fmubuild, fmuvars
+from dualcrane.fmu import build as fmubuild
+from dualcrane.fmu import runtime as fmuvars
 out = {}
 for a in fmubuild.discover_adapters():
     sys.path.insert(0, str(a.parent))
@@ -388,7 +387,7 @@ def render_readme(system, sets) -> str:
         model, role = COMPONENTS[c]
         L.append(f"| `{c}` | `resources/{model}.fmu` | {role} |")
     L += ["", "FMUs are not committed: the master takes them from `resources/` next to the .ssd, else from "
-          "`build/fmus/` (building them if needed); `dualcrane.ssp_package.package_ssp` puts them into a "
+          "`build/fmus/` (building them if needed); `dualcrane.cosim.ssp_package.package_ssp` puts them into a "
           "self-contained `.ssp`.", "",
           "## Connections (output → input)", "",
           "| from | to |", "| --- | --- |"]
@@ -413,14 +412,14 @@ def render_readme(system, sets) -> str:
         L += ["", "Each set is one Table 6 scenario (Chapter VII). The ship component gets the **full-scale** "
               "motion (1 m at 15 s, 5 deg at 12 s) and `froude_scale` = 1/32, so it outputs 31.25 mm at 2.65 s "
               "and 5 deg at 2.12 s; plant, IK and actuators get the Froude-scaled crane "
-              "(`dualcrane.labmodel`, which states the assumed model dimensions). `hexapod` = true: the ship "
+              "(`dualcrane.experiments.labmodel`, which states the assumed model dimensions). `hexapod` = true: the ship "
               "component also outputs the six leg strokes, rates and accelerations of the motion base "
-              "(`dualcrane.hexapod`, assumed joint geometry) and stops the run with an error naming leg, time "
+              "(`dualcrane.core.hexapod`, assumed joint geometry) and stops the run with an error naming leg, time "
               "and value if an Appendix F limit is exceeded (`hexapod_limits`). The uncontrolled twin of a set "
               "is the `open_loop` system with this set's folder (`dualcrane run --scenario <set> --control off`); "
               "`dualcrane lab` runs all ten cases and compares them with Table 6. Note: `dualcrane run` "
               "prints J_L+theta with the lever dp1 + dp2 of Chapter III; Table 6's values (and `dualcrane lab`) "
-              "need half of it (`dualcrane.labmodel.metric_lever`, evidence in validation/report_lab.md)."]
+              "need half of it (`dualcrane.experiments.labmodel.metric_lever`, evidence in validation/report_lab.md)."]
     if system == "open_loop":
         L += ["", "The control-off variant of a Table 4 run is this system with that run's parameter directory "
               "`../ik_compensation/parameters/<run>/` (its `ik.ssv` is simply not used; the other instances' "

@@ -9,7 +9,7 @@ import pytest
 def fmu_dir(tmp_path_factory):
     """Every FMU of fmus/ (fmubuild.build_all) built once per session; $DUALCRANE_FMU_DIR
     points at it, so the master and the CLI use these FMUs."""
-    from dualcrane import fmubuild
+    from dualcrane.fmu import build as fmubuild
     d = tmp_path_factory.mktemp("fmus")
     fmubuild.build_all(d)
     old = os.environ.get("DUALCRANE_FMU_DIR")

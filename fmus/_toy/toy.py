@@ -14,7 +14,7 @@ import math
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 

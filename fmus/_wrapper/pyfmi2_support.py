@@ -1,6 +1,6 @@
 """Python half of the pyfmi2 FMI 2.0 wrapper (see pyfmi2.c and ../README.md).
 
-``dualcrane.fmubuild`` compiles this file's text into the wrapper binary; the C side
+``dualcrane.fmu.build`` compiles this file's text into the wrapper binary; the C side
 runs it once per process as the module ``_pyfmi2_support_<hash>`` (registered in
 ``sys.modules`` under that versioned name, so wrappers of different builds in one
 process never share it). It must not import anything outside the standard library at
@@ -162,7 +162,7 @@ def instantiate(instance_name, resource_uri, guid, visible):
 
 def printf_safe(text):
     """FMI loggers treat the message as a printf format. A message whose '%' all come as
-    '%%' (what dualcrane.fmuvars writes) is passed as is; any other '%' -> all doubled."""
+    '%%' (what dualcrane.fmu.runtime writes) is passed as is; any other '%' -> all doubled."""
     text = str(text)
     return text if "%" not in text.replace("%%", "") else text.replace("%", "%%")
 

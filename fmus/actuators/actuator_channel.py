@@ -5,16 +5,16 @@ pythonfmu's slave base class and only sets the units. It is shipped in both FMUs
 ``resources/`` (``fmubuild.build_all`` ships every non-adapter file of the folder) and
 imported by module name, so its name must stay unique across all FMUs.
 
-Thin adapter over ``dualcrane.actuators.Actuator`` (Eq. IV.12): one channel, input the
+Thin adapter over ``dualcrane.core.actuators.Actuator`` (Eq. IV.12): one channel, input the
 rate command u (and optionally its rate u_dot for a first-order hold), outputs the
 state x = (position, rate, acceleration) after ``Actuator.step(u, h, t, u_dot)``.
 """
 
 import math
 
-from dualcrane import fmuvars
-from dualcrane.actuators import DEFAULT_BANDWIDTH, DEFAULT_DAMPING, Actuator
-from dualcrane.errors import DualCraneError, NonFiniteInputError
+from dualcrane.fmu import runtime as fmuvars
+from dualcrane.core.actuators import DEFAULT_BANDWIDTH, DEFAULT_DAMPING, Actuator
+from dualcrane.core.errors import DualCraneError, NonFiniteInputError
 
 
 class ActuatorChannel:
@@ -28,7 +28,7 @@ class ActuatorChannel:
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._act = None  # dualcrane.actuators.Actuator, built at exitInitializationMode
+        self._act = None  # dualcrane.core.actuators.Actuator, built at exitInitializationMode
         self._t = 0.0
         q, u, ur, ua = self.QUANTITY, self.UNIT, self.RATE_UNIT, self.ACC_UNIT
         fmuvars.register(self, "position0", "parameter", "fixed", u, f"initial {q}", 0.0)

@@ -2,7 +2,7 @@
 
 from pythonfmu import Fmi2Slave
 
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 

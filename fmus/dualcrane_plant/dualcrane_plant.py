@@ -1,10 +1,10 @@
-"""FMU adapter: the payload plant (``dualcrane.plant.PlantSimulator``) as an FMI 2.0
+"""FMU adapter: the payload plant (``dualcrane.core.plant.PlantSimulator``) as an FMI 2.0
 co-simulation slave.
 
 Thin adapter (see README.md for the equations and the I/O table):
 
 * ``exitInitializationMode``: checks the parameters, builds ``PlantParams`` and the
-  initial payload state -- ``geometry.equilibrium_pose`` for the crane and ship inputs
+  initial payload state -- ``statics.equilibrium_pose`` for the crane and ship inputs
   set so far (``start_in_equilibrium``, the parameters ``payload_*0`` are the Newton
   guess) or the given pose -- and ``plant.project`` onto the cable constraints;
 * ``doStep(t, h)``: ``PlantSimulator.step(t, h, ship(t), crane(t))`` with the input
@@ -20,15 +20,17 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 
-from dualcrane import plant as core_plant  # noqa: E402  (after the vendored-copy check)
-from dualcrane.errors import (  # noqa: E402
+from dualcrane.core import plant as core_plant  # noqa: E402  (after the vendored-copy check)
+from dualcrane.core.errors import (  # noqa: E402
     ConfigurationError, DualCraneError, NonFiniteInputError, SimulationError, SlackCableError)
-from dualcrane.geometry import CraneGeometry, configure, equilibrium_pose  # noqa: E402
-from dualcrane.ship import ShipState  # noqa: E402
+from dualcrane.core.geometry import CraneGeometry  # noqa: E402
+from dualcrane.core.statics import equilibrium_pose  # noqa: E402
+from dualcrane.core.configurator import configure  # noqa: E402
+from dualcrane.core.motion.sinusoids import ShipState  # noqa: E402
 
 #: A given initial pose (start_in_equilibrium = false) must fit the cables this well, m.
 POSE_TOLERANCE = 1e-6
@@ -141,7 +143,7 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                          "initial payload angle theta_p; Newton guess when start_in_equilibrium", _C0.theta_p)
         fmuvars.register(self, "start_in_equilibrium", "parameter", "fixed", None,
                          "true: start at rest in the static equilibrium for the crane and ship inputs at "
-                         "initialization (geometry.equilibrium_pose); false: start at payload_x0/z0/theta0, "
+                         "initialization (statics.equilibrium_pose); false: start at payload_x0/z0/theta0, "
                          "which must fit the cables within 1e-6 m", True, kind="Boolean")
         fmuvars.register(self, "extrapolation", "parameter", "fixed", None,
                          "inputs inside a step: 'taylor' (second order from value, rate, acceleration) or "

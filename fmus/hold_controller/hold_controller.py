@@ -15,11 +15,12 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 
-from dualcrane.geometry import CraneGeometry, configure, hoist_fall_angles  # noqa: E402
+from dualcrane.core.configurator import configure  # noqa: E402
+from dualcrane.core.geometry import CraneGeometry, hoist_fall_angles  # noqa: E402
 
 _GEOM = CraneGeometry()
 _C0 = configure(_GEOM, 5.0, 0.0, 0.0)  # the IK controller's default inputs

@@ -1,4 +1,4 @@
-"""FMU adapter: the inverse-kinematic motion compensator (``dualcrane.ik.IKController``)
+"""FMU adapter: the inverse-kinematic motion compensator (``dualcrane.core.ik.IKController``)
 as an FMI 2.0 co-simulation slave.
 
 Thin adapter (see README.md): the outputs are ``IKController.rates`` of the inputs as
@@ -18,14 +18,16 @@ import math
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 
-from dualcrane import ik as core_ik  # noqa: E402  (after the vendored-copy check)
-from dualcrane.errors import DualCraneError, WeightingError  # noqa: E402
-from dualcrane.geometry import CraneGeometry, configure, equilibrium_pose  # noqa: E402
-from dualcrane.ship import ShipState  # noqa: E402
+from dualcrane.core import ik as core_ik  # noqa: E402  (after the vendored-copy check)
+from dualcrane.core.errors import DualCraneError, WeightingError  # noqa: E402
+from dualcrane.core.geometry import CraneGeometry  # noqa: E402
+from dualcrane.core.statics import equilibrium_pose  # noqa: E402
+from dualcrane.core.configurator import configure  # noqa: E402
+from dualcrane.core.motion.sinusoids import ShipState  # noqa: E402
 
 _GEOM = CraneGeometry()
 _C0 = configure(_GEOM, 5.0, 0.0, 0.0)  # default inputs: Table 4 "+5 m", theta_p = 0, rho_I = 0

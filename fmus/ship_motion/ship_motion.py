@@ -1,5 +1,5 @@
-"""FMU adapter: prescribed ship motion (``dualcrane.motion``) and, optionally, the leg
-kinematics of the motion base that reproduces it (``dualcrane.hexapod``), as an FMI 2.0
+"""FMU adapter: prescribed ship motion (``dualcrane.fmu.interface``) and, optionally, the leg
+kinematics of the motion base that reproduces it (``dualcrane.core.hexapod``), as an FMI 2.0
 co-simulation slave without inputs.
 
 Thin adapter: the parameters build a ``PrescribedMotion`` (sinusoids, an irregular sea
@@ -13,13 +13,13 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 
-from dualcrane import hexapod as core_hexapod  # noqa: E402  (after the vendored-copy check)
-from dualcrane import motion as core_motion  # noqa: E402
-from dualcrane.errors import DualCraneError  # noqa: E402
+from dualcrane.core import hexapod as core_hexapod  # noqa: E402  (after the vendored-copy check)
+from dualcrane.fmu import interface as core_motion  # noqa: E402
+from dualcrane.core.errors import DualCraneError  # noqa: E402
 
 N_COMPONENTS = core_motion.N_SLOTS
 N_LEGS = 6

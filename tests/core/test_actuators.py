@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dualcrane.actuators import Actuator, state_space, step_response
-from dualcrane.errors import NonFiniteInputError, ParameterError
+from dualcrane.core.actuators import Actuator, state_space, step_response
+from dualcrane.core.errors import NonFiniteInputError, ParameterError
 
 #: Matrix-exponential discretization is exact up to round-off (~1e-15 relative per step).
 EXACT_TOL = 1e-12

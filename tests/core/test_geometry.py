@@ -4,11 +4,11 @@ import math
 
 import pytest
 
-from dualcrane.errors import ConfigurationError, ParameterError
-from dualcrane.geometry import (CraneGeometry, configure, equilibrium_pose, hoist_fall_angles,
-                                static_tensions)
-from dualcrane.ik import force_balance
-from dualcrane.paper_data import TABLE2
+from dualcrane.core.errors import ConfigurationError, ParameterError
+from dualcrane.core.geometry import CraneGeometry, hoist_fall_angles
+from dualcrane.core.configurator import configure
+from dualcrane.core.statics import equilibrium_pose, force_balance, static_tensions
+from dualcrane.experiments.paper_data import TABLE2
 
 #: Table 2 prints L_h with 4 decimals; the issue asks for 1e-3 m.
 LH_TOL = 1e-3

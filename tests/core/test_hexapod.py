@@ -1,15 +1,15 @@
-"""Stewart-platform inverse kinematics and the Appendix F limits (dualcrane.hexapod)."""
+"""Stewart-platform inverse kinematics and the Appendix F limits (dualcrane.core.hexapod)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from dualcrane.hexapod import (INCH, HexapodGeometry, HexapodLimitError, HexapodLimits, Trajectory, check_limits,
+from dualcrane.core.hexapod import (INCH, HexapodGeometry, HexapodLimitError, HexapodLimits, Trajectory, check_limits,
                                legs, pose_from_ship, rotation, trajectory, workspace_margin)
-from dualcrane.scaling import ScaledMotion, scale_motion
-from dualcrane.scenario import sinusoids
-from dualcrane.ship import ShipMotion
+from dualcrane.core.scaling import ScaledMotion, scale_motion
+from dualcrane.engine.scenario import sinusoids
+from dualcrane.core.motion.sinusoids import ShipMotion
 
 G = HexapodGeometry()
 #: leg pairs mirrored by y -> -y (the xz plane, the plane of the cranes)
@@ -64,7 +64,7 @@ def test_rotation_is_orthonormal_with_consistent_derivatives():
     Rm, Rdm, _ = rotation(*(ang - h * rate + 0.5 * h * h * acc), rate - h * acc)
     assert np.allclose(Rd, (Rp - Rm) / (2 * h), atol=1e-9)
     assert np.allclose(Rdd, (Rdp - Rdm) / (2 * h), atol=1e-8)
-    # pitch positive lifts the bow: +x rotates towards -z (z down), as dualcrane.geometry.rotate
+    # pitch positive lifts the bow: +x rotates towards -z (z down), as dualcrane.core.geometry.rotate
     Ry = rotation(0.0, 0.1, 0.0)[0]
     assert (Ry @ [1.0, 0, 0])[2] == pytest.approx(-math.sin(0.1))
 

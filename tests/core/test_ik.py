@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from dualcrane import ik
-from dualcrane.errors import WeightingError
-from dualcrane.geometry import CraneGeometry, configure, hoist_fall_angles
-from dualcrane.ship import ShipState
+from dualcrane.core import ik, statics
+from dualcrane.core.errors import WeightingError
+from dualcrane.core.geometry import CraneGeometry, hoist_fall_angles
+from dualcrane.core.configurator import configure
+from dualcrane.core.motion.sinusoids import ShipState
 
 SYMMETRIC = CraneGeometry()
 ASYMMETRIC = CraneGeometry(ds1=30.0, ds2=38.0, Lb1=30.0, Lb2=36.0, dp1=10.0, dp2=13.0)
@@ -25,7 +26,7 @@ def _state(geom, rho_deg, height=5.0, theta_p=0.0, ship_pose=(0.3, -0.2, math.ra
     # keep the payload where it is and find the crane state of a pitched/shifted ship by
     # rotating the configuration: simplest is to use the configured cranes with the given ship
     # pose and to place the payload where those cables hang it.
-    from dualcrane.geometry import equilibrium_pose
+    from dualcrane.core.statics import equilibrium_pose
     pose = equilibrium_pose(geom, ship_pose, c.beta1, c.beta2, c.Lh1, c.Lh2, guess=(c.x8, c.z8, c.theta_p))
     rho1, rho2, _, _ = hoist_fall_angles(geom, ship_pose, c.beta1, c.beta2, *pose)
     s = ik.IKInputs(ship_pose[2], ship_rates[0], ship_rates[1], ship_rates[2], c.beta1, c.beta2, c.Lh1, c.Lh2,
@@ -38,7 +39,7 @@ def _constraints(geom, q, ship_pose, pose):
     with geometric hoist-fall angles (the constraints the IK rows differentiate)."""
     b1, b2, L1, L2 = q
     rho1, rho2, n1, n2 = hoist_fall_angles(geom, ship_pose, b1, b2, *pose)
-    return np.array([n1 - L1, n2 - L2, ik.force_balance(geom, pose[2], rho1, rho2) / (geom.mp * geom.g)])
+    return np.array([n1 - L1, n2 - L2, statics.force_balance(geom, pose[2], rho1, rho2) / (geom.mp * geom.g)])
 
 
 def _fd_rows(geom, s, ship_pose, pose, ship_rates, payload_rates=(0.0, 0.0)):
@@ -116,13 +117,13 @@ def test_row3_rhs_is_the_listing_rhs3():
 def test_force_balance_jacobian_is_its_derivative():
     for geom in (SYMMETRIC, ASYMMETRIC):
         args = (0.03, 0.2, 0.15)
-        J = ik.force_balance_jacobian(geom, *args)
+        J = statics.force_balance_jacobian(geom, *args)
         h = 1e-7
         for k, idx in ((0, 1), (1, 2), (2, 0)):  # J1 = d/d rho1, J2 = d/d rho2, Jt = d/d theta_p
             p, m = list(args), list(args)
             p[idx] += h
             m[idx] -= h
-            fd = (ik.force_balance(geom, *p) - ik.force_balance(geom, *m)) / (2 * h)
+            fd = (statics.force_balance(geom, *p) - statics.force_balance(geom, *m)) / (2 * h)
             assert J[k] == pytest.approx(fd, rel=1e-6)
 
 

@@ -1,4 +1,4 @@
-"""The 1/32 scale model of Chapter VII and Table 6 (dualcrane.labmodel)."""
+"""The 1/32 scale model of Chapter VII and Table 6 (dualcrane.experiments.labmodel)."""
 
 import json
 import math
@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from dualcrane import labmodel as lm
-from dualcrane.metrics import input_calibration
-from dualcrane.reference import simulate
-from dualcrane.scaling import scale_metrics
+from dualcrane.experiments import labmodel as lm
+from dualcrane.core.metrics import input_calibration
+from dualcrane.engine.reference import simulate
+from dualcrane.core.scaling import scale_metrics
 
 LAM = lm.LAMBDA
 SQ = math.sqrt(LAM)

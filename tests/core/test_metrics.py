@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from dualcrane import metrics
-from dualcrane.paper import calibration_values
-from dualcrane.paper_data import CALIBRATION
+from dualcrane.core import metrics
+from dualcrane.experiments.paper import calibration_values
+from dualcrane.experiments.paper_data import CALIBRATION
 
 T = np.arange(0.0, 100.0 + 1e-9, 0.001)
 W = 2 * math.pi / 10.0  # ten full periods in 100 s

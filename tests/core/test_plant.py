@@ -5,13 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from dualcrane import plant
-from dualcrane.errors import SlackCableError
-from dualcrane.geometry import CraneGeometry, configure
-from dualcrane.plant import PlantParams, PlantSimulator
-from dualcrane.reference import simulate
-from dualcrane.scenario import Scenario
-from dualcrane.ship import ShipMotion, ShipState, Sinusoid
+from dualcrane.core import plant
+from dualcrane.core.errors import SlackCableError
+from dualcrane.core.geometry import CraneGeometry
+from dualcrane.core.configurator import configure
+from dualcrane.core.plant import PlantParams, PlantSimulator
+from dualcrane.engine.reference import simulate
+from dualcrane.engine.scenario import Scenario
+from dualcrane.core.motion.sinusoids import ShipMotion, ShipState, Sinusoid
 
 GEOM = CraneGeometry()
 STILL = ShipState()
@@ -66,7 +67,7 @@ def test_small_oscillation_period_is_the_simple_pendulum():
 
 def _free_run(sc, y0):
     """Reference run from a given initial payload state (cranes and ship still)."""
-    from dualcrane import reference
+    from dualcrane.engine import reference
     model = reference.OpenLoopModel(sc)
     model.y0 = np.array(y0)
     orig = reference.build_model

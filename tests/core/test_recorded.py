@@ -1,13 +1,13 @@
-"""Playback of recorded ship motion (dualcrane.recorded)."""
+"""Playback of recorded ship motion (dualcrane.core.motion.recorded)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from dualcrane.csvtable import DataFileError
-from dualcrane.recorded import RecordedMotion, RecordEndError
-from dualcrane.ship import ShipMotion, Sinusoid
+from dualcrane.core.datafile import DataFileError
+from dualcrane.core.motion.recorded import RecordedMotion, RecordEndError
+from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
 
 W = (2 * math.pi / 8.75, 2 * math.pi / 10.0, 2 * math.pi / 7.0)
 
@@ -108,7 +108,8 @@ def test_past_the_end_names_time_and_end(record):
 
 
 def test_recorded_motion_drives_the_reference_simulation(tmp_path):
-    from dualcrane import paper, reference
+    from dualcrane.experiments import paper
+    from dualcrane.engine import reference
     ship = ShipMotion((Sinusoid("surge", 0.1, 8.75),), 3.0)
     t = np.arange(0.0, 3.0 + 1e-9, 0.02)
     st = [ship.evaluate(tt) for tt in t]
@@ -150,7 +151,7 @@ def test_bad_files_name_the_problem(tmp_path, text, match):
 def test_past_the_end_of_a_froude_scaled_record_names_both_clocks(record):
     """At lambda = 1/32 the simulation time t is the record time t / sqrt(32): the error gives
     the record's time and end and the simulation time (its .time, as every run error)."""
-    from dualcrane.motion import motion_from_parameters
+    from dualcrane.fmu.interface import motion_from_parameters
     m = motion_from_parameters({"motion_source": "recorded", "record_file": str(record), "ramp_time": 0.0,
                                 "froude_scale": 1 / 32})
     t_model = 61.0 / math.sqrt(32)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from dualcrane.errors import ParameterError
-from dualcrane.paper import run_scenario
-from dualcrane.reference import simulate
-from dualcrane.scenario import Scenario
+from dualcrane.core.errors import ParameterError
+from dualcrane.experiments.paper import run_scenario
+from dualcrane.engine.reference import simulate
+from dualcrane.engine.scenario import Scenario
 
 
 def test_closed_loop_metrics_converge_in_the_tolerance():

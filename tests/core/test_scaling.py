@@ -1,16 +1,18 @@
-"""Froude scaling (Table 7) of quantities, motions and scenarios (dualcrane.scaling)."""
+"""Froude scaling (Table 7) of quantities, motions and scenarios (dualcrane.core.scaling)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from dualcrane import paper, reference
-from dualcrane.ik import SCHEMES, IKController
-from dualcrane.scaling import (EXPONENTS, ScaledMotion, factor, scale_metrics, scale_motion, scale_scenario)
-from dualcrane.seaway import Jonswap, Seaway, example_rao
-from dualcrane.ship import ShipMotion, ShipState
-from dualcrane.scenario import sinusoids
+from dualcrane.experiments import paper
+
+from dualcrane.engine import reference
+from dualcrane.core.ik import SCHEMES, IKController
+from dualcrane.core.scaling import (EXPONENTS, ScaledMotion, factor, scale_metrics, scale_motion, scale_scenario)
+from dualcrane.core.motion.seaway import Jonswap, Seaway, example_rao
+from dualcrane.core.motion.sinusoids import ShipMotion, ShipState
+from dualcrane.engine.scenario import sinusoids
 
 LAM = 1.0 / 32.0
 

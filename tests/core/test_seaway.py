@@ -1,4 +1,4 @@
-"""Irregular seas: spectra, the random-phase realization, RAO tables (dualcrane.seaway)."""
+"""Irregular seas: spectra, the random-phase realization, RAO tables (dualcrane.core.motion.seaway)."""
 
 import math
 from pathlib import Path
@@ -8,11 +8,11 @@ import pytest
 from scipy.integrate import quad
 from scipy.signal import get_window, welch
 
-from dualcrane.csvtable import DataFileError
-from dualcrane.errors import ParameterError
-from dualcrane.seaway import (RAO, Jonswap, PiersonMoskowitz, Seaway, box_barge_rao, example_rao,
+from dualcrane.core.datafile import DataFileError
+from dualcrane.core.errors import ParameterError
+from dualcrane.core.motion.seaway import (RAO, Jonswap, PiersonMoskowitz, Seaway, box_barge_rao, example_rao,
                               example_rao_path)
-from dualcrane.ship import ShipState
+from dualcrane.core.motion.sinusoids import ShipState
 
 FS = 2.0              # Hz, sampling of the long records (Nyquist 6.3 rad/s, above every band)
 RECORD = 3 * 3600.0   # s
@@ -149,7 +149,8 @@ def test_band_outside_the_rao_table_is_an_error():
 
 
 def test_seaway_drives_the_reference_simulation():
-    from dualcrane import paper, reference
+    from dualcrane.experiments import paper
+    from dualcrane.engine import reference
     sea = Seaway(Jonswap(2.0, 9.0), example_rao(), seed=5, ramp_time=2.0)
     res = reference.simulate(paper.table2_scenario(8.75, 0.0, duration=4.0).with_(ship=sea))
     assert res.ok

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from dualcrane.errors import ParameterError
-from dualcrane.ship import ShipMotion, Sinusoid, smoothstep
+from dualcrane.core.errors import ParameterError
+from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid, smoothstep
 
 MOTION = ShipMotion((Sinusoid("surge", 1.0, 8.75), Sinusoid("heave", 1.0, 10.0, 0.3),
                      Sinusoid("pitch", math.radians(5), 7.0), Sinusoid("surge", 0.2, 3.1, 1.0)), 5.0)

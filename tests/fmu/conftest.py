@@ -33,7 +33,7 @@ def fmu_out(tmp_path_factory):
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """The five subsystem FMUs (build_all, default wrapper), by model name."""
-    from dualcrane.fmubuild import build_all
+    from dualcrane.fmu.build import build_all
 
     out = tmp_path_factory.mktemp("subsystem_fmus")
     return {p.stem: p for p in build_all(out)}
@@ -41,6 +41,6 @@ def fmus(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def toy_fmu(fmu_out):
-    from dualcrane.fmubuild import build_fmu
+    from dualcrane.fmu.build import build_fmu
 
     return build_fmu(ROOT / "fmus" / "_toy" / "toy.py", fmu_out / "toy")

@@ -1,4 +1,4 @@
-"""Tests of the generic FMU infrastructure (dualcrane.fmubuild / dualcrane.fmuvars) on toy FMUs.
+"""Tests of the generic FMU infrastructure (dualcrane.fmu.build / dualcrane.fmu.runtime) on toy FMUs.
 
 The FMUs are built with the default binary, our own wrapper fmus/_wrapper/pyfmi2.c
 (tests/fmu/test_wrapper.py tests the wrapper itself): a Python exception in an FMI call
@@ -119,7 +119,7 @@ def last_json(proc):
 
 GAIN_SRC = '''
 from pythonfmu import Fmi2Slave
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 fmuvars.bootstrap(__file__)
 
 
@@ -140,7 +140,7 @@ class {cls}(Fmi2Slave):
 
 @pytest.fixture(scope="session")
 def gain_fmu(fmu_out):
-    from dualcrane.fmubuild import build_fmu
+    from dualcrane.fmu.build import build_fmu
 
     src = fmu_out / "gain_src" / "toy_gain.py"
     src.parent.mkdir()
@@ -151,7 +151,7 @@ def gain_fmu(fmu_out):
 @pytest.fixture(scope="session")
 def gain_fmu_other_version(fmu_out):
     """Same kind of FMU, but vendoring a dualcrane copy whose __version__ is 9.9.9."""
-    from dualcrane.fmubuild import PACKAGE_DIR, build_fmu
+    from dualcrane.fmu.build import PACKAGE_DIR, build_fmu
 
     pkg = fmu_out / "pkg999" / "dualcrane"
     shutil.copytree(PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
@@ -174,7 +174,7 @@ def test_tooling_imports_without_pythonfmu_and_fmpy():
         sys.modules["pythonfmu"] = None; sys.modules["fmpy"] = None   # make them unimportable
         for m in list(sys.modules):
             if m.startswith(("pythonfmu.", "fmpy.")): del sys.modules[m]
-        import dualcrane.fmubuild as fb, dualcrane.fmuvars as fv
+        import dualcrane.fmu.build as fb, dualcrane.fmu.runtime as fv
         print(json.dumps([fb.package_version(), len(fv.UNITS)]))
     """)
     version, n_units = last_json(proc)
@@ -212,7 +212,7 @@ def test_plain_pythonfmu_output_fails_validation_on_initial_unknowns(tmp_path):
 
 def test_version_stamp(toy_fmu):
     import dualcrane
-    from dualcrane.fmubuild import read_fmu_stamp, read_fmu_version
+    from dualcrane.fmu.build import read_fmu_stamp, read_fmu_version
 
     assert read_fmu_version(toy_fmu) == dualcrane.__version__
     stamp = read_fmu_stamp(toy_fmu)
@@ -222,7 +222,7 @@ def test_version_stamp(toy_fmu):
 
 
 def test_vendored_package_is_an_exact_copy(toy_fmu):
-    from dualcrane.fmubuild import PACKAGE_DIR, _tree_files, _tree_sha256, read_fmu_stamp
+    from dualcrane.fmu.build import PACKAGE_DIR, _tree_files, _tree_sha256, read_fmu_stamp
 
     with zipfile.ZipFile(toy_fmu) as zf:
         names = set(zf.namelist())
@@ -230,7 +230,10 @@ def test_vendored_package_is_an_exact_copy(toy_fmu):
                     if n.startswith("resources/dualcrane/")}
     source = {p.relative_to(PACKAGE_DIR).as_posix(): p.read_bytes() for p in _tree_files(PACKAGE_DIR)}
     assert vendored == source
-    assert {"__init__.py", "fmuvars.py", "fmubuild.py"} <= set(vendored)
+    # the core and the FMU runtime, and nothing the FMU does not run
+    assert {"__init__.py", "core/plant.py", "fmu/runtime.py", "fmu/interface.py"} <= set(vendored)
+    assert not any(n.startswith(("cli/", "cosim/", "engine/", "experiments/")) or n == "fmu/build.py"
+                   for n in vendored)
     assert not any("__pycache__" in n or n.endswith(".pyc") for n in names)
     assert {"resources/toy.py", "resources/slavemodule.txt", "resources/dualcrane_version.txt",
             "binaries/linux64/ToyLag.so", "modelDescription.xml"} <= names
@@ -238,7 +241,7 @@ def test_vendored_package_is_an_exact_copy(toy_fmu):
 
 
 def test_check_versions_refuses_a_mix(toy_fmu, gain_fmu, gain_fmu_other_version):
-    from dualcrane.fmubuild import check_versions, read_fmu_version
+    from dualcrane.fmu.build import check_versions, read_fmu_version
 
     assert check_versions([toy_fmu, gain_fmu]) == read_fmu_version(toy_fmu)
     assert read_fmu_version(gain_fmu_other_version) == "9.9.9"
@@ -266,7 +269,7 @@ EXPECTED_DISPLAY = {"rad": ("deg", DEG), "rad/s": ("deg/s", DEG), "rad/s2": ("de
 
 
 def test_unit_definitions_have_correct_base_unit_exponents():
-    from dualcrane.fmubuild import unit_definitions_element
+    from dualcrane.fmu.build import unit_definitions_element
 
     el = ET.fromstring(ET.tostring(unit_definitions_element(EXPECTED_BASE)))
     parsed = {}
@@ -489,7 +492,7 @@ def test_two_different_fmus_each_vendoring_dualcrane(toy_fmu, gain_fmu):
         y_lag, y_gain = lag.get("y"), gain.get("y")
         # the copy that was imported first goes away (fmpy.simulate_fmu deletes its unzip dir)
         lag.free(); shutil.rmtree(lag.unzip)
-        import dualcrane.fmubuild as late   # a submodule nobody imported yet
+        import dualcrane.fmu.interface as late   # a submodule of a loaded sub-package nobody imported yet
         gain.set("u", 6.0); gain.step(0.4, 0.1)
         print(json.dumps([lag.unzip, gain.unzip, dualcrane.__file__, paths, late.__file__,
                           y_lag, y_gain, gain.get("y")]))
@@ -502,7 +505,7 @@ def test_two_different_fmus_each_vendoring_dualcrane(toy_fmu, gain_fmu):
     # the latest instance's copy first (fmuvars.use_vendored): lazy imports and package data
     # resolve in a directory that exists as long as that instance lives
     assert [str(Path(p).resolve()) for p in paths] == [gain_pkg, lag_pkg]
-    assert str(Path(late_file).resolve().parent) == gain_pkg
+    assert str(Path(late_file).resolve().parent.parent) == gain_pkg
     assert abs(y_lag - lag_exact(0.0, 1.0, 0.5, 0.4)) <= 1e-12
     assert y_gain == 3.0 * (1.0 / 3.0) and y_gain2 == 6.0 * (1.0 / 3.0)
 
@@ -521,7 +524,7 @@ def test_fmu_with_other_dualcrane_version_is_refused_in_same_process(toy_fmu, ga
     """, toy_fmu, gain_fmu_other_version, isolated=True)
     err, logs, y = last_json(proc)
     assert err == "Failed to instantiate model"
-    from dualcrane.fmubuild import read_fmu_version
+    from dualcrane.fmu.build import read_fmu_version
 
     here = f"dualcrane {read_fmu_version(toy_fmu)} is already loaded"
     assert any(s == FATAL and "vendors dualcrane 9.9.9" in m and here in m for s, c, m in logs), logs
@@ -532,7 +535,7 @@ def test_fmu_with_other_dualcrane_version_is_refused_in_same_process(toy_fmu, ga
 # build_all and adapter discovery
 # --------------------------------------------------------------------------------------
 def test_build_all_skips_underscore_folders_and_adds_helper_files(tmp_path):
-    from dualcrane.fmubuild import build_all, discover_adapters
+    from dualcrane.fmu.build import build_all, discover_adapters
 
     fmus = tmp_path / "fmus"
     (fmus / "_hidden").mkdir(parents=True)
@@ -548,7 +551,7 @@ def test_build_all_skips_underscore_folders_and_adds_helper_files(tmp_path):
 
 
 def test_adapter_module_names_must_be_unique_and_not_shadow_modules(tmp_path):
-    from dualcrane.fmubuild import build_fmu, discover_adapters
+    from dualcrane.fmu.build import build_fmu, discover_adapters
 
     for sub in ("a", "b"):
         (tmp_path / sub).mkdir()
@@ -562,7 +565,7 @@ def test_adapter_module_names_must_be_unique_and_not_shadow_modules(tmp_path):
 
 def test_register_rejects_missing_unit_or_description():
     pythonfmu = pytest.importorskip("pythonfmu")
-    from dualcrane import fmuvars
+    from dualcrane.fmu import runtime as fmuvars
 
     class M(pythonfmu.Fmi2Slave):
         def do_step(self, t, h):
@@ -585,7 +588,7 @@ def test_register_rejects_missing_unit_or_description():
 def test_add_libpython_needed(tmp_path):
     """The patchelf prototype for pythonfmu's binary (wrapper="pythonfmu"; our own wrapper
     is linked against libpython already)."""
-    from dualcrane.fmubuild import add_libpython_needed, build_fmu, find_libpython, find_patchelf
+    from dualcrane.fmu.build import add_libpython_needed, build_fmu, find_libpython, find_patchelf
 
     patchelf = find_patchelf()
     if not patchelf:
@@ -627,7 +630,7 @@ def test_add_libpython_needed(tmp_path):
 
 
 def test_log_messages_are_printf_safe():
-    from dualcrane import fmuvars
+    from dualcrane.fmu import runtime as fmuvars
 
     class Fake:
         instance_name = "fake"

@@ -1,5 +1,5 @@
 """Tests of the subsystem FMUs (fmus/ship_motion, fmus/actuators, fmus/dualcrane_plant,
-fmus/ik_controller) built by ``dualcrane.fmubuild.build_all``.
+fmus/ik_controller) built by ``dualcrane.fmu.build.build_all``.
 
 Each FMU is driven alone through fmpy's low-level FMU2Slave with fixed communication
 steps and compared with a direct call of the core on the same inputs and steps.
@@ -31,12 +31,14 @@ import pytest
 from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
 import dualcrane  # import the host copy before any FMU is loaded (see fmuvars.bootstrap)
-from dualcrane import actuators as core_act
-from dualcrane import ik as core_ik
-from dualcrane import plant as core_plant
-from dualcrane import ship as core_ship
-from dualcrane.fmubuild import read_fmu_stamp
-from dualcrane.geometry import CraneGeometry, configure, equilibrium_pose
+from dualcrane.core import actuators as core_act
+from dualcrane.core import ik as core_ik
+from dualcrane.core import plant as core_plant
+from dualcrane.core.motion import sinusoids as core_ship
+from dualcrane.fmu.build import read_fmu_stamp
+from dualcrane.core.geometry import CraneGeometry
+from dualcrane.core.configurator import configure
+from dualcrane.core.statics import equilibrium_pose
 
 from fmu_helpers import DISCARD, ERROR, OK, ROOT, Instance, run_py
 
@@ -695,7 +697,7 @@ def test_slack_cable_ends_the_step_naming_the_cable_and_the_time(fmus):
         sim = core_plant.PlantSimulator(core_plant.PlantParams(), before)
         crane = list(crane_at(t))
         crane[11] = 20.0
-        with pytest.raises(dualcrane.errors.SlackCableError) as exc:
+        with pytest.raises(dualcrane.core.errors.SlackCableError) as exc:
             sim.step(t, h, ship_at(t), tuple(crane))
         assert exc.value.cable == 2
     finally:
@@ -780,7 +782,7 @@ def gauss_seidel(fmus, sc, h):
 ])
 def test_seven_instances_cosimulate_like_the_monolithic_reference(fmus, control, order, bound):
     """Combined surge 1 m / 8.75 s, heave 1 m / 10 s, pitch 5 deg / 7 s (Table 4 style,
-    ramp 1 s), rho_I = 10 deg, 3 s. Against ``dualcrane.reference`` (one ODE, rtol 1e-10)
+    ramp 1 s), rho_I = 10 deg, 3 s. Against ``dualcrane.engine.reference`` (one ODE, rtol 1e-10)
     the co-simulation error must converge with the order of its coupling: halving h
     divides it by ~4 (open loop; measured 4.0) or ~2 (closed loop; measured 2.0); the
     factor is checked with 25 % slack. Error = max over the run of |dx|, |dz|, L_p |dtheta|. ``bound`` is the error allowed at h = 0.01 s
@@ -788,8 +790,8 @@ def test_seven_instances_cosimulate_like_the_monolithic_reference(fmus, control,
     by theta_p: 6.7e-4 rad times L_p = 24 m -- the ZOH coupling roughly doubles the residual
     payload motion of the reference at this step size).
     This checks names, units and sign conventions across the five FMUs."""
-    from dualcrane import reference
-    from dualcrane.scenario import Scenario
+    from dualcrane.engine import reference
+    from dualcrane.engine.scenario import Scenario
 
     motion = core_ship.ShipMotion((core_ship.Sinusoid("surge", 1.0, 8.75), core_ship.Sinusoid("heave", 1.0, 10.0),
                                    core_ship.Sinusoid("pitch", math.radians(5.0), 7.0)), 1.0)

@@ -1,7 +1,7 @@
 """IKController.fmu: the command derivatives (first-order hold) and ``predict_outputs``
 (Jacobi masters), against a closed-loop monolithic reference run.
 
-The input trajectory is ``dualcrane.reference.simulate(run_scenario("Run37"),
+The input trajectory is ``dualcrane.engine.reference.simulate(run_scenario("Run37"),
 duration 10 s)``: ship signals, actuator states, payload pose and velocity, sampled every
 0.01 s, and the monolithic ``beta1_dot_cmd ...`` that the reference computed from them.
 
@@ -28,11 +28,12 @@ import numpy as np
 import pytest
 
 import dualcrane  # noqa: F401  (host copy first, see fmuvars.bootstrap)
-from dualcrane import ik as core_ik
-from dualcrane import paper, reference
-from dualcrane.fmubuild import build_fmu
-from dualcrane.geometry import CraneGeometry
-from dualcrane.ship import ShipState
+from dualcrane.core import ik as core_ik
+from dualcrane.experiments import paper
+from dualcrane.engine import reference
+from dualcrane.fmu.build import build_fmu
+from dualcrane.core.geometry import CraneGeometry
+from dualcrane.core.motion.sinusoids import ShipState
 
 from fmu_helpers import ROOT, Instance
 

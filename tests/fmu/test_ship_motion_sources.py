@@ -1,7 +1,7 @@
 """ShipMotion.fmu beyond sinusoids: an irregular sea through RAOs, recorded motion, Froude
 scaling and the hexapod motion base, each compared with the core object it wraps
-(`dualcrane.motion`, `dualcrane.seaway`, `dualcrane.recorded`, `dualcrane.scaling`,
-`dualcrane.hexapod`) at the communication points.
+(`dualcrane.fmu.interface`, `dualcrane.core.motion.seaway`, `dualcrane.core.motion.recorded`, `dualcrane.core.scaling`,
+`dualcrane.core.hexapod`) at the communication points.
 
 Tolerance ``SAME_CORE = 1e-12`` (relative, floor 1 in the unit): the adapter calls the
 same core code with the same doubles, so the values must be bit-identical up to the
@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 
 import dualcrane  # noqa: F401  (the host copy before any FMU is loaded)
-from dualcrane import hexapod, motion, scaling, seaway
-from dualcrane.recorded import RecordedMotion
-from dualcrane.ship import ShipMotion, Sinusoid
+from dualcrane.core import hexapod
+from dualcrane.fmu import interface as motion
+from dualcrane.core import scaling
+from dualcrane.core.motion import seaway
+from dualcrane.core.motion.recorded import RecordedMotion
+from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
 
 from fmu_helpers import ERROR, OK, ROOT, Instance, WARNING
 

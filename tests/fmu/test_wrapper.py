@@ -1,5 +1,5 @@
 """Tests of our own FMI 2.0 co-simulation wrapper (fmus/_wrapper/pyfmi2.c, built by
-``dualcrane.fmubuild.compile_wrapper`` and put into every FMU by ``build_fmu``).
+``dualcrane.fmu.build.compile_wrapper`` and put into every FMU by ``build_fmu``).
 
 * the binary: one for all FMUs, NEEDED libpython + RUNPATH, exactly the 34 fmi2 functions
   exported, prototypes identical to the standard's headers (compiled against fmpy's copy);
@@ -35,7 +35,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2FMUstate, fmi2LastSuccessfulTime, fmi2Terminated
 
 import dualcrane  # noqa: F401  (the host copy first, see fmuvars.bootstrap)
-from dualcrane import fmubuild
+from dualcrane.fmu import build as fmubuild
 
 from fmu_helpers import DISCARD, ERROR, FATAL, OK, ROOT, Instance, run_py
 from test_fmus import IK_OUT, PLANT_OUT, SHIP_OUT, SHIP_PARAMS, command, ik_inputs, plant_inputs
@@ -57,7 +57,7 @@ RAISER_SRC = '''
 """Test adapter: raises in the callback named by the parameter fail_in."""
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
-from dualcrane import fmuvars
+from dualcrane.fmu import runtime as fmuvars
 
 fmuvars.bootstrap(__file__)
 

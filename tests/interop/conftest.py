@@ -21,9 +21,9 @@ def copy_system(name, dest: Path, fmu_dir: Path | None = None) -> Path:
 
 def metrics_of(columns: dict, Lb1=None, Lb2=None, payload_length=None) -> dict:
     """all_metrics of a result's 'instance.variable' columns (default geometry)."""
-    from dualcrane.columns import FROM_CSV
-    from dualcrane.geometry import CraneGeometry
-    from dualcrane.metrics import all_metrics
+    from dualcrane.core.results import FROM_CSV
+    from dualcrane.core.geometry import CraneGeometry
+    from dualcrane.core.metrics import all_metrics
     g = CraneGeometry()
     core = {FROM_CSV.get(k, k): np.asarray(v, dtype=float) for k, v in columns.items()}
     return all_metrics(core, Lb1 or g.Lb1, Lb2 or g.Lb2, payload_length or g.payload_length)
@@ -33,10 +33,10 @@ def jacobi_sampled_after_transfer(location, *, stop_time, step, fmu_dirs=None, p
     """Our master in Jacobi mode, recording every Real output twice: as Master.run does
     (right after the steps, before the transfer: libcosim's observer) and after the
     transfer of the inputs (what a host sees that reads outputs after its transfer: Ecos).
-    Returns (before, after) column dicts.  A subclass of dualcrane.master.Master that only
+    Returns (before, after) column dicts.  A subclass of dualcrane.cosim.master.Master that only
     adds a read after Master._propagate."""
-    from dualcrane import ssp
-    from dualcrane.master import Master
+    from dualcrane.cosim import ssp
+    from dualcrane.cosim.master import Master
 
     class PostTransfer(Master):
         def _propagate(self, t, plan, snapshot=False):

@@ -28,7 +28,7 @@ def swap_controller(ssd: Path, new_source=HOLD_SOURCE) -> None:
 
 @pytest.fixture(scope="module")
 def runs(fmu_dir, tmp_path_factory):
-    from dualcrane.master import simulate_system
+    from dualcrane.cosim.master import simulate_system
     base = tmp_path_factory.mktemp("swap")
     ik_sys = copy_system("ik_compensation", base / "ik")
     hold_sys = copy_system("ik_compensation", base / "hold")

@@ -9,7 +9,7 @@ states (ship, actuators, payload pose and velocity) are the same either way."""
 import numpy as np
 import pytest
 
-from dualcrane import ecos_host
+from dualcrane.cosim import ecos_host
 
 from .conftest import SYSTEMS, assert_same, copy_system, jacobi_sampled_after_transfer, metrics_of
 
@@ -24,7 +24,7 @@ STATES = ("ship.x", "ship.z", "ship.theta", "luff1.position", "hoist2.rate", "pl
 
 @pytest.fixture(scope="module")
 def runs(fmu_dir, tmp_path_factory):
-    from dualcrane.master import simulate_system
+    from dualcrane.cosim.master import simulate_system
     d = copy_system("ik_compensation", tmp_path_factory.mktemp("ecos") / "ik", fmu_dir)
     before, after = jacobi_sampled_after_transfer(d, stop_time=STOP, step=STEP)
     return {"ecos": ecos_host.run_ecos(d, stop_time=STOP, step=STEP), "before": before, "after": after,
@@ -48,7 +48,7 @@ def test_ik_compensation_metrics_within_5_percent_of_the_default_mode(runs):
 
 
 def test_open_loop_ssp_archive(fmu_dir, tmp_path):
-    from dualcrane.ssp_package import package_ssp
+    from dualcrane.cosim.ssp_package import package_ssp
     archive = package_ssp(SYSTEMS / "open_loop", fmu_dir, tmp_path / "T2.ssp", parameters="Table2_T8.75_rho0")
     ec = ecos_host.run_ecos(archive, stop_time=5.0, step=STEP)
     _, after = jacobi_sampled_after_transfer(archive, stop_time=5.0, step=STEP)
@@ -86,7 +86,7 @@ def test_lab_model_archive_with_the_hexapod(fmu_dir, tmp_path):
     """The lab model (ship FMU with froude_scale, hexapod and String parameters) in Ecos: the
     ship's outputs (no inputs, so independent of when a host samples), the leg strokes among
     them, and the states equal our Jacobi master's."""
-    from dualcrane.ssp_package import package_ssp
+    from dualcrane.cosim.ssp_package import package_ssp
     archive = package_ssp(SYSTEMS / "lab_model", fmu_dir, tmp_path / "lab.ssp", parameters="Lab_pitch")
     step = 0.01 / 32 ** 0.5
     ec = ecos_host.run_ecos(archive, stop_time=2.0, step=step)

@@ -11,7 +11,7 @@ import shutil
 import numpy as np
 import pytest
 
-from dualcrane import ssp
+from dualcrane.cosim import ssp
 
 from .conftest import SYSTEMS, copy_system
 
@@ -55,7 +55,7 @@ def foreign_ssv(path, component, *, prefix=True, display=DISPLAY, extra_units=()
 
 @pytest.fixture(scope="module")
 def reference(fmu_dir):
-    from dualcrane.master import simulate_system
+    from dualcrane.cosim.master import simulate_system
     res = simulate_system(SYSTEMS / "open_loop", stop_time=STOP, fmu_dirs=[fmu_dir])
     assert res.ok, res.error
     return res
@@ -69,7 +69,7 @@ def refusal(d, fmu_dir) -> str:
 
 
 def run(d, fmu_dir, **kw):
-    from dualcrane.master import simulate_system
+    from dualcrane.cosim.master import simulate_system
     return simulate_system(d, stop_time=STOP, fmu_dirs=[fmu_dir], **kw)
 
 

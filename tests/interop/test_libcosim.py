@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-from dualcrane import libcosim_host
+from dualcrane.cosim import libcosim_host
 
 from .conftest import SYSTEMS, assert_same, copy_system, metrics_of
 
@@ -20,7 +20,7 @@ STEP = 0.01
 
 @pytest.fixture(scope="module")
 def ik_runs(fmu_dir, tmp_path_factory):
-    from dualcrane.master import simulate_system
+    from dualcrane.cosim.master import simulate_system
     d = copy_system("ik_compensation", tmp_path_factory.mktemp("lc") / "ik", fmu_dir)
     return {
         "libcosim": libcosim_host.run_libcosim(d, stop_time=STOP, step=STEP),
@@ -45,8 +45,8 @@ def test_ik_compensation_metrics_within_5_percent_of_the_default_mode(ik_runs):
 
 
 def test_open_loop_ssp_archive_matches_the_jacobi_master(fmu_dir, tmp_path):
-    from dualcrane.master import simulate_system
-    from dualcrane.ssp_package import package_ssp
+    from dualcrane.cosim.master import simulate_system
+    from dualcrane.cosim.ssp_package import package_ssp
     archive = package_ssp(SYSTEMS / "open_loop", fmu_dir, tmp_path / "T2.ssp", parameters="Table2_T8.75_rho0")
     lc = libcosim_host.run_libcosim(archive, stop_time=10.0, step=STEP)
     ours = simulate_system(archive, stop_time=10.0, step=STEP, algorithm="jacobi")
@@ -56,7 +56,7 @@ def test_open_loop_ssp_archive_matches_the_jacobi_master(fmu_dir, tmp_path):
 
 
 def test_osp_system_structure_runs_like_the_ssd(ik_runs, fmu_dir, tmp_path):
-    from dualcrane import osp
+    from dualcrane.cosim import osp
     xml = osp.write_osp_folder(ik_runs["dir"], fmu_dir, tmp_path / "osp")
     lc = libcosim_host.run_libcosim(xml, stop_time=5.0, step=None, osp=True)
     n = len(lc["time"])
@@ -115,8 +115,8 @@ def test_sea_state_and_lab_model_archives_match_the_jacobi_master(fmu_dir, tmp_p
     """The ship FMU's String/Integer/Boolean parameters (motion_source, spectrum, seed, hexapod,
     froude_scale) reach it through libcosim's SSP loader: every output, the leg strokes and the
     wave elevation among them, equals our Jacobi master's."""
-    from dualcrane.master import simulate_system
-    from dualcrane.ssp_package import package_ssp
+    from dualcrane.cosim.master import simulate_system
+    from dualcrane.cosim.ssp_package import package_ssp
     archive = package_ssp(SYSTEMS / system, fmu_dir, tmp_path / f"{set_name}.ssp", parameters=set_name)
     lc = libcosim_host.run_libcosim(archive, stop_time=stop, step=step)
     ours = simulate_system(archive, stop_time=stop, step=step, algorithm="jacobi")

@@ -1,4 +1,4 @@
-"""OSP files (dualcrane.osp): an OspModelDescription per FMU and an OspSystemStructure per
+"""OSP files (dualcrane.cosim.osp): an OspModelDescription per FMU and an OspSystemStructure per
 system, all valid against the OSP schemas (/work/shared/schemas/osp or $OSP_SCHEMA_DIR)."""
 
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from dualcrane import osp
+from dualcrane.cosim import osp
 
 from .conftest import SYSTEMS
 
@@ -67,7 +67,7 @@ def test_plant_groups(model_descriptions):
 
 @pytest.mark.parametrize("system", SYSTEM_NAMES)
 def test_system_structure_is_valid_and_complete(system, tmp_path):
-    from dualcrane import ssp
+    from dualcrane.cosim import ssp
     path = osp.write_system_structure(SYSTEMS / system, tmp_path / "OspSystemStructure.xml")
     assert osp.validate(path, "system") == []
     root = etree.parse(str(path)).getroot()

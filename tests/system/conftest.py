@@ -5,8 +5,8 @@ import multiprocessing as mp
 
 import pytest
 
-from dualcrane import paper
-from dualcrane.paper_data import ASSERTED_RUNS
+from dualcrane.experiments import paper
+from dualcrane.experiments.paper_data import ASSERTED_RUNS
 
 #: Table 2 rows of the default test run: two near resonance (8.75 s / rho 0 is the exact
 #: 19 m pendulum resonance, 8.05 s / rho -7.5 is the nonlinear resonance next to the
@@ -28,7 +28,7 @@ def default_reproduction():
 
 @pytest.fixture(scope="session")
 def full_reproduction():
-    from dualcrane.paper_data import TABLE2, TABLE4
+    from dualcrane.experiments.paper_data import TABLE2, TABLE4
     return _compute([r[:2] for r in TABLE2], list(TABLE4))
 
 

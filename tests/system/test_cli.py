@@ -92,7 +92,9 @@ def test_lab_run_writes_the_hexapod_legs_next_to_the_payload_motion(fmu_dir, tmp
 
     import numpy as np
 
-    from dualcrane import hexapod, labmodel
+    from dualcrane.core import hexapod
+
+    from dualcrane.experiments import labmodel
     p = _cli(["run", "--scenario", "Lab_heave", "--control", "off", "--stop-time", "4", "--out", str(tmp_path),
               "--quiet"], tmp_path, fmu_dir)
     assert f"step {0.01 * math.sqrt(1 / 32):.6g} s" in p.stdout  # the lab set's own step, printed
@@ -119,7 +121,7 @@ def test_a_sea_state_file_replays_as_recorded_motion_through_the_fmus(fmu_dir, t
     the file and the time named, keeping the rows before."""
     import numpy as np
 
-    from dualcrane import seaway
+    from dualcrane.core.motion import seaway
     _cli(["seaway", "--hs", "2", "--tp", "10", "--duration", "40", "--step", "0.05", "--seed", "3", "--ramp-time", "5",
           "--output", "sea.csv"], tmp_path, fmu_dir)
     replay = ["run", "--scenario", "Run37", "--control", "off", "--set", "ship.motion_source=recorded",

@@ -1,5 +1,5 @@
 """systems/lab_model: the Chapter VII scale model through the FMUs, against the monolithic
-reference engine on the same parameter files (`dualcrane.runner.run_one`, both engines).
+reference engine on the same parameter files (`dualcrane.experiments.runner.run_one`, both engines).
 
 Tolerances:
 
@@ -18,8 +18,10 @@ import math
 import numpy as np
 import pytest
 
-from dualcrane import labmodel, runner
-from dualcrane.sweep import Case
+from dualcrane.experiments import labmodel
+
+from dualcrane.experiments import runner
+from dualcrane.experiments.sweep import Case
 
 SAME_CORE = 1e-12
 COSIM_PAYLOAD = 2e-3

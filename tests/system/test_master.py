@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dualcrane import ssp
-from dualcrane.master import Master, simulate_system
-from dualcrane.runner import resolve, run_one
-from dualcrane.sweep import Case
+from dualcrane.cosim import ssp
+from dualcrane.cosim.master import Master, simulate_system
+from dualcrane.experiments.runner import resolve, run_one
+from dualcrane.experiments.sweep import Case
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEMS = ROOT / "systems"
@@ -154,7 +154,7 @@ def test_cli_reference_engine_runs_the_same_parameter_set(fmu_dir, tmp_path):
 
 
 def test_shipped_runs_keep_their_own_duration():
-    from dualcrane.runner import stop_time
+    from dualcrane.experiments.runner import stop_time
     for name, expected in (("Table2_T8.75_rho10", 1000.0), ("Run24J", 100.0)):
         system_dir, params = resolve(name)
         assert stop_time(Case(name, scenario=name), ssp.load_system(system_dir), [params]) == expected

@@ -5,8 +5,8 @@ import statistics
 
 import pytest
 
-from dualcrane import paper
-from dualcrane.paper_data import ASSERTED_RUNS, TABLE2, TABLE2_NOT_REPRODUCIBLE
+from dualcrane.experiments import paper
+from dualcrane.experiments.paper_data import ASSERTED_RUNS, TABLE2, TABLE2_NOT_REPRODUCIBLE
 
 from .conftest import DEFAULT_TABLE2_ROWS
 
@@ -100,7 +100,7 @@ def test_the_tables_through_the_fmus_match_the_core(full_reproduction, fmu_dir):
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    from dualcrane.paper_data import TABLE4
+    from dualcrane.experiments.paper_data import TABLE4
     tasks = [("table2", tuple(r[:2]), "fmpy") for r in TABLE2 if tuple(r[:2]) not in TABLE2_NOT_REPRODUCIBLE]
     tasks += [("run", n, "fmpy") for n in TABLE4]
     with cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn")) as ex:

@@ -1,4 +1,4 @@
-"""What the two engines of `dualcrane.runner` do with the ship component's parameters, as a
+"""What the two engines of `dualcrane.experiments.runner` do with the ship component's parameters, as a
 user gives them (`--set` values are strings): both engines must agree on what runs, what
 stops and which rows are kept."""
 
@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from dualcrane import runner
-from dualcrane.recorded import RecordEndError
-from dualcrane.sweep import Case
+from dualcrane.experiments import runner
+from dualcrane.core.motion.recorded import RecordEndError
+from dualcrane.experiments.sweep import Case
 
 LAB_STEP = 0.01 * math.sqrt(1 / 32)
 
@@ -35,7 +35,7 @@ def test_boolean_set_values_mean_the_same_in_both_engines(fmu_dir, text, on):
 def test_a_boolean_that_is_not_one_is_refused_naming_it(fmu_dir):
     """One Boolean parser (errors.parse_boolean) for .ssv files, the master's --set and the
     reference engine: the master used to read 'maybe' as false."""
-    from dualcrane.ssp import SystemFileError
+    from dualcrane.cosim.ssp import SystemFileError
     with pytest.raises(runner.RunError, match=r"'hexapod' = 'maybe' is invalid: must be true or false"):
         run("reference", scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
     with pytest.raises(SystemFileError, match=r"--set 'ship.hexapod=maybe': 'maybe' is not a valid Boolean"):
@@ -82,9 +82,9 @@ def test_a_record_next_to_its_parameter_file_travels_with_it(fmu_dir, tmp_path, 
     the reference engine (from any working directory) and inside an .ssp packaged from it."""
     import zipfile
 
-    from dualcrane.master import simulate_system
-    from dualcrane.recorded import RecordedMotion
-    from dualcrane.ssp_package import package_ssp
+    from dualcrane.cosim.master import simulate_system
+    from dualcrane.core.motion.recorded import RecordedMotion
+    from dualcrane.cosim.ssp_package import package_ssp
 
     src = runner.systems_dir() / "open_loop" / "parameters" / "Run37_off"
     sets = tmp_path / "my_sets" / "Recorded"

@@ -17,8 +17,8 @@ Tolerances:
 import numpy as np
 import pytest
 
-from dualcrane import runner
-from dualcrane.sweep import Case
+from dualcrane.experiments import runner
+from dualcrane.experiments.sweep import Case
 
 SAME_CORE = 1e-12
 COSIM_RATE = 1e-4

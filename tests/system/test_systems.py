@@ -3,12 +3,12 @@
 * every .ssd / .ssv validates against the SSP 1.0 schemas shipped with fmpy and uses the
   literal prefixes ssd:/ssc:/ssv: that libcosim and Ecos need (they are namespace-unaware);
 * the committed files are exactly what the generator writes (they cannot drift from
-  ``dualcrane.paper``);
+  ``dualcrane.experiments.paper``);
 * connectors, connections and parameter sets agree with the built FMUs' modelDescription
   (names, causalities, types, units);
 * the parameter values are those of the scenarios (exact round trip) and the control-off
   variant of a Table 4 run is the open-loop system with that run's files;
-* ``dualcrane.ssp_package.package_ssp`` writes a self-contained, safe archive;
+* ``dualcrane.cosim.ssp_package.package_ssp`` writes a self-contained, safe archive;
 * a minimal Jacobi master (libcosim's scheme) driven only by the SSD and SSV files
   reproduces the monolithic reference (the wiring and the parameters describe the same
   problem).
@@ -24,7 +24,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import pytest
 
-from dualcrane import labmodel
+from dualcrane.experiments import labmodel
 
 etree = pytest.importorskip("lxml.etree")
 
@@ -76,7 +76,7 @@ def _restore_sys_path():
 def fmus(tmp_path_factory):
     pytest.importorskip("pythonfmu")
     import dualcrane  # noqa: F401  (the host copy first)
-    from dualcrane.fmubuild import build_all
+    from dualcrane.fmu.build import build_all
 
     return {p.stem: p for p in build_all(tmp_path_factory.mktemp("system_fmus"))}
 
@@ -127,7 +127,7 @@ def read_ssv(path):
 
 # --- schema, prefixes, libcosim/Ecos conventions -------------------------------------------
 def test_there_are_the_two_systems_and_a_parameter_set_for_every_run():
-    from dualcrane import paper_data as pd
+    from dualcrane.experiments import paper_data as pd
 
     assert [p.parent.name for p in SSD_FILES] == sorted(SYSTEM_NAMES)
     sets = {s: sorted(p.name for p in (SYSTEMS / s / "parameters").iterdir()) for s in SYSTEM_NAMES}
@@ -142,7 +142,7 @@ def test_there_are_the_two_systems_and_a_parameter_set_for_every_run():
 
 
 def test_every_file_validates_against_the_ssp_1_0_schemas(schemas):
-    from dualcrane import paper_data as pd
+    from dualcrane.experiments import paper_data as pd
 
     # open loop: 25 Table 2 rows + Run37_off, 6 components; closed loop: 39 Table 4 runs + the sea
     # example, 7 components; lab model: 5 Table 6 scenarios, 7 components
@@ -264,7 +264,8 @@ SEA_PARAMETERS = {"motion_source": "seaway", "spectrum": "jonswap", "Hs": 2.0, "
 
 
 def scenario_of(system, set_name):
-    from dualcrane import motion, paper
+    from dualcrane.fmu import interface as motion
+    from dualcrane.experiments import paper
 
     if system == "lab_model":
         return labmodel.lab_scenario(set_name)
@@ -328,7 +329,8 @@ def test_parameter_values_are_the_scenarios_exactly():
 
 def test_control_off_variant_is_the_open_loop_system_with_the_runs_files(gen):
     """open_loop + ik_compensation/parameters/<run>/ (minus ik.ssv) = run_scenario(run, control='off')."""
-    from dualcrane import paper, paper_data as pd
+    from dualcrane.experiments import paper
+    from dualcrane.experiments import paper_data as pd
 
     open_components = gen.SYSTEMS["open_loop"]["components"]
     for name in pd.TABLE4:
@@ -350,7 +352,7 @@ def test_control_off_variant_is_the_open_loop_system_with_the_runs_files(gen):
 
 # --- packaging -------------------------------------------------------------------------------
 def test_package_ssp_is_self_contained_and_safe(fmus, tmp_path, schemas):
-    from dualcrane.ssp_package import package_ssp, parameter_set_info
+    from dualcrane.cosim.ssp_package import package_ssp, parameter_set_info
 
     fmu_dir = next(iter(fmus.values())).parent
     cases = [("ik_compensation", None, "Run37", 100.0), ("ik_compensation", "Run24J", "Run24J", 100.0),
@@ -434,7 +436,7 @@ def jacobi_from_files(system, set_name, fmus, t_end, h):
 
 
 def payload_error(system, set_name, fmus, t_end, h):
-    from dualcrane import reference
+    from dualcrane.engine import reference
 
     sc = scenario_of(system, set_name).with_(duration=t_end, output_step=h)
     ref = reference.simulate(sc)
@@ -446,7 +448,7 @@ def payload_error(system, set_name, fmus, t_end, h):
 
 
 def test_a_jacobi_master_on_the_files_reproduces_the_reference(fmus):
-    """4 s (ramp-in and beyond) against ``dualcrane.reference`` on the same Scenario; error
+    """4 s (ramp-in and beyond) against ``dualcrane.engine.reference`` on the same Scenario; error
     = max |dx|, |dz|, L_p |dtheta| (the J_l+theta measure).
 
     Open loop (Table 2 row, 0.1 m surge), h = 0.01 s: < 1e-7 m [measured 2.4e-9].

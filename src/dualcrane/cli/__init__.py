@@ -1,0 +1,3 @@
+from dualcrane.cli.main import main
+
+__all__ = ["main"]

@@ -1,0 +1,5 @@
+import sys
+
+from dualcrane.cli.main import main
+
+sys.exit(main())

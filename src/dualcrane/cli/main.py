@@ -1,0 +1,548 @@
+"""The `dualcrane` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from dualcrane.core.errors import DualCraneError as DualCraneErrorBase
+
+DEFAULT_RUN = "Run37"
+
+
+class Progress:
+    """A one-line progress indicator on stderr for runs longer than a few seconds."""
+
+    def __init__(self, label: str, enabled: bool = True):
+        self.label = label
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+        self.last = -1.0
+        self.next_quarter = 0.25
+
+    def __call__(self, done, total, *_):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        frac = done / total if total else 1.0
+        if now - self.t0 < 2.0:
+            return
+        if not self.tty:  # a log file: one line per quarter
+            if frac + 1e-12 >= self.next_quarter:
+                self.next_quarter = (int(frac * 4) + 1) / 4
+                sys.stderr.write(f"{self.label}: {100 * frac:3.0f} % after {now - self.t0:.0f} s\n")
+                self.last = now
+            return
+        if now - self.last < 0.5 and done < total:
+            return
+        self.last = now
+        bar = "#" * int(30 * frac)
+        eta = (now - self.t0) * (1 - frac) / frac if frac > 0 else float("nan")
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f} %  eta {eta:5.0f} s")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled and self.tty and self.last >= 0:
+            sys.stderr.write("\n")
+
+
+def _cases(args):
+    """The runs a `dualcrane run` invocation asks for, as sweep Cases."""
+    from dualcrane.experiments.request import RunRequest
+    common = dict(parameters=list(args.parameters or []), overrides=list(args.set or []), engine=args.engine,
+                  stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record)
+    if args.system is not None:
+        if args.scenario:
+            raise SystemExit("dualcrane run: give either a SYSTEM or --scenario, not both")
+        return [RunRequest(Path(args.system).stem or "system", system=args.system, **common)]
+    name = args.scenario or DEFAULT_RUN
+    control = args.control or ("both" if args.scenario is None else "on")
+    controls = ("on", "off") if control == "both" else (control,)
+    return [RunRequest(name if c == "on" else f"{name}_off", scenario=name, control=c, **common) for c in controls]
+
+
+def cmd_run(args) -> int:
+    from dualcrane.core.results import FROM_CSV
+    from dualcrane.cli.plots import plot_runs
+    from dualcrane.experiments.runner import RunError, run_one
+    from dualcrane.cosim.ssp import SystemFileError
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cases = _cases(args)
+    status = 0
+    results, metrics = {}, {}
+    for case in cases:
+        what = case.scenario or case.system
+        print(f"{case.label}: {what} [{'control ' + case.control if case.scenario else 'system'}] on the "
+              f"{case.engine} engine" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
+        prog = Progress(case.label, enabled=not args.quiet)
+        try:
+            res, m = run_one(case, progress=prog, log=lambda msg: print(f"  {msg}"))
+        except (RunError, SystemFileError, DualCraneErrorBase) as exc:
+            prog.close()
+            print(f"dualcrane run: {exc}", file=sys.stderr)
+            return 2
+        prog.close()
+        csv = Path(args.output) if (args.output and len(cases) == 1) else out_dir / f"{case.label}.csv"
+        res.to_csv(csv)
+        n = len(res.columns.get("time", []))
+        print(f"  wrote {csv} ({n} rows)")
+        if res.error is not None:
+            print(f"dualcrane run: {case.label} stopped: {res.error}\n  the {n} rows computed before are in {csv}",
+                  file=sys.stderr)
+            status = 1
+        if m:
+            results[case.control if case.scenario else case.label] = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
+            metrics[case.control if case.scenario else case.label] = m
+    for k, m in metrics.items():
+        extra = f", J_rate {m['J_rate']:.4f} m/s, J_power {m['J_power'] / 1e3:.4f} kW" if "J_rate" in m else ""
+        print(f"  {('control ' + k) if k in ('on', 'off') else k:11s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
+              f"Z_max {m['Z_max']:.4f} m, theta_max {math.degrees(m['theta_max']):.4f} deg{extra}")
+    if "on" in metrics and "off" in metrics:
+        on, off = metrics["on"]["J_l_theta"], metrics["off"]["J_l_theta"]
+        print(f"motion reduction: J_L+theta {off:.4f} m -> {on:.4f} m, {100 * (1 - on / off):.1f} % less payload motion")
+    if args.plots != "none" and results:
+        labels = {k: (f"control {k}" if k in ("on", "off") else k) for k in results}
+        paths = plot_runs({labels[k]: v for k, v in results.items()}, Path(args.plots or out_dir / "plots"),
+                          title=cases[0].scenario or cases[0].label)
+        print(f"  wrote {len(paths)} plots to {paths[0].parent}")
+    return status
+
+
+def cmd_paper(args) -> int:
+    from dualcrane.experiments import paper
+    from dualcrane.experiments.paper_data import TABLE2, TABLE4
+    runs = args.runs.split(",") if args.runs else list(TABLE4)
+    rows = [r[:2] for r in TABLE2]
+    if args.table2 == "none":
+        rows = []
+    prog = Progress("paper", enabled=not args.quiet)
+    t0 = time.perf_counter()
+    report = paper.run_paper(jobs=args.jobs, runs=runs, table2_rows=rows, progress=prog, engine=args.engine)
+    prog.close()
+    md, js = paper.write_report(report, args.out)
+    cmp = paper.compare_report(report)
+    print(f"wrote {md} and {js} in {time.perf_counter() - t0:.0f} s")
+    med = cmp["summary"]["table2_median"]
+    if rows:
+        print("Table 2 median relative error: " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in med.items() if v is not None))
+    return 0
+
+
+def _lab_fmpy_run(results_dir):
+    """labmodel.table6's runner for the FMUs: the shipped systems/lab_model set (control off:
+    open_loop with the same set), each run's columns written to results_dir if given."""
+    from types import SimpleNamespace
+
+    from dualcrane.core.results import FROM_CSV
+    from dualcrane.experiments.runner import run_one
+    from dualcrane.experiments.request import RunRequest
+
+    def run(sc):
+        control = "on" if sc.control == "ik" else "off"
+        label = sc.name if control == "on" else f"{sc.name}_off"
+        res, _ = run_one(RunRequest(label, scenario=sc.name, control=control, engine="fmpy"))
+        if results_dir is not None:
+            res.to_csv(Path(results_dir) / f"{label}.csv")
+        return SimpleNamespace(columns={FROM_CSV.get(k, k): v for k, v in res.columns.items()}, error=res.error)
+    return run
+
+
+def cmd_lab(args) -> int:
+    from dualcrane.experiments import labmodel
+    out = Path(args.out)
+    results = Path(args.results) if args.results else None
+    if results is not None:
+        results.mkdir(parents=True, exist_ok=True)
+    prog = Progress("lab", enabled=not args.quiet)
+    t0 = time.perf_counter()
+    if args.engine == "fmpy":
+        table = labmodel.table6(run=_lab_fmpy_run(results), progress=prog, engine="fmpy")
+        stem = "report_lab_fmu"
+    else:
+        if results is not None:
+            raise SystemExit("dualcrane lab: --results needs --engine fmpy (use `dualcrane run --scenario <set> --engine "
+                             "reference` for one reference run's CSV)")
+        table = labmodel.table6(progress=prog, jobs=args.jobs)
+        stem = "report_lab"
+    prog.close()
+    md, js = labmodel.write_report(table, out / f"{stem}.md", out / f"{stem}.json")
+    print(f"wrote {md} and {js} in {time.perf_counter() - t0:.0f} s ({args.engine} engine)")
+    print(f"{'case':16s} {'control':12s} {'J_L+theta (mm)':>15s} {'Table 6 sim.':>13s} {'model':>7s}")
+    status = 0
+    for case, row in table["cases"].items():
+        for key in ("uncontrolled", "controlled"):
+            e = row[key]
+            j = e["simulated_mm"]
+            print(f"{case:16s} {key:12s} {j if j is not None else float('nan'):15.2f} "
+                  f"{e['table_simulation_mm']:13.1f} {e['table_model_mm']:7.1f}" + (f"  ERROR {e['error']}"
+                                                                                    if e.get("error") else ""))
+            status = status or (1 if e.get("error") else 0)
+    return status
+
+
+def cmd_metrics(args) -> int:
+    from dualcrane.core.results import read_csv
+    from dualcrane.core.geometry import CraneGeometry
+    from dualcrane.core.metrics import all_metrics
+    try:
+        cols = read_csv(args.csv)
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"dualcrane metrics: {exc}")
+    g = CraneGeometry(Lb1=args.Lb1, Lb2=args.Lb2, dp1=args.dp1, dp2=args.dp2)
+    missing = [k for k in ("payload_x", "payload_z", "payload_theta") if k not in cols]
+    if missing:
+        raise SystemExit(f"dualcrane metrics: {args.csv} lacks the columns {missing} (plant.payload_*)")
+    m = all_metrics(cols, g.Lb1, g.Lb2, g.payload_length)
+    if args.json:
+        print(json.dumps(m, indent=1))
+        return 0
+    rows = [("J_l", "m"), ("J_theta", "m"), ("J_l_theta", "m"), ("X_max", "m"), ("Z_max", "m"), ("theta_max", "rad"),
+            ("J_rate", "m/s"), ("J_power", "W"), ("tension_max", "N"), ("torque_max", "N m"),
+            ("hoist_rate_max", "m/s"), ("luff_rate_max", "rad/s"), ("power_max", "W")]
+    print(f"{'metric':16s} {'value':>28s}  unit")
+    for k, u in rows:
+        if k in m:
+            v = m[k]
+            s = "[" + ", ".join(f"{x:.6g}" for x in v) + "]" if isinstance(v, list) else f"{v:.6g}"
+            print(f"{k:16s} {s:>28s}  {u}")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from dualcrane.core.results import read_csv
+    from dualcrane.cli.plots import plot_runs
+    runs = {}
+    for p in args.csv:
+        try:
+            runs[Path(p).stem] = read_csv(p)
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"dualcrane plot: {exc}")
+    paths = plot_runs(runs, args.out, title=", ".join(runs))
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from dualcrane.experiments.runner import shipped_scenarios
+    from dualcrane.experiments.request import RunRequest
+    from dualcrane.experiments.sweep import grid, run_sweep
+    common = dict(engine=args.engine, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm)
+    combos = grid(args.vary or [])
+    cases = []
+    if args.system:
+        for combo in combos:
+            label = ";".join(combo) or Path(args.system).stem
+            cases.append(RunRequest(label, system=args.system, parameters=list(args.parameters or []),
+                              overrides=list(args.set or []) + combo, **common))
+    else:
+        known = shipped_scenarios()
+        spec = args.scenarios or "table2"
+        if spec == "table2":
+            names = [n for n in known if n.startswith("Table2_")]
+        elif spec == "table4":
+            from dualcrane.experiments.paper_data import TABLE4
+            names = list(TABLE4)
+        else:
+            names = [n.strip() for n in spec.split(",") if n.strip()]
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise SystemExit(f"dualcrane sweep: unknown scenarios {unknown}; `dualcrane scenarios` lists them")
+        for n in names:
+            for combo in combos:
+                cases.append(RunRequest(n + ("" if not combo else "[" + ";".join(combo) + "]"), scenario=n,
+                                  control=args.control, overrides=list(args.set or []) + combo, **common))
+    print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine")
+    prog = Progress("sweep", enabled=not args.quiet)
+    rows = run_sweep(cases, args.output, jobs=args.jobs, progress=prog)
+    prog.close()
+    failed = [r for r in rows if r.get("error")]
+    for r in failed:
+        print(f"  {r['label']}: {r['error']}", file=sys.stderr)
+    print(f"wrote {args.output}: {len(rows) - len(failed)} cases ok, {len(failed)} failed")
+    return 1 if failed else 0
+
+
+def cmd_accuracy(args) -> int:
+    from dualcrane.experiments import accuracy
+    runs = tuple(args.runs.split(",")) if args.runs else accuracy.RUNS
+    steps = tuple(float(h) for h in args.steps.split(",")) if args.steps else accuracy.STEPS
+    prog = Progress("accuracy", enabled=not args.quiet)
+    report = accuracy.measure(runs, steps, jobs=args.jobs, algorithm=args.algorithm, progress=prog)
+    prog.close()
+    path = accuracy.write(report, args.out)
+    print(path.read_text())
+    return 0
+
+
+def cmd_ssp(args) -> int:
+    from dualcrane.cosim.master import default_fmu_dir
+    from dualcrane.cosim.ssp_package import package_ssp
+    fmu_dir = Path(args.fmus) if args.fmus else default_fmu_dir()
+    if not any(fmu_dir.glob("*.fmu")):
+        from dualcrane.fmu import build as fmubuild
+        print(f"building the FMUs into {fmu_dir}")
+        fmubuild.build_all(fmu_dir)
+    out = Path(args.out or f"build/{Path(args.system).resolve().name}{'_' + args.parameters if args.parameters else ''}.ssp")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path = package_ssp(Path(args.system), fmu_dir, out, parameters=args.parameters)
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"dualcrane ssp: {exc}")
+    print(path)
+    return 0
+
+
+def cmd_seaway(args) -> int:
+    import numpy as np
+
+    from dualcrane.core.motion import seaway
+    from dualcrane.core.errors import DualCraneError
+    try:
+        if args.spectrum == "jonswap":
+            spec = seaway.Jonswap(args.hs, args.tp, gamma=args.gamma)
+        else:
+            if args.gamma != 3.3:
+                raise SystemExit("dualcrane seaway: --gamma applies to --spectrum jonswap only")
+            spec = seaway.PiersonMoskowitz(args.hs, args.tp)
+        rao = seaway.RAO.from_csv(args.rao) if args.rao else seaway.example_rao()
+        sea = seaway.Seaway(spec, rao, n_components=args.components, seed=args.seed, ramp_time=args.ramp_time)
+    except (DualCraneError, OSError, ValueError) as exc:
+        raise SystemExit(f"dualcrane seaway: {exc}")
+    t = np.arange(0.0, args.duration + 0.5 * args.step, args.step)
+    eta = sea.elevation(t)
+    mot = sea.motion(t)
+    keys = ("x", "x_dot", "x_ddot", "z", "z_dot", "z_ddot", "theta", "theta_dot", "theta_ddot")
+    with open(args.output, "w", encoding="utf-8") as f:
+        f.write("time,elevation," + ",".join(f"ship.{k}" for k in keys) + "\n")
+        for i in range(t.size):
+            f.write(",".join(repr(float(v)) for v in (t[i], eta[i], *(mot[k][i] for k in keys))) + "\n")
+    hs = 4.0 * float(np.std(eta[t >= args.ramp_time])) if t[-1] > args.ramp_time else float("nan")
+    print(f"wrote {args.output}: {t.size} rows; Hs of the record 4 std(eta) = {hs:.3f} m (target {args.hs:g} m), "
+          f"RAO {'from ' + args.rao if args.rao else 'box-barge example'}")
+    return 0
+
+
+def cmd_build_fmus(args) -> int:
+    from dualcrane.fmu import build as fmubuild
+    out = Path(args.out)
+    if args.adapters:
+        paths = [fmubuild.build_fmu(p, out, version=args.version, wrapper=args.wrapper) for p in args.adapters]
+    else:
+        kw = {"fmus_dir": Path(args.fmus_dir)} if args.fmus_dir else {}
+        paths = fmubuild.build_all(out, version=args.version, wrapper=args.wrapper, **kw)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_osp(args) -> int:
+    from dualcrane.cosim.osp import write_osp_folder
+    print(write_osp_folder(args.system, args.fmu_dir, args.out_dir))
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from dualcrane.experiments.runner import shipped_scenarios
+    for name, (system, params) in shipped_scenarios().items():
+        desc = ""
+        files = sorted(params.glob("*.ssv"))
+        if files:
+            from lxml import etree
+            desc = etree.parse(str(files[0])).getroot().get("description", "")
+            desc = desc.split(" of ", 1)[-1] if " of " in desc else desc
+        print(f"{name:24s} {system.name:16s} {desc}")
+    return 0
+
+
+def _algorithm_option(p) -> None:
+    p.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"),
+                   help="co-simulation algorithm of the fmpy engine (default gauss-seidel; jacobi is what libcosim "
+                        "and Ecos do)")
+
+
+def _jobs_option(p, what: str = "") -> None:
+    p.add_argument("--jobs", type=int, default=2, help=f"worker processes{what} (default 2: the machine's cores)")
+
+
+def _quiet_option(p) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dualcrane", description=(
+        "Coordinated control of two ship-mounted luffing-jib cranes lifting one payload "
+        "(Leban 2008): simulations, the dissertation's tables, metrics and plots. SI units throughout "
+        "(z axis down, angles in rad) unless a table's own units are stated."))
+    from dualcrane import __version__
+    p.add_argument("--version", action="version", version=f"dualcrane {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a system or a shipped scenario (default: Run37, control on and off)",
+                       description="Run a system (an SSP folder or .ssp) or a shipped scenario through the FMUs, or on "
+                                   "the monolithic core, write the results as CSV and plots and print the metrics. With "
+                                   "no arguments: the default scenario (Run37: combined surge, heave and pitch, rho = 0, "
+                                   "payload 5 m above the hinges) with the IK control on and off, and the motion reduction.")
+    r.add_argument("system", nargs="?", help="system folder (with SystemStructure.ssd), .ssd file or .ssp archive")
+    r.add_argument("--scenario", help="a shipped run by name: Run03 ... Run38 (Table 4), Table2_T8.05_rho10 ...; "
+                                      "`dualcrane scenarios` lists them")
+    r.add_argument("--parameters", nargs="+", metavar="SSV",
+                   help="parameter sets: .ssv files with component.variable names, or folders with one "
+                        "<component>.ssv per component (replacing the system's bindings)")
+    r.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="override one value (repeatable)")
+    r.add_argument("--control", choices=("on", "off", "both"),
+                   help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
+                        "(default: both for the default scenario, else on)")
+    r.add_argument("--stop-time", type=float, help="simulated time, s (default: a shipped run's own, else the "
+                                                   "system's DefaultExperiment)")
+    r.add_argument("--step", type=float, help="communication / output step, s (default: a shipped run's own, "
+                                              "0.01 s at full scale, 0.01/sqrt(32) s for the lab model; else the "
+                                              "system's osp:FixedStepAlgorithm baseStepSize; else 0.01)")
+    r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
+    r.add_argument("--record", nargs="+", metavar="INSTANCE.VAR",
+                   help="record only these outputs (default: every output of every FMU); the metrics need "
+                        "the plant's and actuators' outputs")
+    r.add_argument("--out", default="results/default", help="output folder (default results/default)")
+    r.add_argument("--plots", help="folder for PNG plots (default OUT/plots; 'none' to skip)")
+    r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
+                   help="fmpy: the FMU co-simulation (default); reference: the same scenario on the monolithic core")
+    _algorithm_option(r)
+    _quiet_option(r)
+    r.set_defaults(func=cmd_run)
+
+    pp = sub.add_parser("paper", help="reproduce Tables 2, 4 and 5 and write the validation report",
+                        description="Run all of Table 2 (1000 s each) and every run of Table 4 (100 s each) on the "
+                                    "reference model in worker processes and write report.md and report.json.")
+    pp.add_argument("--out", default="validation", help="output folder (default validation/)")
+    _jobs_option(pp)
+    pp.add_argument("--runs", help="comma-separated subset of Table 4 runs (default all)")
+    pp.add_argument("--table2", choices=("all", "none"), default="all", help="run Table 2 (default all)")
+    pp.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
+                    help="reference: the monolithic core (default); fmpy: the same runs through the FMUs")
+    _quiet_option(pp)
+    pp.set_defaults(func=cmd_paper)
+
+    lb = sub.add_parser("lab", help="Table 6: the 1/32 scale model of Chapter VII (ten runs) and its hexapod",
+                        description="Run the five Chapter VII scenarios at 1/32 scale, uncontrolled and with the IK "
+                                    "control (systems/lab_model; the assumed model dimensions are in "
+                                    "dualcrane.experiments.labmodel), compare J_L+theta with Table 6 and report what each case "
+                                    "asks of the hexapod motion base; writes report_lab.md/.json (reference engine) "
+                                    "or report_lab_fmu.md/.json (FMUs).")
+    lb.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
+                    help="reference: the monolithic core (default, ~1 min on 2 cores); fmpy: the FMUs (~6 min)")
+    _jobs_option(lb, " of the reference engine")
+    lb.add_argument("--results", help="folder for each run's CSV (payload motion with the hexapod leg strokes; "
+                                      "fmpy engine)")
+    lb.add_argument("--out", default="validation", help="report folder (default validation/)")
+    _quiet_option(lb)
+    lb.set_defaults(func=cmd_lab)
+
+    m = sub.add_parser("metrics", help="metrics of a result CSV (J_l, J_theta, J_l+theta, J_rate, J_power, maxima)")
+    m.add_argument("csv")
+    m.add_argument("--json", action="store_true", help="one JSON object in SI units")
+    for name, default in (("Lb1", 24 * math.sqrt(2)), ("Lb2", 24 * math.sqrt(2)), ("dp1", 12.0), ("dp2", 12.0)):
+        m.add_argument(f"--{name}", type=float, default=default, help=f"{name} in m for J_rate / J_theta (default {default:.4f})")
+    m.set_defaults(func=cmd_metrics)
+
+    pl = sub.add_parser("plot", help="draw the dissertation's figure set for result CSVs as PNG files")
+    pl.add_argument("csv", nargs="+")
+    pl.add_argument("--out", default="plots", help="output folder (default plots/)")
+    pl.set_defaults(func=cmd_plot)
+
+    sw = sub.add_parser("sweep", help="run many cases in parallel and write one summary CSV",
+                        description="Run many independent cases (shipped scenarios, or one system over a grid of "
+                                    "--vary values) in worker processes; a failing case is reported in its row and the "
+                                    "others finish. Example: dualcrane sweep --scenarios table2 --engine reference")
+    sw.add_argument("system", nargs="?", help="a system folder / .ssp to sweep (else shipped scenarios)")
+    sw.add_argument("--scenarios", help="'table2' (default), 'table4' or a comma-separated list of shipped runs")
+    sw.add_argument("--parameters", nargs="+", metavar="SSV", help="parameter sets for SYSTEM")
+    sw.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="override for every case")
+    sw.add_argument("--vary", action="append", metavar="INSTANCE.VAR=V1,V2,...",
+                    help="a sweep axis (repeat for a grid), e.g. --vary ik.W_11=1,1e3,1e6")
+    sw.add_argument("--control", choices=("on", "off"), default="on",
+                    help="for shipped closed-loop runs: IK control on (default) or off (cranes held)")
+    sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
+                    help="fmpy: the FMU co-simulation (default); reference: the monolithic core")
+    _algorithm_option(sw)
+    sw.add_argument("--stop-time", type=float, help="simulated time, s (default: each run's own)")
+    sw.add_argument("--step", type=float, help="communication / output step, s (default: each run's own, else 0.01)")
+    _jobs_option(sw)
+    sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
+    _quiet_option(sw)
+    sw.set_defaults(func=cmd_sweep)
+
+    ac = sub.add_parser("accuracy", help="co-simulation error against the monolithic reference versus the step h",
+                        description="Run the shipped closed-loop runs through the FMUs at several steps and compare "
+                                    "J_L+theta, J_rate and J_power with the monolithic reference; writes "
+                                    "cosim_accuracy.md/.json.")
+    ac.add_argument("--runs", help="comma-separated runs (default Run07,Run21J,Run24J)")
+    ac.add_argument("--steps", help="comma-separated steps in s (default 0.02,0.01,0.005,0.001)")
+    _algorithm_option(ac)
+    _jobs_option(ac)
+    ac.add_argument("--out", default="validation", help="output folder (default validation/)")
+    _quiet_option(ac)
+    ac.set_defaults(func=cmd_accuracy)
+
+    sp = sub.add_parser("ssp", help="package a system folder as a self-contained .ssp archive (FMUs inside)",
+                        description="Write an SSP 1.0 archive with SystemStructure.ssd at its root, the FMUs under "
+                                    "resources/ and the parameter sets under parameters/, for libcosim, Ecos and "
+                                    "other SSP hosts.")
+    sp.add_argument("system", help="system folder, e.g. systems/ik_compensation")
+    sp.add_argument("--parameters", help="parameter set to bind by default (e.g. Run24J; default: the system's)")
+    sp.add_argument("--fmus", help="folder with the built FMUs (default build/fmus; built if empty)")
+    sp.add_argument("--out", help="archive path (default build/<system>[_<set>].ssp)")
+    sp.set_defaults(func=cmd_ssp)
+
+    se = sub.add_parser("seaway", help="write a sea state's wave elevation and the ship motions it causes",
+                        description="A seeded, reproducible irregular sea (sum of components of a Pierson-Moskowitz or "
+                                    "JONSWAP spectrum) through response amplitude operators: columns time, elevation "
+                                    "(m, positive up) and ship.x ... ship.theta_ddot (SI, z down), for inspection before "
+                                    "a scenario runs on it.")
+    se.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap")
+    se.add_argument("--hs", type=float, required=True, help="significant wave height, m")
+    se.add_argument("--tp", type=float, required=True, help="peak period, s")
+    se.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement (default 3.3)")
+    se.add_argument("--rao", help="RAO table CSV (default: the shipped box-barge example, src/dualcrane/data/)")
+    se.add_argument("--duration", type=float, required=True, help="record length, s")
+    se.add_argument("--step", type=float, default=0.1, help="sample interval, s (default 0.1)")
+    se.add_argument("--seed", type=int, required=True, help="random seed (same seed, same sea)")
+    se.add_argument("--components", type=int, default=200, help="number of wave components (default 200)")
+    se.add_argument("--ramp-time", type=float, default=0.0, help="ramp-in, s (default 0)")
+    se.add_argument("--output", required=True, help="CSV file")
+    se.set_defaults(func=cmd_seaway)
+
+    b = sub.add_parser("build-fmus", help="build the six FMUs (core and FMU runtime vendored, version stamped)")
+    b.add_argument("--out", default="build/fmus", help="output folder (default build/fmus)")
+    b.add_argument("adapters", nargs="*", type=Path, help="adapter scripts to build (default: all under fmus/)")
+    b.add_argument("--fmus-dir", default=None, help="folder of FMU adapter folders (default: the checkout's fmus/)")
+    b.add_argument("--version", default=None, help="override the version stamp")
+    b.add_argument("--wrapper", choices=("own", "pythonfmu"), default=None,
+                   help="FMU binary: our pyfmi2 wrapper or pythonfmu's (default: own if it can be compiled)")
+    b.set_defaults(func=cmd_build_fmus)
+    o = sub.add_parser("osp", help="write OSP model descriptions and an OspSystemStructure.xml for a system (libcosim)")
+    o.add_argument("system", help="system folder with SystemStructure.ssd")
+    o.add_argument("fmu_dir", help="folder with the built FMUs")
+    o.add_argument("out_dir", help="output folder")
+    o.set_defaults(func=cmd_osp)
+
+    s = sub.add_parser("scenarios", help="list the shipped scenarios")
+    s.set_defaults(func=cmd_scenarios)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except BrokenPipeError:  # e.g. `dualcrane scenarios | head`
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""The dissertation's figure set for a run, as PNG files (matplotlib, no display needed).
+
+For each run: payload x, z, theta against the ship motion (Figures 40, 64); beta,
+beta_dot, L_h, L_h_dot (Figure 65); the inertial hoist-fall angles rho_I (Figure 66);
+cable tensions (Figure 67); jib torques; power (Figure 68); with a motion base, its leg
+strokes, rates and accelerations against the Appendix F limits; in a sea, the wave elevation.  Several runs (for example
+control on and off) are overlaid, labelled by name.  Inputs are column dicts with the
+core's signal names (see `dualcrane.core.results`), SI units; plots use deg, kN, kW.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _has(cols, *keys):
+    return all(k in cols for k in keys)
+
+
+def plot_runs(runs: dict, out_dir, title: str = "") -> list[Path]:
+    """runs: {label: columns}; writes PNGs into out_dir and returns their paths."""
+    plt = _plt()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    first = next(iter(runs.values()))
+
+    def save(fig, name):
+        fig.suptitle(f"{title} - {name.replace('_', ' ')}" if title else name.replace("_", " "))
+        fig.tight_layout()
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+
+    # payload motion against ship motion
+    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    if _has(first, "x_s"):
+        ax[0].plot(first["time"], first["x_s"] - first["x_s"][0], "b", lw=0.8, label="ship surge x_s")
+        ax[1].plot(first["time"], first["z_s"] - first["z_s"][0], "b", lw=0.8, label="ship heave z_s")
+        ax[2].plot(first["time"], np.degrees(first["theta_s"]), "b", lw=0.8, label="ship pitch theta_s")
+    for label, c in runs.items():
+        if not _has(c, "payload_x"):
+            continue
+        ax[0].plot(c["time"], c["payload_x"] - c["payload_x"][0], lw=1.0, label=f"payload x ({label})")
+        ax[1].plot(c["time"], c["payload_z"] - c["payload_z"][0], lw=1.0, label=f"payload z ({label})")
+        ax[2].plot(c["time"], np.degrees(c["payload_theta"] - c["payload_theta"][0]), lw=1.0,
+                   label=f"payload theta ({label})")
+    for a, yl in zip(ax, ("x - x(0) (m)", "z - z(0) (m, down)", "angle (deg)")):
+        a.set_ylabel(yl)
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7, loc="upper right")
+    ax[-1].set_xlabel("time (s)")
+    save(fig, "payload_motion")
+
+    if _has(first, "beta1", "Lh1"):
+        fig, ax = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+        for label, c in runs.items():
+            for i, (key, conv, a) in enumerate((("beta", math.degrees(1), ax[0, 0]), ("beta_dot", math.degrees(1), ax[0, 1]),
+                                                ("Lh", 1.0, ax[1, 0]), ("Lh_dot", 1.0, ax[1, 1]))):
+                base = key.split("_")[0]
+                suffix = key[len(base):]
+                for j in (1, 2):
+                    name = f"{base}{j}{suffix}"
+                    if name in c:
+                        a.plot(c["time"], conv * c[name], lw=0.9, label=f"{name} ({label})")
+        for a, yl in zip(ax.flat, ("luff angle beta (deg)", "luff rate (deg/s)", "hoist length L_h (m)", "hoist rate (m/s)")):
+            a.set_ylabel(yl)
+            a.grid(True, alpha=0.3)
+            a.legend(fontsize=7)
+        ax[1, 0].set_xlabel("time (s)")
+        ax[1, 1].set_xlabel("time (s)")
+        save(fig, "crane_motion")
+
+    for name, keys, conv, ylabel in (("hoist_fall_angles", ("rho_I1", "rho_I2"), math.degrees(1), "rho_I (deg)"),
+                                     ("tensions", ("F1", "F2"), 1e-3, "cable tension (kN)"),
+                                     ("jib_torques", ("tau1", "tau2"), 1e-3, "jib torque (kN m)"),
+                                     ("power", ("power",), 1e-3, "power (kW)")):
+        if not _has(first, keys[0]):
+            continue
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for label, c in runs.items():
+            for k in keys:
+                if k in c:
+                    ax.plot(c["time"], conv * c[k], lw=0.9, label=f"{k} ({label})")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+        save(fig, name)
+
+    legs = [k for k in ("stroke", "rate", "acceleration") if _has(first, f"ship.leg_{k}_1")]
+    if legs and np.any(np.asarray(first["ship.leg_stroke_1"]) != 0.0):
+        # the motion base (ShipMotion with hexapod on; off, the legs stay 0): the first run drives it
+        from dualcrane.core.hexapod import HexapodLimits
+        lim = HexapodLimits()
+        fig, ax = plt.subplots(len(legs), 1, figsize=(9, 2.6 * len(legs) + 1), sharex=True, squeeze=False)
+        for a, q in zip(ax[:, 0], legs):
+            for i in range(1, 7):
+                a.plot(first["time"], 1e3 * first[f"ship.leg_{q}_{i}"], lw=0.8, label=f"leg {i}")
+            limit = 1e3 * {"stroke": lim.stroke, "rate": lim.speed, "acceleration": lim.acceleration}[q]
+            if q == "stroke" or np.max(np.abs(1e3 * first[f"ship.leg_{q}_1"])) > 0.2 * limit:
+                for sgn in (-1, 1):
+                    a.axhline(sgn * limit, color="r", ls="--", lw=0.8)
+            a.set_ylabel({"stroke": "stroke (mm)", "rate": "leg rate (mm/s)", "acceleration": "leg accel. (mm/s2)"}[q])
+            a.grid(True, alpha=0.3)
+        ax[0, 0].legend(fontsize=7, ncol=6, loc="upper right")
+        ax[-1, 0].set_xlabel("time (s)")
+        save(fig, "motion_base_legs")
+    if _has(first, "ship.elevation") and np.any(np.asarray(first["ship.elevation"]) != 0.0):
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        ax.plot(first["time"], first["ship.elevation"], "b", lw=0.8)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("wave elevation (m, up)")
+        ax.grid(True, alpha=0.3)
+        save(fig, "wave_elevation")
+    return written

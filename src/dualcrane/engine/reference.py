@@ -1,0 +1,229 @@
+"""Monolithic reference simulation: ship -> IK controller -> four actuators -> payload plant
+as one ODE, integrated by scipy's DOP853 with tight tolerances and a projection onto the
+cable constraints after every step.  This is the ground truth that the FMU
+co-simulation is measured against, so it favours accuracy over speed.
+
+State: payload (x8, z8, theta_p, x8', z8', theta_p') inertial, then for the closed loop
+the four actuators (beta1, beta2, Lh1, Lh2), each (position, rate, acceleration).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numpy as np
+from scipy.integrate import DOP853
+from scipy.optimize import brentq
+
+from dualcrane.core import plant
+from dualcrane.core.errors import DualCraneError, SimulationError, SlackCableError
+from dualcrane.core.ik import IKController
+from dualcrane.engine.scenario import Result, Scenario
+
+#: Tolerances of the reference integration.  rtol 1e-10 keeps the integration error
+#: orders of magnitude below every tolerance we compare against (tests show convergence).
+#: Absolute tolerances per state kind: payload pose and velocity, actuator position and
+#: rate 1e-10 (m, rad, m/s, rad/s); actuator accelerations 1e-6 (m/s^2, rad/s^2): their
+#: -500 rad/s poles would otherwise force ~0.2 ms steps for no gain in the metrics
+#: (measured: J_L+theta, J_rate, J_power change by < 1e-6 relative against 1e-13).
+RTOL = 1e-10
+ATOL_STATE = 1e-10
+ATOL_ACTUATOR_ACCELERATION = 1e-6
+
+SHIP_COLUMNS = ("x_s", "x_s_dot", "x_s_ddot", "z_s", "z_s_dot", "z_s_ddot", "theta_s", "theta_s_dot", "theta_s_ddot")
+PAYLOAD_COLUMNS = ("payload_x", "payload_z", "payload_theta", "payload_x_dot", "payload_z_dot", "payload_theta_dot")
+CRANE_COLUMNS = ("beta1", "beta1_dot", "beta1_ddot", "beta2", "beta2_dot", "beta2_ddot",
+                 "Lh1", "Lh1_dot", "Lh1_ddot", "Lh2", "Lh2_dot", "Lh2_ddot")
+PLANT_COLUMNS = ("F1", "F2", "rho_I1", "rho_I2", "tau1", "tau2", "power", "residual1", "residual2")
+CMD_COLUMNS = ("beta1_dot_cmd", "beta2_dot_cmd", "Lh1_dot_cmd", "Lh2_dot_cmd", "cond")
+
+
+class _Model:
+    """Common part of the open- and closed-loop monolithic models."""
+
+    def __init__(self, sc: Scenario):
+        self.sc = sc
+        self.params = sc.plant
+        self.geom = sc.geom
+        self.config = sc.configuration()
+        c = self.config
+        self.payload0 = (c.x8, c.z8, c.theta_p, 0.0, 0.0, 0.0)
+        self.columns = ("time",) + SHIP_COLUMNS + PAYLOAD_COLUMNS + CRANE_COLUMNS + PLANT_COLUMNS + CMD_COLUMNS
+
+    def project(self, t, y):
+        ship = self.sc.ship.evaluate(t)
+        crane = self.crane(t, y)
+        yp = plant.project(self.geom, y[:6], ship, crane)
+        out = np.array(y, dtype=float)
+        out[:6] = yp
+        return out
+
+    def record(self, t, y):
+        ship = self.sc.ship.evaluate(t)
+        crane = self.crane(t, y)
+        o = plant.outputs(self.params, y[:6], ship, crane)
+        cmd = self.command(t, y, ship, exact_cond=True) if self.sc.control == "ik" else ((0.0, 0.0, 0.0, 0.0), math.nan)
+        row = ((t, ship.x, ship.x_dot, ship.x_ddot, ship.z, ship.z_dot, ship.z_ddot,
+                ship.theta, ship.theta_dot, ship.theta_ddot) + tuple(y[:6]) + tuple(crane)
+               + tuple(o[k] for k in PLANT_COLUMNS) + tuple(cmd[0]) + (cmd[1],))
+        return row, o
+
+
+class OpenLoopModel(_Model):
+    """Cranes follow a prescribed motion (default: hold the configured state)."""
+
+    def __init__(self, sc: Scenario, crane_fn=None):
+        super().__init__(sc)
+        c = self.config
+        const = (c.beta1, 0.0, 0.0, c.beta2, 0.0, 0.0, c.Lh1, 0.0, 0.0, c.Lh2, 0.0, 0.0)
+        self.crane_fn = crane_fn or (lambda t: const)
+        self.y0 = np.array(self.payload0)
+
+    def crane(self, t, y):
+        return self.crane_fn(t)
+
+    def rhs(self, t, y):
+        return np.array(plant.derivatives(self.params, y, self.sc.ship.evaluate(t), self.crane_fn(t)))
+
+
+class ClosedLoopModel(_Model):
+    """IK controller in the loop with the four actuators of Eq. IV.12."""
+
+    def __init__(self, sc: Scenario):
+        super().__init__(sc)
+        c = self.config
+        dynamic = isinstance(sc.W, str) and sc.W == "dynamic_power"
+        self.ik = IKController(self.geom, None if dynamic else sc.weighting(),
+                               scheme="dynamic_power" if dynamic else None,
+                               payload_sensing=sc.payload_sensing, row3=sc.ik_row3)
+        wn, z = sc.actuator_bandwidth, sc.actuator_damping
+        self.a2, self.a3, self.bu = -wn * wn, -2.0 * z * wn, wn * wn
+        self.y0 = np.array(self.payload0 + (c.beta1, 0, 0, c.beta2, 0, 0, c.Lh1, 0, 0, c.Lh2, 0, 0), dtype=float)
+
+    def crane(self, t, y):
+        return tuple(y[6:18])
+
+    def command(self, t, y, ship, exact_cond=False):
+        if self.ik.payload_sensing == "measured":
+            pose = (y[0], y[1], y[2])
+        else:
+            x0, z0, th0 = self.payload0[:3]
+            pose = (x0 + self.sc.x8_dot * t, z0 + self.sc.z8_dot * t, th0)
+        kw = {}
+        if self.ik.dynamic:
+            o = plant.outputs(self.params, y[:6], ship, self.crane(t, y))
+            kw = dict(torques=(o["tau1"], o["tau2"]), tensions=(o["F1"], o["F2"]))
+        x, _, _, cond = self.ik.rates(t, ship, (y[6], y[9], y[12], y[15]), pose,
+                                      self.sc.x8_dot, self.sc.z8_dot, exact_cond=exact_cond, **kw)
+        return x, cond
+
+    def rhs(self, t, y):
+        ship = self.sc.ship.evaluate(t)
+        crane = tuple(y[6:18])
+        d = np.empty(18)
+        d[:6] = plant.derivatives(self.params, y[:6], ship, crane)
+        u, _ = self.command(t, y, ship)
+        for j in range(4):
+            k = 6 + 3 * j
+            d[k] = y[k + 1]
+            d[k + 1] = y[k + 2]
+            d[k + 2] = self.a2 * y[k + 1] + self.a3 * y[k + 2] + self.bu * u[j]
+        return d
+
+
+def build_model(sc: Scenario, crane_fn=None):
+    return ClosedLoopModel(sc) if sc.control == "ik" else OpenLoopModel(sc, crane_fn)
+
+
+def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
+             progress=None, project: bool = True) -> Result:
+    """Run a scenario on the monolithic model.
+
+    Returns a Result whose columns are sampled every ``sc.output_step`` s at
+    t_k = k * output_step (no accumulated drift).  If the model becomes invalid (a slack
+    cable, a singular IK Jacobian, a non-finite value), the run stops, ``result.error``
+    says what and when, and the columns keep every sample computed before that.
+    ``progress(t, t_end)`` is called about once per simulated second.
+    """
+    model = build_model(sc, crane_fn)
+    t_end = sc.duration
+    n_out = int(math.floor(t_end / sc.output_step + 1e-9)) + 1
+    grid = np.arange(n_out) * sc.output_step
+    rows = []
+    error = None
+    wall0 = _time.perf_counter()
+    n_steps = 0
+    y = model.project(0.0, model.y0) if project else model.y0
+    if atol is None:
+        atol = np.full(y.size, ATOL_STATE)
+        atol[8::3] = ATOL_ACTUATOR_ACCELERATION
+    try:
+        solver = DOP853(model.rhs, 0.0, y, t_end, rtol=rtol, atol=atol, max_step=max(sc.output_step * 10, 0.05))
+        row, o = model.record(0.0, y)
+        _check_slack(o, 0.0)
+        rows.append(row)
+        k = 1
+        next_progress = 1.0
+        while k < n_out:
+            if solver.status != "running":
+                raise SimulationError(f"integrator stopped at t={solver.t:.6f} s: {solver.status}", solver.t)
+            msg = solver.step()
+            n_steps += 1
+            if solver.status == "failed":
+                raise SimulationError(f"integrator failed at t={solver.t:.6f} s: {msg}", solver.t)
+            dense = solver.dense_output()
+            t_prev = rows[-1][0]
+            while k < n_out and grid[k] <= solver.t + 1e-12:
+                tk = grid[k]
+                yk = dense(tk)
+                if project:
+                    yk = model.project(tk, yk)
+                row, o = model.record(tk, yk)
+                if not np.all(np.isfinite(yk)):
+                    raise SimulationError(f"state became non-finite at t={tk:.6f} s", tk)
+                if o["F1"] <= 0.0 or o["F2"] <= 0.0:
+                    _raise_slack(model, dense, t_prev, tk, o)
+                rows.append(row)
+                t_prev = tk
+                k += 1
+            if project:
+                yp = model.project(solver.t, solver.y)
+                solver.y = yp
+                solver.f = model.rhs(solver.t, yp)
+            if progress is not None and solver.t >= next_progress:
+                progress(solver.t, t_end)
+                next_progress = math.floor(solver.t) + 1.0
+    except DualCraneError as exc:
+        error = exc
+    data = np.array(rows, dtype=float) if rows else np.zeros((0, len(model.columns)))
+    cols = {name: data[:, i] for i, name in enumerate(model.columns)}
+    if sc.control != "ik":
+        for name in CMD_COLUMNS:
+            cols.pop(name)
+    info = {"steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config}
+    return Result(sc, cols, error, info)
+
+
+def _check_slack(o, t):
+    for i, key in ((1, "F1"), (2, "F2")):
+        if o[key] <= 0.0:
+            raise SlackCableError(i, t, o[key])
+
+
+def _raise_slack(model, dense, t_prev, t_now, o_now):
+    """Locate the slack instant between two samples and raise SlackCableError."""
+    cable = 1 if o_now["F1"] <= 0.0 else 2
+    key = f"F{cable}"
+
+    def tension(t):
+        y = dense(t)
+        ship = model.sc.ship.evaluate(t)
+        return plant.outputs(model.params, y[:6], ship, model.crane(t, y))[key]
+
+    t_lo = max(t_prev, getattr(dense, "t_min", t_prev))  # stay inside this step's interpolant
+    try:
+        ts = brentq(tension, t_lo, t_now, xtol=1e-9) if tension(t_lo) > 0.0 else t_now
+    except ValueError:
+        ts = t_now
+    raise SlackCableError(cable, ts, o_now[key])

@@ -1,0 +1,133 @@
+"""A scenario: everything that defines one run of the dual-crane system, in SI units.
+
+The same Scenario drives the monolithic reference (`dualcrane.engine.reference`) and, through
+generated parameter sets, the FMU co-simulation, so both solve the same problem.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from dualcrane.core.actuators import DEFAULT_BANDWIDTH, DEFAULT_DAMPING
+from dualcrane.core.errors import ParameterError, check_finite, check_positive
+from dualcrane.core.configurator import Configuration, configure
+from dualcrane.core.geometry import CraneGeometry
+from dualcrane.core.ik import weighting_matrix
+from dualcrane.core.plant import PlantParams
+from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run.
+
+    height: payload height above the jib hinges, m; theta_p0: payload angle, rad;
+    rho_I: inertial hoist-fall angle of crane 1, rad (crane 2: equilibrium value unless
+    rho_I2 is given).  control: "off" (cranes hold still) or "ik".  W: a scheme name of
+    `dualcrane.core.ik.SCHEMES` or a 4x4 matrix; W_scale multiplies its diagonal.
+    payload_sensing: "measured" (Appendix D) or "reference" (no payload sensor).
+    ik_row3: "derived" (the true derivative of Eq. IV.1) or "listing" (J55/J56 of Appendix D).
+    initial_crane: optional (beta1, beta2, Lh1, Lh2) to start from instead of the
+    configurator's; the payload then starts in the static equilibrium under them.
+    """
+
+    name: str = "custom"
+    plant: PlantParams = PlantParams()
+    height: float = 5.0
+    theta_p0: float = 0.0
+    rho_I: float = 0.0
+    rho_I2: float | None = None
+    ship: ShipMotion = ShipMotion.still()
+    control: str = "off"
+    W: object = "identity"
+    W_scale: tuple | None = None
+    payload_sensing: str = "measured"
+    ik_row3: str = "derived"
+    x8_dot: float = 0.0
+    z8_dot: float = 0.0
+    actuator_bandwidth: float = DEFAULT_BANDWIDTH
+    actuator_damping: float = DEFAULT_DAMPING
+    duration: float = 100.0
+    output_step: float = 0.01
+    description: str = ""
+    initial_crane: tuple | None = None
+
+    def __post_init__(self):
+        if self.control not in ("off", "ik"):
+            raise ParameterError(f"scenario {self.name}: control={self.control!r} is not 'off' or 'ik'")
+        check_positive("duration", self.duration)
+        check_positive("output_step", self.output_step)
+        check_positive("actuator_bandwidth", self.actuator_bandwidth)
+        check_positive("actuator_damping", self.actuator_damping)
+        for n in ("height", "theta_p0", "rho_I", "x8_dot", "z8_dot"):
+            check_finite(n, getattr(self, n))
+
+    @property
+    def geom(self) -> CraneGeometry:
+        return self.plant.geom
+
+    def configuration(self) -> Configuration:
+        if self.initial_crane is None:
+            return configure(self.geom, self.height, self.theta_p0, self.rho_I, self.rho_I2)
+        from dualcrane.core.statics import equilibrium_pose
+        from dualcrane.core.geometry import hoist_fall_angles
+        b1, b2, L1, L2 = (float(v) for v in self.initial_crane)
+        pose = equilibrium_pose(self.geom, (0.0, 0.0, 0.0), b1, b2, L1, L2)
+        r1, r2, _, _ = hoist_fall_angles(self.geom, (0.0, 0.0, 0.0), b1, b2, *pose)
+        return Configuration(b1, b2, L1, L2, pose[0], pose[1], pose[2], r1, r2)
+
+    def weighting(self, torques=None, tensions=None) -> np.ndarray:
+        if isinstance(self.W, str):
+            if self.W == "dynamic_power":
+                return weighting_matrix("dynamic_power", self.geom, torques=torques, tensions=tensions,
+                                        scale=self.W_scale)
+            return weighting_matrix(self.W, self.geom, scale=self.W_scale)
+        W = np.asarray(self.W, dtype=float)
+        if self.W_scale is not None:
+            W = W * np.sqrt(np.outer(self.W_scale, self.W_scale))
+        return W
+
+    def with_(self, **changes) -> "Scenario":
+        return replace(self, **changes)
+
+
+def sinusoids(surge=None, heave=None, pitch_deg=None) -> tuple[Sinusoid, ...]:
+    """Components from (amplitude, period) pairs; pitch amplitude in degrees."""
+    out = []
+    if surge:
+        out.append(Sinusoid("surge", surge[0], surge[1]))
+    if heave:
+        out.append(Sinusoid("heave", heave[0], heave[1]))
+    if pitch_deg:
+        out.append(Sinusoid("pitch", math.radians(pitch_deg[0]), pitch_deg[1]))
+    return tuple(out)
+
+
+@dataclass
+class Result:
+    """Time series of a run (SI units) and, if it stopped early, the error that stopped it."""
+
+    scenario: Scenario
+    columns: dict = field(default_factory=dict)
+    error: Exception | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def __getitem__(self, key):
+        return self.columns[key]
+
+    def metrics(self) -> dict:
+        from dualcrane.core.metrics import all_metrics
+        g = self.scenario.geom
+        return all_metrics(self.columns, g.Lb1, g.Lb2, g.payload_length)
+
+    def to_csv(self, path, prefix: dict | None = None) -> None:
+        """Write every column; ``prefix`` maps column -> 'instance.variable' header."""
+        from dualcrane.core.results import write_csv
+        write_csv(path, self.columns, prefix)

@@ -1,0 +1,339 @@
+"""The dissertation's runs as Scenarios (with the settings of ERRATA.md), and their
+comparison with Tables 2, 4 and 5.
+
+This module is the single table of scenario definitions: the `paper` command, the tests
+and the generated parameter sets all build their runs from `table2_scenario` and
+`run_scenario`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from dualcrane.experiments import paper_data as pd
+from dualcrane.core.geometry import CraneGeometry
+from dualcrane.core.plant import PlantParams
+from dualcrane.engine.scenario import Scenario
+from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
+
+#: Ramp-in of the ship motion (ERRATA.md: about 3 s open loop, about 5 s closed loop), s.
+OPEN_LOOP_RAMP = 3.0
+CLOSED_LOOP_RAMP = 5.0
+OPEN_LOOP_DURATION = 1000.0
+CLOSED_LOOP_DURATION = 100.0
+
+#: Weighting of each Table 4 label (ERRATA.md "Weights").
+_W_BY_LABEL = {
+    "Power": "constant_power_symmetric",
+    "Coord. Balance": "coordinate_balance",
+    "Jib1-off": "luff1_off",
+    "Hoist2-off": "hoist2_off",
+    "Jib2-slo": "luff2_slow",
+    "FP": "franklin_powell",
+}
+#: The runs labelled "Identity" that really used W = I; the others used the listing's
+#: constant power weights.
+_TRUE_IDENTITY = {"Run06", "Run07"}
+
+
+def paper_plant() -> PlantParams:
+    return PlantParams(CraneGeometry())
+
+
+def table2_scenario(T_F: float, rho_deg: float, duration: float = OPEN_LOOP_DURATION) -> Scenario:
+    """Open-loop Table 2 run: 0.1 m surge at period T_F, payload 5 m above the hinges."""
+    return Scenario(
+        name=f"Table2_T{T_F:g}_rho{rho_deg:g}", plant=paper_plant(), height=5.0,
+        rho_I=math.radians(rho_deg),
+        ship=ShipMotion((Sinusoid("surge", 0.1, T_F),), OPEN_LOOP_RAMP),
+        control="off", duration=duration, output_step=0.01,
+        description=f"Table 2: open loop, surge 0.1 m at {T_F:g} s, rho = {rho_deg:g} deg, payload +5 m")
+
+
+def _components(excitation):
+    out = []
+    for dof, amp, period in excitation:
+        out.append(Sinusoid(dof, math.radians(amp) if dof == "pitch" else amp, period))
+    return tuple(out)
+
+
+def run_weighting(name: str) -> str:
+    label = pd.TABLE4[name][0]
+    if label == "Identity":
+        return "identity" if name in _TRUE_IDENTITY else "constant_power"
+    return _W_BY_LABEL[label]
+
+
+def run_scenario(name: str, control: str = "ik", duration: float = CLOSED_LOOP_DURATION) -> Scenario:
+    """Closed-loop run of Table 4 (control='off' gives the same run with the cranes held)."""
+    if name not in pd.TABLE4:
+        raise KeyError(f"unknown run {name!r}; known: {', '.join(pd.TABLE4)}")
+    label, rho, height, excitation, _ = pd.TABLE4[name]
+    bandwidth = 10.0 if name == "Run08A" else 500.0  # ERRATA.md: Run08A is a double pole at -10 rad/s
+    desc = ", ".join(f"{d} {a:g}{' deg' if d == 'pitch' else ' m'} / {p:g} s" for d, a, p in excitation)
+    return Scenario(
+        name=name if control == "ik" else f"{name}_off", plant=paper_plant(), height=float(height),
+        rho_I=math.radians(rho), ship=ShipMotion(_components(excitation), CLOSED_LOOP_RAMP),
+        control=control, W=run_weighting(name), actuator_bandwidth=bandwidth,
+        # The tables were made with the listing's J55/J56 (see ERRATA.md): identical to the
+        # derived row 3 for symmetric motion, but not for Runs 31-34 (one actuator held).
+        ik_row3="listing",
+        duration=duration, output_step=0.01,
+        description=f"Table 4 {name}: W {label}, rho {rho} deg, payload {height:+g} m, {desc}")
+
+
+def table2_values(metrics: dict, scenario: Scenario) -> dict:
+    """Our Table 2 row (table units) from a result's metrics."""
+    c = scenario.configuration()
+    return {"L_h": c.Lh1, "X_max": metrics["X_max"], "Z_max": metrics["Z_max"],
+            "theta_max_deg": math.degrees(metrics["theta_max"]), "J_l": metrics["J_l"],
+            "J_theta": metrics["J_theta"], "J_l_theta": metrics["J_l_theta"]}
+
+
+def run_values(metrics: dict) -> dict:
+    """Our Table 4/5 values (table units, per crane [c1, c2]) from a result's metrics."""
+    return {
+        "hoist_rate_max": metrics["hoist_rate_max"],
+        "luff_rate_max_deg_s": [math.degrees(v) for v in metrics["luff_rate_max"]],
+        "tension_max_kN": [v / 1e3 for v in metrics["tension_max"]],
+        "torque_max_kNm": [v / 1e3 for v in metrics["torque_max"]],
+        "power_max_kW": metrics["power_max"] / 1e3,
+        "J_rate": metrics["J_rate"],
+        "J_power_kW": metrics["J_power"] / 1e3,
+        "J_L_theta": metrics["J_l_theta"],
+    }
+
+
+def paper_run_values(name: str) -> dict:
+    """The table's values for a run in the layout of `run_values` (per crane where given)."""
+    tq, hr, lr, pw, jr, jp, jl = pd.TABLE5[name]
+    ten = pd.TABLE4[name][4]
+    return {"hoist_rate_max": hr, "luff_rate_max_deg_s": lr, "tension_max_kN": ten,
+            "torque_max_kNm": [v * 100.0 for v in tq] if isinstance(tq, list) else tq * 100.0,
+            "power_max_kW": pw, "J_rate": jr, "J_power_kW": jp, "J_L_theta": jl}
+
+
+def compare_value(paper, ours):
+    """Relative error |ours - paper| / |paper|; per-crane values compare crane by crane,
+    a single table value with the larger of our two cranes (ERRATA.md)."""
+    if isinstance(paper, list):
+        return [compare_value(p, o) for p, o in zip(paper, ours)]
+    if isinstance(ours, list):
+        ours = max(ours)
+    if paper == 0.0:
+        return 0.0 if abs(ours) < 1e-6 else math.inf
+    return abs(ours - paper) / abs(paper)
+
+
+# --- reproduction of the tables -----------------------------------------------------------
+
+def _metrics(sc: Scenario, engine: str):
+    """(metrics, error, wall time) of a scenario on the reference core or through the FMUs
+    (the shipped system and parameter set of the same name)."""
+    if engine == "reference":
+        from dualcrane.engine.reference import simulate
+        res = simulate(sc)
+        return (res.metrics() if res.error is None else None), res.error, res.info["wall_time_s"]
+    from dualcrane.experiments.runner import run_one
+    from dualcrane.experiments.request import RunRequest
+    res, m = run_one(RunRequest(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step))
+    return (m if res.error is None else None), res.error, res.info.get("wall_time_s")
+
+
+def reproduce_table2_row(row, engine: str = "reference") -> dict:
+    """Run one Table 2 row; returns our values (table units)."""
+    T_F, rho = row[0], row[1]
+    sc = table2_scenario(T_F, rho)
+    m, err, wall = _metrics(sc, engine)
+    out = {"T_F": T_F, "rho_deg": rho}
+    if err is not None:
+        out["error"] = str(err)
+        return out
+    out.update(table2_values(m, sc))
+    out["wall_time_s"] = wall
+    return out
+
+
+def reproduce_run(name: str, engine: str = "reference") -> dict:
+    """Run one Table 4 run (control on); our values in table units."""
+    m, err, wall = _metrics(run_scenario(name), engine)
+    if err is not None:
+        return {"error": str(err)}
+    out = run_values(m)
+    out["wall_time_s"] = wall
+    return out
+
+
+def calibration_values() -> dict:
+    """J_L+theta of the ship motion itself (L1486) for the closed-loop heave and combined
+    inputs, computed like a closed-loop run (100 s, 5 s ramp, sampled every 0.01 s).
+
+    The combined value is reproduced by the linear part only: the table's ship pitch
+    enters J_L+theta of the payload, not of the "input" (see the validation report)."""
+    import numpy as np
+
+    from dualcrane.core.metrics import input_calibration
+    t = np.arange(0.0, CLOSED_LOOP_DURATION + 1e-9, 0.01)
+    out = {}
+    for key, exc, pitch in (("heave", [pd.H], False), ("combined", [pd.S, pd.H, pd.P], False),
+                            ("pitch", [("pitch", 5.0, 12.0)], True)):
+        ship = ShipMotion(_components(exc), CLOSED_LOOP_RAMP)
+        st = [ship.evaluate(tt) for tt in t]
+        out[key] = input_calibration(t, [s.x for s in st], [s.z for s in st], [s.theta for s in st],
+                                     CraneGeometry().payload_length, include_pitch=pitch)
+    return out
+
+
+TABLE2_KEYS = ("L_h", "X_max", "Z_max", "theta_max_deg", "J_l", "J_theta", "J_l_theta")
+RUN_KEYS = ("hoist_rate_max", "luff_rate_max_deg_s", "tension_max_kN", "torque_max_kNm", "power_max_kW",
+            "J_rate", "J_power_kW", "J_L_theta")
+
+
+def paper_table2_row(T_F: float, rho: float) -> dict:
+    for row in pd.TABLE2:
+        if row[0] == T_F and row[1] == rho:
+            return dict(zip(pd.TABLE2_FIELDS, row))
+    raise KeyError(f"no Table 2 row for T_F={T_F}, rho={rho}")
+
+
+def _task(task):
+    kind, key = task[:2]
+    engine = task[2] if len(task) > 2 else "reference"
+    if kind == "table2":
+        return task, reproduce_table2_row(key, engine)
+    return task, reproduce_run(key, engine)
+
+
+def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference") -> dict:
+    """Run Table 2 and the Table 4 runs (all by default) in ``jobs`` worker processes and
+    return the report dictionary (table units, per-crane values as [crane 1, crane 2])."""
+    from dualcrane.experiments.parallel import map_tasks
+
+    rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]
+    names = list(runs) if runs is not None else list(pd.TABLE4)
+    tasks = [("run", n, engine) for n in names] + [("table2", r, engine) for r in rows]
+    results = dict(map_tasks(_task, tasks, jobs, progress))
+    report = {"engine": engine, "table2": [], "runs": {}, "calibration": {}}
+    for r in rows:
+        report["table2"].append(results[("table2", r, engine)])
+    for n in names:
+        report["runs"][n] = results[("run", n, engine)]
+    report["calibration"] = calibration_values()
+    return report
+
+
+def _fmt(v, nd=4):
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x, nd) for x in v) + "]"
+    if v is None:
+        return "-"
+    return f"{v:.{nd}f}" if abs(v) < 1e4 else f"{v:.4g}"
+
+
+def _err(e):
+    if isinstance(e, list):
+        return "[" + ", ".join(_err(x) for x in e) + "]"
+    return "inf" if e == float("inf") else f"{100 * e:.2f} %"
+
+
+def compare_report(report: dict) -> dict:
+    """Relative errors of every reported value against the tables."""
+    import statistics
+    cmp = {"table2": [], "runs": {}, "summary": {}}
+    per_key = {k: [] for k in TABLE2_KEYS}
+    for ours in report["table2"]:
+        paper = paper_table2_row(ours["T_F"], ours["rho_deg"])
+        excluded = (ours["T_F"], ours["rho_deg"]) in pd.TABLE2_NOT_REPRODUCIBLE
+        row = {"T_F": ours["T_F"], "rho_deg": ours["rho_deg"], "excluded": excluded}
+        for k in TABLE2_KEYS:
+            if "error" in ours:
+                row[k] = math.inf
+                continue
+            p = paper[k]
+            # a printed 0 means |value| < half of the last printed digit (4 decimals)
+            row[k] = (0.0 if abs(ours[k]) < 5e-5 else math.inf) if p == 0.0 else abs(ours[k] - p) / abs(p)
+            if not excluded and p != 0.0:
+                per_key[k].append(row[k])
+        cmp["table2"].append(row)
+    cmp["summary"]["table2_median"] = {k: statistics.median(v) if v else None for k, v in per_key.items()}
+    cmp["summary"]["table2_max"] = {k: max(v) if v else None for k, v in per_key.items()}
+    for name, ours in report["runs"].items():
+        if "error" in ours:
+            cmp["runs"][name] = {"error": ours["error"]}
+            continue
+        paper = paper_run_values(name)
+        cmp["runs"][name] = {k: _compare_run_value(paper[k], ours[k]) for k in RUN_KEYS}
+    cal = report.get("calibration", {})
+    cmp["calibration"] = {k: abs(cal[k] - v) / v for k, v in pd.CALIBRATION.items() if k in cal}
+    return cmp
+
+
+def _compare_run_value(paper, ours):
+    if isinstance(paper, list):
+        return [(0.0 if abs(o) < 5e-5 else math.inf) if p == 0.0 else abs(o - p) / abs(p)
+                for p, o in zip(paper, ours)]
+    return compare_value(paper, ours)
+
+
+def write_report(report: dict, out_dir) -> tuple:
+    """Write report.json (our values) and report.md (paper, ours, relative error)."""
+    import json
+    from pathlib import Path
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cmp = compare_report(report)
+    clean = {"table2": [{k: v for k, v in r.items() if k != "wall_time_s"} for r in report["table2"]],
+             "runs": {n: {k: v for k, v in r.items() if k != "wall_time_s"} for n, r in report["runs"].items()},
+             "calibration": report.get("calibration", {})}
+    (out / "report.json").write_text(json.dumps(clean, indent=1, sort_keys=False) + "\n")
+    engine = report.get("engine", "reference")
+    how = ("the monolithic reference (DOP853, rtol 1e-10)" if engine == "reference" else
+           "the FMU co-simulation (shipped systems and parameter sets, our fmpy master, h = 0.01 s)")
+    L = ["# Reproduction of the dissertation's tables", "",
+         f"Generated by `dualcrane paper --engine {engine}`: {how}. Settings: those of `../shared/seed/ERRATA.md` (jib 33.9411 m, "
+         "payload at rest in static equilibrium, quintic ramp-in of the ship motion over 3 s open loop / 5 s "
+         "closed loop, no damping, 1000 s open-loop and 100 s closed-loop runs, metrics as Euler sums over "
+         "0.01 s samples, x~ = x - x(0), jib inertia 5e6 kg m^2, the listing's constant power weights for the "
+         "runs labelled Identity from Run07J on). Each cell: paper / ours / relative error.", ""]
+    L += ["## Table 2 (open loop, 0.1 m surge)", "",
+          "| T_F (s) | rho (deg) | " + " | ".join(TABLE2_KEYS) + " |",
+          "|---|---|" + "---|" * len(TABLE2_KEYS)]
+    for ours, c in zip(report["table2"], cmp["table2"]):
+        paper = paper_table2_row(ours["T_F"], ours["rho_deg"])
+        if "error" in ours:
+            L.append(f"| {ours['T_F']} | {ours['rho_deg']} | error: {ours['error']} |")
+            continue
+        cells = [f"{paper[k]:.4f} / {ours[k]:.4f} / {_err(c[k])}" for k in TABLE2_KEYS]
+        mark = " (not reproducible, excluded)" if c["excluded"] else ""
+        L.append(f"| {ours['T_F']} | {ours['rho_deg']}{mark} | " + " | ".join(cells) + " |")
+    med, mx = cmp["summary"]["table2_median"], cmp["summary"]["table2_max"]
+    L += ["", "Median / maximum relative error over the reproducible rows (rows where the paper prints 0 are "
+          "compared absolutely and left out of the median):", "",
+          "| | " + " | ".join(TABLE2_KEYS) + " |", "|---|" + "---|" * len(TABLE2_KEYS),
+          "| median | " + " | ".join(_err(med[k]) if med[k] is not None else "-" for k in TABLE2_KEYS) + " |",
+          "| max | " + " | ".join(_err(mx[k]) if mx[k] is not None else "-" for k in TABLE2_KEYS) + " |", ""]
+    L += ["## Tables 4 and 5 (closed loop, IK control on)", "",
+          "Per-crane values are [crane 1, crane 2]; where the table prints one value it is compared with the "
+          "larger of our two cranes (ERRATA.md).", "",
+          "| run | W | " + " | ".join(RUN_KEYS) + " |", "|---|---|" + "---|" * len(RUN_KEYS)]
+    for name, ours in report["runs"].items():
+        if "error" in ours:
+            L.append(f"| {name} | | error: {ours['error']} |")
+            continue
+        paper = paper_run_values(name)
+        c = cmp["runs"][name]
+        cells = [f"{_fmt(paper[k])} / {_fmt(ours[k])} / {_err(c[k])}" for k in RUN_KEYS]
+        L.append(f"| {name} | {run_weighting(name)} | " + " | ".join(cells) + " |")
+    cal = report.get("calibration", {})
+    L += ["", "## Input calibration values (L1486)", "", "| input | paper | ours | rel. error |", "|---|---|---|---|"]
+    for k, v in pd.CALIBRATION.items():
+        if k in cal:
+            L.append(f"| {k} | {v:.4f} | {cal[k]:.4f} | {_err(cmp['calibration'][k])} |")
+    if "pitch" in cal:
+        L.append(f"| pitch 5 deg / 12 s (paper prints 0.0227, see ERRATA.md) | 0.0227 | {cal['pitch']:.4f} | - |")
+    L.append("")
+    notes = Path(__file__).with_name("paper_notes.md")
+    if notes.exists():
+        L += [notes.read_text()]
+    (out / "report.md").write_text("\n".join(L) + "\n")
+    return out / "report.md", out / "report.json"

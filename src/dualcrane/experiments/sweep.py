@@ -1,0 +1,61 @@
+"""Parameter sweeps: many independent cases in worker processes, one summary CSV.
+
+A case is a label plus what `dualcrane run` would be given (system, parameter set,
+overrides, engine).  Cases run in parallel; a case that fails is reported in its row
+(``error``) and the others finish.  Metrics are in SI units (see `dualcrane.core.metrics`).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+
+from dualcrane.experiments.parallel import map_tasks
+from dualcrane.experiments.request import RunRequest
+
+SUMMARY_KEYS = ("J_l", "J_theta", "J_l_theta", "X_max", "Z_max", "theta_max", "J_rate", "J_power", "power_max")
+PER_CRANE_KEYS = ("tension_max", "torque_max", "hoist_rate_max", "luff_rate_max")
+
+
+#: the old name of `RunRequest`
+Case = RunRequest
+
+
+def grid(overrides: list[str]) -> list[list[str]]:
+    """['plant.mp=1000,2000', 'ik.W_11=1,1e6'] -> the cartesian product as --set lists."""
+    axes = []
+    for text in overrides:
+        lhs, sep, rhs = text.partition("=")
+        if not sep:
+            raise ValueError(f"--vary {text!r}: expected instance.variable=v1,v2,...")
+        axes.append([f"{lhs}={v.strip()}" for v in rhs.split(",") if v.strip()])
+    return [list(p) for p in itertools.product(*axes)] if axes else [[]]
+
+
+def run_case(case: RunRequest) -> dict:
+    """Run one case; never raises: errors land in the row."""
+    from dualcrane.experiments.runner import run_one
+    row = {"label": case.label, "error": ""}
+    try:
+        res, metrics = run_one(case)
+        if res.error is not None:
+            row["error"] = str(res.error).replace("\n", " ")
+        for k in SUMMARY_KEYS:
+            row[k] = metrics.get(k, "")
+        for k in PER_CRANE_KEYS:
+            v = metrics.get(k, ["", ""])
+            row[f"{k}_1"], row[f"{k}_2"] = v if isinstance(v, list) else ("", "")
+    except Exception as exc:  # noqa: BLE001 - one bad case must not stop the sweep
+        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    return row
+
+
+def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None) -> list[dict]:
+    rows = map_tasks(run_case, cases, jobs, progress)
+    keys = ["label", "error", *SUMMARY_KEYS] + [f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)]
+    with open(out_csv, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in keys})
+    return rows

@@ -1,0 +1,758 @@
+"""Build FMI 2.0 co-simulation FMUs from the adapters in ``fmus/<name>/<adapter>.py``.
+
+Physics-independent tooling on top of pythonfmu 0.7.0. pythonfmu and fmpy are imported
+lazily inside functions only, so ``import dualcrane.fmu.build`` works without them.
+
+Pipeline of :func:`build_fmu` (by default in a fresh subprocess, so the caller's
+``sys.modules`` is not polluted and the checkout's ``src/`` is what gets imported):
+
+1. stage a clean copy of the ``dualcrane`` package (no ``__pycache__``) plus
+   ``dualcrane_version.txt`` and hand them to pythonfmu as ``project_files``; they land
+   in ``resources/``, which pythonfmu's C wrapper puts at ``sys.path[0]`` before
+   importing the adapter, so ``import dualcrane`` works without dualcrane installed;
+2. ``pythonfmu.FmuBuilder.build_FMU`` (with ``canGetAndSetFMUstate``/
+   ``canSerializeFMUstate`` when the adapter uses ``fmuvars.FmuStateMixin``);
+3. instantiate the adapter class once to read the unit/description map recorded by
+   ``fmuvars.register`` and rewrite modelDescription.xml inside the zip: version stamp,
+   ``<UnitDefinitions>``, ``unit``/``displayUnit``/``description`` on every variable,
+   round-trip ``start`` values, and a complete ``<ModelStructure>`` (Outputs with
+   optional dependencies + InitialUnknowns), so that ``fmpy.validate_fmu`` is clean;
+4. ``wrapper="own"`` (the default when a C compiler and a shared libpython are found):
+   replace pythonfmu's prebuilt ``binaries/linux64/<modelIdentifier>.so`` by our own FMI
+   2.0 wrapper ``fmus/_wrapper/pyfmi2.c`` (compiled once per process by
+   :func:`compile_wrapper`, linked against libpython with a RUNPATH to its LIBDIR) and
+   add ``resources/python_env.txt`` (the build interpreter's site-packages, for C hosts).
+   ``wrapper="pythonfmu"`` keeps pythonfmu's binary. See ``fmus/README.md``.
+
+An adapter is a ``fmus/<name>/*.py`` defining a class derived directly from ``Fmi2Slave``
+(one FMU each; a folder may hold several). The other files of its folder -- helper
+modules imported by module name, README, data -- are shipped in its ``resources/``.
+
+CLI: ``dualcrane build-fmus [--out DIR] [ADAPTER.py ...]`` (no adapter: build all, with
+:func:`build_all`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+import zipfile
+from pathlib import Path
+from typing import Iterable, Sequence
+from xml.etree import ElementTree as ET
+
+from dualcrane.fmu.stamp import VERSION_FILE, VERSION_RE, check_versions, read_fmu_stamp, read_fmu_version  # noqa: F401  (re-exported)
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/dualcrane
+PACKAGE_NAME = PACKAGE_DIR.name  # "dualcrane"
+PROJECT_ROOT = PACKAGE_DIR.parents[1]  # <repo> in the src layout
+FMUS_DIR = PROJECT_ROOT / "fmus"
+WRAPPER_DIR = FMUS_DIR / "_wrapper"  # pyfmi2.c, pyfmi2.h, pyfmi2_support.py
+PYTHON_ENV_FILE = "python_env.txt"
+
+__all__ = [
+    "build_fmu",
+    "build_all",
+    "discover_adapters",
+    "package_version",
+    "postprocess_model_description",
+    "unit_definitions_element",
+    "read_fmu_version",
+    "read_fmu_stamp",
+    "check_versions",
+    "find_libpython",
+    "find_patchelf",
+    "add_libpython_needed",
+    "WRAPPER_DIR",
+    "python_build_info",
+    "find_c_compiler",
+    "wrapper_problem",
+    "compile_wrapper",
+    "python_env_text",
+]
+
+
+# --------------------------------------------------------------------------------------
+# Versions
+# --------------------------------------------------------------------------------------
+def package_version(package_dir: Path = PACKAGE_DIR) -> str:
+    """``__version__`` parsed from ``<package_dir>/__init__.py`` (not imported)."""
+    text = (Path(package_dir) / "__init__.py").read_text(encoding="utf-8")
+    m = VERSION_RE.search(text)
+    if not m:
+        raise ValueError(f"no __version__ in {package_dir}/__init__.py")
+    return m.group(1)
+
+
+#: What an FMU vendors of the package: the physics core and the FMU runtime the adapters
+#: import, nothing else (no master, CLI, plots or this build module), so that an FMU's stamp
+#: changes only when code it runs changes.
+RUNTIME_PARTS = ("__init__.py", "core", "fmu/__init__.py", "fmu/runtime.py", "fmu/interface.py", "fmu/stamp.py")
+
+
+def _tree_files(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> list[Path]:
+    """The files of the package tree ``root`` an FMU vendors (``parts``; None: all),
+    without caches and hidden files, sorted."""
+    root = Path(root)
+    bases = [root] if parts is None else [root / part for part in parts]
+    out = set()
+    for base in bases:
+        for p in ([base] if base.is_file() else base.rglob("*")):
+            rel = p.relative_to(root)
+            if p.is_file() and not any(part == "__pycache__" or part.startswith(".") or part.endswith(".egg-info")
+                                       for part in rel.parts) and p.suffix not in (".pyc", ".pyo"):
+                out.add(p)
+    return sorted(out)
+
+
+def _tree_sha256(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> str:
+    h = hashlib.sha256()
+    for p in _tree_files(root, parts):
+        h.update(p.relative_to(root).as_posix().encode() + b"\0")
+        h.update(p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _stage_runtime(package_dir: Path, dest: Path) -> None:
+    """Copy the vendored part of ``package_dir`` (`RUNTIME_PARTS`) to ``dest``."""
+    for src in _tree_files(package_dir):
+        target = dest / src.relative_to(package_dir)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, target)
+
+
+# --------------------------------------------------------------------------------------
+# Units and modelDescription post-processing (stdlib only)
+# --------------------------------------------------------------------------------------
+def _units_table() -> dict:
+    from dualcrane.fmu.runtime import UNITS  # same package; no pythonfmu import at module level
+
+    return UNITS
+
+
+def _num(x: float) -> str:
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
+
+
+def unit_definitions_element(unit_names: Iterable[str]) -> ET.Element:
+    """``<UnitDefinitions>`` for the given unit names (sorted), FMI 2.0 syntax."""
+    table = _units_table()
+    root = ET.Element("UnitDefinitions")
+    for name in sorted(set(unit_names)):
+        if name not in table:
+            raise ValueError(f"unknown unit {name!r}")
+        base, displays, _ = table[name]
+        u = ET.SubElement(root, "Unit", name=name)
+        ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
+        for dname, (factor, offset) in displays.items():
+            attrs = {"name": dname, "factor": repr(float(factor))}
+            if offset:
+                attrs["offset"] = repr(float(offset))
+            ET.SubElement(u, "DisplayUnit", attrs)
+    return root
+
+
+def _insert_after(root: ET.Element, new: ET.Element, after: Sequence[str]) -> None:
+    idx = 0
+    for i, child in enumerate(list(root)):
+        if child.tag in after:
+            idx = i + 1
+    root.insert(idx, new)
+
+
+def postprocess_model_description(xml_bytes: bytes, meta: dict, *, version: str,
+                                  generation_tool: str) -> bytes:
+    """Rewrite pythonfmu's modelDescription.xml using the ``fmuvars.metadata`` dict."""
+    from dualcrane.fmu.runtime import default_initial
+
+    root = ET.fromstring(xml_bytes)
+    root.set("version", version)
+    root.set("generationTool", generation_tool)
+    if not root.get("description") and meta.get("description"):
+        root.set("description", meta["description"])
+
+    by_name = {v["name"]: v for v in meta["variables"]}
+    svs = root.findall("ModelVariables/ScalarVariable")
+    index = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
+    missing = [sv.get("name") for sv in svs if sv.get("name") not in by_name]
+    if missing:
+        raise ValueError(f"variables not registered through fmuvars.register (no unit/description): {missing}")
+
+    used_units = set()
+    outputs, initial_unknowns = [], []
+    for i, sv in enumerate(svs, start=1):
+        m = by_name[sv.get("name")]
+        sv.set("description", m["description"])
+        typ = sv[0]
+        if typ.tag == "Real":
+            typ.set("unit", m["unit"])
+            used_units.add(m["unit"])
+            if m["display_unit"]:
+                typ.set("displayUnit", m["display_unit"])
+            value = m.get("value")
+            if typ.get("start") is not None and isinstance(value, (int, float)):
+                typ.set("start", repr(float(value)))  # pythonfmu writes only 16 digits
+        causality = sv.get("causality", "local")
+        variability = sv.get("variability", "continuous")
+        initial = sv.get("initial") or default_initial(causality, variability)
+        if causality == "output":
+            outputs.append((i, m))
+            if initial in ("approx", "calculated"):
+                initial_unknowns.append(i)
+        elif causality == "calculatedParameter":
+            initial_unknowns.append(i)
+
+    old = root.find("UnitDefinitions")
+    if old is not None:
+        root.remove(old)
+    if used_units:
+        _insert_after(root, unit_definitions_element(used_units), ("ModelExchange", "CoSimulation"))
+
+    structure = root.find("ModelStructure")
+    if structure is None:
+        structure = ET.SubElement(root, "ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    if outputs:
+        node = ET.SubElement(structure, "Outputs")
+        for i, m in outputs:
+            attrs = {"index": str(i)}
+            if m.get("depends_on") is not None:
+                deps = []
+                for dep in m["depends_on"]:
+                    if dep not in index or by_name[dep]["causality"] != "input":
+                        raise ValueError(f"{m['name']}: depends_on entry {dep!r} is not an input")
+                    deps.append(index[dep])
+                attrs["dependencies"] = " ".join(str(d) for d in sorted(deps))
+            ET.SubElement(node, "Unknown", attrs)
+    if initial_unknowns:
+        node = ET.SubElement(structure, "InitialUnknowns")
+        for i in initial_unknowns:
+            ET.SubElement(node, "Unknown", index=str(i))
+
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _rewrite_zip(fmu_path: Path, replace: dict[str, bytes]) -> None:
+    tmp = fmu_path.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(fmu_path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        names = zin.namelist()
+        for name in names:
+            data = replace.get(name)
+            zout.writestr(name, data if data is not None else zin.read(name))
+        for name, data in replace.items():
+            if name not in names:
+                zout.writestr(name, data)
+    os.replace(tmp, fmu_path)
+
+
+# --------------------------------------------------------------------------------------
+# Build
+# --------------------------------------------------------------------------------------
+_RESERVED = {"dualcrane", "pythonfmu", "numpy", "scipy", "fmpy", "matplotlib", "slavemodule"}
+
+
+def _check_adapter_name(adapter: Path) -> None:
+    import importlib.util
+
+    stem = adapter.stem
+    if not stem.isidentifier():
+        raise ValueError(f"adapter file name {stem!r}.py is not a Python identifier")
+    clash = stem in _RESERVED or stem in sys.stdlib_module_names
+    if not clash and stem not in sys.modules:
+        try:
+            spec = importlib.util.find_spec(stem)
+        except (ImportError, ValueError):
+            spec = None
+        clash = spec is not None and Path(spec.origin or "").resolve() != adapter.resolve()
+    if clash:
+        raise ValueError(
+            f"adapter module name {stem!r} would shadow/clash with an installed module: all FMUs "
+            "share one interpreter and pythonfmu imports the adapter by module name")
+
+
+def build_fmu(
+    adapter_script: Path,
+    out_dir: Path,
+    *,
+    project_files: Iterable[Path] = (),
+    version: str | None = None,
+    package_dir: Path = PACKAGE_DIR,
+    isolated: bool = True,
+    python: str | None = None,
+    wrapper: str | None = None,
+    wrapper_binary: Path | None = None,
+) -> Path:
+    """Build one FMU from ``adapter_script`` into ``out_dir`` and return its path.
+
+    Args:
+        adapter_script: the pythonfmu adapter (one ``Fmi2Slave`` subclass using fmuvars).
+        out_dir: destination folder (created); the FMU is ``<ClassName>.fmu``.
+        project_files: extra files/folders copied into ``resources/``.
+        version: version stamp; default ``__version__`` of the vendored package.
+        package_dir: the ``dualcrane`` package directory to vendor (default: this one).
+        isolated: run the build in a fresh ``python`` subprocess (default True) with
+            ``package_dir``'s parent first on PYTHONPATH.
+        python: interpreter for the subprocess (default ``sys.executable``).
+        wrapper: the FMU's binary: ``"own"`` (our ``fmus/_wrapper/pyfmi2.c``, linked
+            against ``python``'s libpython), ``"pythonfmu"`` (pythonfmu's prebuilt
+            binary), or None = ``"own"`` if it can be built here (C compiler, shared
+            libpython, Python.h), else ``"pythonfmu"`` with a warning on stderr.
+        wrapper_binary: a binary from :func:`compile_wrapper` to use (skips compiling).
+    """
+    adapter_script = Path(adapter_script).resolve()
+    out_dir = Path(out_dir).resolve()
+    package_dir = Path(package_dir).resolve()
+    _check_adapter_name(adapter_script)
+    project_files = [str(Path(p).resolve()) for p in project_files]
+    wrap = _resolve_wrapper(wrapper, python if isolated else None, wrapper_binary)
+    if not isolated:
+        return _build_in_process(adapter_script, out_dir, project_files, version, package_dir, wrap)
+
+    args = {"adapter": str(adapter_script), "out": str(out_dir), "project_files": project_files,
+            "version": version, "package_dir": str(package_dir), "wrapper": wrap}
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(package_dir.parent)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env.pop("PYTHONHOME", None)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"  # keep __pycache__ out of fmus/ and src/
+    code = ("import json, sys; from dualcrane.fmu.build import _build_in_process as b; "
+            "a = json.loads(sys.argv[1]); "
+            "p = b(a['adapter'], a['out'], a['project_files'], a['version'], a['package_dir'], a['wrapper']); "
+            "print('FMUBUILD-RESULT ' + str(p))")
+    proc = subprocess.run([python or sys.executable, "-c", code, json.dumps(args)],
+                          cwd=str(adapter_script.parent), env=env, capture_output=True, text=True)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("FMUBUILD-RESULT ")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"building {adapter_script} failed (rc={proc.returncode}):\n"
+                           f"{proc.stdout}\n{proc.stderr}")
+    return Path(lines[-1].split(" ", 1)[1])
+
+
+def _build_in_process(adapter_script, out_dir, project_files, version, package_dir, wrapper=None) -> Path:
+    import pythonfmu
+    from pythonfmu.builder import FmuBuilder, get_model_class
+
+    from dualcrane.fmu import runtime as fmuvars
+
+    adapter_script, out_dir, package_dir = Path(adapter_script), Path(out_dir), Path(package_dir)
+    pkg_version = package_version(package_dir)
+    version = version or pkg_version
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    with tempfile.TemporaryDirectory(prefix="fmubuild_") as tmp:
+        stage = Path(tmp)
+        vendored = stage / PACKAGE_NAME
+        _stage_runtime(package_dir, vendored)
+        (stage / VERSION_FILE).write_text(f"{version}\nsha256:{_tree_sha256(vendored)}\n")
+
+        if str(adapter_script.parent) not in sys.path:
+            sys.path.insert(0, str(adapter_script.parent))
+        cls = get_model_class(adapter_script)
+        instance = cls(instance_name="fmubuild", resources=str(adapter_script.parent))
+        meta = fmuvars.metadata(instance)
+        options = {}
+        if meta["state"]:
+            options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+
+        fmu = FmuBuilder.build_FMU(
+            adapter_script, dest=out_dir,
+            project_files=[vendored, stage / VERSION_FILE, *map(Path, project_files)],
+            **options)
+
+    fmu = Path(fmu).resolve()
+    wrapper = wrapper or {"kind": "pythonfmu"}
+    tool = f"PythonFMU {pythonfmu.__version__} + dualcrane.fmu.build (dualcrane {version})"
+    if wrapper["kind"] == "own":
+        tool += f" + {wrapper['id']} wrapper"
+    with zipfile.ZipFile(fmu) as zf:
+        xml = zf.read("modelDescription.xml")
+    new_xml = postprocess_model_description(xml, meta, version=version, generation_tool=tool)
+    replace = {"modelDescription.xml": new_xml}
+    if wrapper["kind"] == "own":
+        cs = ET.fromstring(new_xml).find("CoSimulation")
+        ident = cs.get("modelIdentifier")
+        replace[f"binaries/linux64/{ident}.so"] = Path(wrapper["binary"]).read_bytes()
+        replace[f"resources/{PYTHON_ENV_FILE}"] = wrapper["env"].encode()
+    _rewrite_zip(fmu, replace)
+    return fmu
+
+
+def _defines_fmi2slave_class(source: str) -> bool:
+    """True if the module source defines, at top level, a class with ``Fmi2Slave`` (or
+    ``<module>.Fmi2Slave``) among its *direct* bases. A mention in a docstring or comment,
+    or a mixin meant to be combined with Fmi2Slave in an adapter, does not count."""
+    import ast
+
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return "Fmi2Slave" in source  # let the build report the syntax error
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef):
+            for base in node.bases:
+                name = base.attr if isinstance(base, ast.Attribute) else getattr(base, "id", None)
+                if name == "Fmi2Slave":
+                    return True
+    return False
+
+
+def _is_adapter(path: Path) -> bool:
+    """An adapter is a ``*.py`` (not ``_*``) defining a class derived directly from Fmi2Slave.
+    Other ``*.py`` files in an FMU folder are helper modules shipped in ``resources/``."""
+    return (path.suffix == ".py" and not path.name.startswith("_")
+            and _defines_fmi2slave_class(path.read_text(encoding="utf-8")))
+
+
+def _helper_files(adapter: Path) -> list[Path]:
+    """Files next to ``adapter`` that go into its ``resources/``: everything in the folder
+    except adapters, ``_*``, ``.*`` and ``__pycache__`` (helpers, README, data)."""
+    return sorted(p for p in adapter.parent.iterdir()
+                  if p != adapter and not p.name.startswith(("_", ".")) and p.name != "__pycache__"
+                  and not (p.is_file() and _is_adapter(p)))
+
+
+def discover_adapters(fmus_dir: Path = FMUS_DIR) -> list[Path]:
+    """``fmus/<name>/<adapter>.py`` files defining an Fmi2Slave subclass; folders starting
+    with ``_`` are skipped. A folder may hold several adapters (one FMU each) sharing
+    helper modules. Module names (adapters and helper ``*.py``) must be unique across
+    all FMUs: pythonfmu imports them by module name into the one shared interpreter."""
+    adapters = []
+    for folder in sorted(p for p in Path(fmus_dir).iterdir() if p.is_dir()):
+        if folder.name.startswith(("_", ".")):
+            continue
+        adapters += sorted(p for p in folder.glob("*.py") if _is_adapter(p))
+    stems: dict[str, Path] = {}
+    for a in adapters:
+        if a.stem in stems:
+            raise ValueError(f"duplicate adapter module name {a.stem!r}: {stems[a.stem]} and {a} "
+                             "(pythonfmu imports adapters by module name into one interpreter)")
+        stems[a.stem] = a
+    helpers: dict[str, Path] = {}
+    for a in adapters:
+        for h in _helper_files(a):
+            if h.suffix != ".py":
+                continue
+            other = stems.get(h.stem) or helpers.get(h.stem)
+            if other is not None and other.resolve() != h.resolve():
+                raise ValueError(f"duplicate module name {h.stem!r}: {other} and {h} (helper modules of "
+                                 "different FMUs share one sys.modules)")
+            helpers[h.stem] = h
+    return adapters
+
+
+def build_all(
+    out_dir: Path,
+    *,
+    fmus_dir: Path = FMUS_DIR,
+    version: str | None = None,
+    package_dir: Path = PACKAGE_DIR,
+    project_files: Iterable[Path] = (),
+    isolated: bool = True,
+    python: str | None = None,
+    wrapper: str | None = None,
+) -> list[Path]:
+    """Build every adapter found by :func:`discover_adapters` into ``out_dir``; returns
+    the paths of the built ``.fmu`` files (in discovery order).
+
+    Other files in an adapter's folder (helper modules, README, data; not ``_*``,
+    ``.*``, ``__pycache__`` or other adapters) are added to that FMU's ``resources/``;
+    ``project_files`` are added to every FMU. The other arguments are those of
+    :func:`build_fmu`; the wrapper binary is compiled once and shared by all FMUs (it
+    is the same for every FMU). ``dualcrane build-fmus --out DIR`` calls ``build_all(DIR)``."""
+    common = [Path(p) for p in project_files]
+    wrap = _resolve_wrapper(wrapper, python, None)
+    binary = Path(wrap["binary"]) if wrap["kind"] == "own" else None
+    wrapper = wrap["kind"]
+    out = []
+    for adapter in discover_adapters(fmus_dir):
+        extras = _helper_files(adapter) + common
+        for h in extras:
+            if h.suffix == ".py":
+                _check_adapter_name(h)
+        out.append(build_fmu(adapter, out_dir, project_files=extras, version=version,
+                             package_dir=package_dir, isolated=isolated, python=python,
+                             wrapper=wrapper, wrapper_binary=binary))
+    names = [p.name for p in out]
+    if len(set(names)) != len(names):
+        raise ValueError(f"two adapters produced the same FMU (model class) name: {names}")
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Our own FMI 2.0 wrapper binary (fmus/_wrapper/pyfmi2.c)
+# --------------------------------------------------------------------------------------
+_INFO_CODE = r"""
+import json, site, sys, sysconfig
+cv = sysconfig.get_config_var
+try:
+    sites = [p for p in site.getsitepackages()]
+except AttributeError:
+    sites = []
+packages = {}
+try:
+    from importlib.metadata import version
+    for name in ("numpy", "scipy"):
+        try:
+            packages[name] = version(name)
+        except Exception:
+            pass
+except Exception:
+    pass
+print(json.dumps({
+    "version": "%d.%d.%d" % sys.version_info[:3],
+    "ldversion": cv("LDVERSION") or cv("VERSION"),
+    "include": sysconfig.get_paths()["include"],
+    "libdir": cv("LIBDIR"),
+    "instsoname": cv("INSTSONAME"),
+    "ldlibrary": cv("LDLIBRARY"),
+    "shared": bool(cv("Py_ENABLE_SHARED")),
+    "cc": cv("CC"),
+    "executable": sys.executable,
+    "prefix": sys.prefix,
+    "base_prefix": sys.base_prefix,
+    "site": sites,
+    "packages": packages,
+}))
+"""
+_INFO_CACHE: dict = {}
+_WRAPPER_CACHE: dict = {}
+_WRAPPER_TMP: list = []  # TemporaryDirectory objects living as long as the process
+
+
+def python_build_info(python: str | None = None) -> dict:
+    """Build facts of the interpreter ``python`` (default: this one): version, include
+    dir, LIBDIR, libpython names, shared or static, prefixes, site-packages, numpy/scipy
+    versions. Queried in a subprocess for another interpreter; cached."""
+    key = str(python or sys.executable)
+    if key not in _INFO_CACHE:
+        if python is None or Path(python).resolve() == Path(sys.executable).resolve():
+            import contextlib
+            import io
+
+            buf = io.StringIO()
+            with contextlib.redirect_stdout(buf):
+                exec(compile(_INFO_CODE, "<python_build_info>", "exec"), {})
+            text = buf.getvalue()
+        else:
+            text = subprocess.run([python, "-c", _INFO_CODE], check=True, capture_output=True, text=True).stdout
+        _INFO_CACHE[key] = json.loads(text)
+    return dict(_INFO_CACHE[key])
+
+
+def find_c_compiler(info: dict | None = None) -> str | None:
+    """``$CC``, else the compiler Python was built with (sysconfig CC), else cc/gcc/clang."""
+    import shlex
+
+    candidates = []
+    if os.environ.get("CC"):
+        candidates.append(shlex.split(os.environ["CC"])[0])
+    if info and info.get("cc"):
+        candidates.append(shlex.split(info["cc"])[0])
+    candidates += ["cc", "gcc", "clang"]
+    for c in candidates:
+        path = shutil.which(c)
+        if path:
+            return path
+    return None
+
+
+def wrapper_problem(python: str | None = None) -> str | None:
+    """Why our wrapper cannot be built for ``python`` here (None: it can)."""
+    if not sys.platform.startswith("linux"):
+        return f"the own wrapper is built for Linux only (this is {sys.platform})"
+    try:
+        info = python_build_info(python)
+    except (OSError, subprocess.CalledProcessError, ValueError) as exc:
+        return f"cannot query the Python interpreter {python}: {exc}"
+    if find_c_compiler(info) is None:
+        return "no C compiler found (set CC or install gcc)"
+    if not info["shared"]:
+        return "Python is not built with --enable-shared: there is no libpython to link against"
+    if not (Path(info["include"]) / "Python.h").is_file():
+        return f"Python.h not found in {info['include']} (install the Python development headers)"
+    if not (Path(info["libdir"]) / info["ldlibrary"]).exists():
+        return f"{info['ldlibrary']} not found in {info['libdir']}"
+    for name in ("pyfmi2.c", "pyfmi2.h", "pyfmi2_support.py"):
+        if not (WRAPPER_DIR / name).is_file():
+            return f"wrapper source {WRAPPER_DIR / name} is missing"
+    return None
+
+
+def _wrapper_sources() -> dict[str, bytes]:
+    return {name: (WRAPPER_DIR / name).read_bytes() for name in ("pyfmi2.c", "pyfmi2.h", "pyfmi2_support.py")}
+
+
+def wrapper_id() -> str:
+    """``pyfmi2 <12 hex>``: hash of the wrapper sources (C, header, Python support)."""
+    h = hashlib.sha256()
+    for name, data in sorted(_wrapper_sources().items()):
+        h.update(name.encode() + b"\0" + data + b"\0")
+    return "pyfmi2 " + h.hexdigest()[:12]
+
+
+def _support_header(source: bytes, ident: str) -> str:
+    body = ",".join(str(b) for b in source + b"\0")
+    tag = ident.split()[-1]
+    return ("/* generated by dualcrane.fmu.build from pyfmi2_support.py -- do not edit */\n"
+            f'#define PYFMI2_WRAPPER_ID "{ident}"\n'
+            f'#define PYFMI2_SUPPORT_NAME "_pyfmi2_support_{tag}"\n'
+            f"static const char PYFMI2_SUPPORT_SOURCE[] = {{{body}}};\n")
+
+
+def compile_wrapper(out_path: Path | None = None, *, python: str | None = None, cc: str | None = None,
+                    official_headers: Path | None = None, extra_flags: Sequence[str] = ()) -> Path:
+    """Compile ``fmus/_wrapper/pyfmi2.c`` into a shared library for ``python`` (default:
+    this interpreter) and return its path (``out_path`` if given, else a cached file that
+    lives as long as this process; one compilation per sources/interpreter/flags).
+
+    Flags come from that interpreter's sysconfig: ``-I INCLUDEPY``, ``-L LIBDIR
+    -lpythonX.Y`` with ``-Wl,-rpath,LIBDIR --enable-new-dtags`` (RUNPATH), hidden
+    visibility except the fmi2 functions, ``-Bsymbolic``, ``--no-undefined``.
+    ``official_headers``: a directory with the standard's fmi2Functions.h to compile
+    against instead of our transcription (a conformance check)."""
+    problem = wrapper_problem(python)
+    if problem:
+        raise RuntimeError(f"cannot build the pyfmi2 wrapper: {problem}")
+    info = python_build_info(python)
+    cc = cc or find_c_compiler(info)
+    sources = _wrapper_sources()
+    ident = wrapper_id()
+    key = (ident, json.dumps(info, sort_keys=True), cc, str(official_headers), tuple(extra_flags))
+    cached = _WRAPPER_CACHE.get(key)
+    if cached is None or not Path(cached).exists():
+        tmp = tempfile.TemporaryDirectory(prefix="pyfmi2_")
+        _WRAPPER_TMP.append(tmp)
+        work = Path(tmp.name)
+        (work / "pyfmi2_support.h").write_text(_support_header(sources["pyfmi2_support.py"], ident))
+        cached = work / "pyfmi2.so"
+        libdir = info["libdir"]
+        cmd = [cc, "-std=gnu11", "-O2", "-g0", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
+               "-Wno-unused-parameter", "-Wno-missing-field-initializers",
+               "-I", str(work), "-I", str(WRAPPER_DIR), "-I", info["include"]]
+        if official_headers is not None:
+            cmd += ["-DPYFMI2_OFFICIAL_HEADERS", "-I", str(official_headers)]
+        cmd += [*extra_flags, str(WRAPPER_DIR / "pyfmi2.c"), "-o", str(cached),
+                "-L", libdir, f"-lpython{info['ldversion']}", "-ldl", "-lpthread", "-lm",
+                f"-Wl,-rpath,{libdir}", "-Wl,--enable-new-dtags", "-Wl,--no-undefined", "-Wl,-Bsymbolic"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the pyfmi2 wrapper failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+        _WRAPPER_CACHE[key] = cached
+    if out_path is None:
+        return Path(cached)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(cached, out_path)
+    return out_path
+
+
+def python_env_text(info: dict, ident: str | None = None) -> str:
+    """``resources/python_env.txt``: what a C host needs to find the build's Python
+    packages (read by the wrapper only when it initializes Python itself)."""
+    lines = ["# Python environment this FMU was built with (dualcrane.fmu.build, pyfmi2 wrapper).",
+             "# Used only when the host is not Python: the wrapper then adds the site= directories.",
+             f"wrapper={ident or wrapper_id()}",
+             f"python_version={info['version']}",
+             f"libpython={Path(info['libdir']) / (info['instsoname'] or info['ldlibrary'])}",
+             f"base_prefix={info['base_prefix']}",
+             f"prefix={info['prefix']}"]
+    lines += [f"site={d}" for d in info["site"]]
+    lines += [f"package={k}=={v}" for k, v in sorted(info.get("packages", {}).items())]
+    return "\n".join(lines) + "\n"
+
+
+def _resolve_wrapper(wrapper: str | None, python: str | None, wrapper_binary: Path | None) -> dict:
+    """{"kind": "pythonfmu"} or {"kind": "own", "binary", "env", "id"}."""
+    if wrapper not in (None, "auto", "own", "pythonfmu"):
+        raise ValueError(f"wrapper must be 'own' or 'pythonfmu' (or None = auto), not {wrapper!r}")
+    if wrapper == "pythonfmu":
+        return {"kind": "pythonfmu"}
+    problem = None if wrapper_binary is not None else wrapper_problem(python)
+    if problem:
+        if wrapper == "own":
+            raise RuntimeError(f"wrapper='own' requested but the pyfmi2 wrapper cannot be built: {problem}")
+        warnings.warn(f"dualcrane.fmu.build: {problem}; falling back to pythonfmu's prebuilt binary "
+                      "(Python exceptions end in fmi2Fatal, C hosts need LD_PRELOAD; see fmus/README.md)",
+                      RuntimeWarning, stacklevel=2)
+        return {"kind": "pythonfmu"}
+    binary = Path(wrapper_binary) if wrapper_binary is not None else compile_wrapper(python=python)
+    ident = wrapper_id()
+    return {"kind": "own", "binary": str(binary), "env": python_env_text(python_build_info(python), ident),
+            "id": ident}
+
+
+# --------------------------------------------------------------------------------------
+# Non-Python hosts: libpython dependency (prototype)
+# --------------------------------------------------------------------------------------
+def find_libpython() -> Path:
+    """The shared libpython of the running interpreter (raises if Python is static)."""
+    import sysconfig
+
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        raise RuntimeError("this Python is not built with --enable-shared: no libpython to depend on")
+    libdir = Path(sysconfig.get_config_var("LIBDIR"))
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
+    path = libdir / soname
+    if not path.exists():
+        raise FileNotFoundError(path)
+    return path
+
+
+def find_patchelf() -> str | None:
+    """``patchelf`` on PATH or next to the interpreter (the PyPI ``patchelf`` wheel)."""
+    return shutil.which("patchelf") or shutil.which("patchelf", path=str(Path(sys.executable).parent))
+
+
+def add_libpython_needed(fmu_path: Path, *, out_path: Path | None = None,
+                         libpython: Path | None = None, rpath: bool = True,
+                         patchelf: str | None = None) -> Path:
+    """Record the libpython dependency (DT_NEEDED, optionally DT_RUNPATH) in the FMU's
+    ``binaries/linux64/*.so`` so that a C host's ``dlopen`` resolves ``_Py_NoneStruct`` &c.
+
+    Only for pythonfmu's binary (``build_fmu(wrapper="pythonfmu")``): our own wrapper is
+    linked against libpython with that RUNPATH and promotes it to RTLD_GLOBAL itself.
+
+    Caveats (see notes): the FMU becomes tied to that Python installation; a host that
+    dlopens with RTLD_LOCAL still cannot import C-extension modules such as numpy (their
+    Python symbols are looked up in the global scope), so LD_PRELOAD / RTLD_GLOBAL is
+    still needed for numpy-based models; the embedded interpreter does not see a venv's
+    site-packages unless PYTHONPATH says so.
+    """
+    fmu_path = Path(fmu_path)
+    out_path = Path(out_path) if out_path else fmu_path
+    libpython = Path(libpython) if libpython else find_libpython()
+    patchelf = patchelf or find_patchelf()
+    if not patchelf:
+        raise FileNotFoundError("patchelf not found (pip install patchelf, or apt-get install patchelf)")
+    if out_path != fmu_path:
+        shutil.copyfile(fmu_path, out_path)
+    replace = {}
+    with zipfile.ZipFile(out_path) as zf, tempfile.TemporaryDirectory() as tmp:
+        for name in zf.namelist():
+            if not (name.startswith("binaries/linux64/") and name.endswith(".so")):
+                continue
+            so = Path(tmp) / Path(name).name
+            so.write_bytes(zf.read(name))
+            needed = subprocess.run([patchelf, "--print-needed", str(so)], check=True,
+                                    capture_output=True, text=True).stdout.split()
+            if libpython.name not in needed:
+                subprocess.run([patchelf, "--add-needed", libpython.name, str(so)], check=True)
+            if rpath:
+                current = subprocess.run([patchelf, "--print-rpath", str(so)], check=True,
+                                         capture_output=True, text=True).stdout.strip().split(":")
+                if str(libpython.parent) not in current:
+                    subprocess.run([patchelf, "--add-rpath", str(libpython.parent), str(so)], check=True)
+            replace[name] = so.read_bytes()
+    if not replace:
+        raise FileNotFoundError(f"{fmu_path} has no binaries/linux64/*.so")
+    _rewrite_zip(out_path, replace)
+    return out_path
