@@ -43,6 +43,7 @@ class Table:
     columns: list
     data: np.ndarray
     lines: np.ndarray
+    header_line: int = 1
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -51,9 +52,10 @@ class Table:
         return int(self.lines[row])
 
 
-def read_table(path, what: str = "table") -> Table:
+def read_table(path, what: str = "table", *, finite: bool = True) -> Table:
     """Read ``path``; raise DataFileError on a missing file, an empty table, a row with the
-    wrong number of fields, a value that is not a number, or a NaN/infinite value."""
+    wrong number of fields, a value that is not a number, or (with ``finite``) a
+    NaN/infinite value."""
     path = os.fspath(path)
     try:
         with open(path, encoding="utf-8-sig") as f:
@@ -85,7 +87,7 @@ def read_table(path, what: str = "table") -> Table:
                 x = float(v)
             except ValueError:
                 raise DataFileError(path, f"value {v!r} is not a number", no, name) from None
-            if not math.isfinite(x):
+            if finite and not math.isfinite(x):
                 raise DataFileError(path, f"value {v!r} is not finite (NaN or infinite)", no, name)
             vals.append(x)
         rows.append(vals)
@@ -94,7 +96,7 @@ def read_table(path, what: str = "table") -> Table:
         raise DataFileError(path, f"the {what} has no header line")
     if not rows:
         raise DataFileError(path, f"the {what} has a header but no data rows")
-    return Table(path, header, np.array(rows, dtype=float), np.array(lines, dtype=int))
+    return Table(path, header, np.array(rows, dtype=float), np.array(lines, dtype=int), header_line)
 
 
 def check_increasing(table: Table, name: str) -> None:

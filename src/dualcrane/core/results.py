@@ -7,6 +7,8 @@ headers, so `dualcrane metrics` and `dualcrane plot` read either.
 
 from __future__ import annotations
 
+from dualcrane.core.datafile import DataFileError, read_table
+
 _SHIP = {f"{d}_s{s}": f"ship.{d}{s}" for d in ("x", "z", "theta") for s in ("", "_dot", "_ddot")}
 _PLANT = {k: f"plant.{k}" for k in (
     "payload_x", "payload_z", "payload_theta", "payload_x_dot", "payload_z_dot", "payload_theta_dot",
@@ -25,16 +27,12 @@ FROM_CSV = {v: k for k, v in TO_CSV.items()}
 
 
 def read_csv(path) -> dict:
-    """Read a result CSV into {core name: array}; unknown headers keep their own name."""
-    import numpy as np
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
-    if not header or header[0] != "time":
-        raise ValueError(f"{path}: first column must be 'time', found {header[:1]}")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.shape[0] == 0:
-        raise ValueError(f"{path}: no data rows")
-    return {FROM_CSV.get(h, h): data[:, i] for i, h in enumerate(header)}
+    """Read a result CSV into {core name: array}; unknown headers keep their own name.
+    Errors (`DataFileError`) name the file, the line and the column."""
+    table = read_table(path, "result file", finite=False)
+    if table.columns[0] != "time":
+        raise DataFileError(path, f"the first column must be 'time', not {table.columns[0]!r}", table.header_line, "time")
+    return {FROM_CSV.get(h, h): table.data[:, i] for i, h in enumerate(table.columns)}
 
 
 def write_csv(path, columns: dict, header: dict | None = None) -> None:
