@@ -9,7 +9,8 @@ from dualcrane.experiments import paper
 
 from dualcrane.engine import reference
 from dualcrane.core.ik import SCHEMES, IKController
-from dualcrane.core.scaling import (EXPONENTS, ScaledMotion, factor, scale_metrics, scale_motion, scale_scenario)
+from dualcrane.core.scaling import EXPONENTS, ScaledMotion, factor, scale_metrics, scale_motion
+from dualcrane.engine.scaling import scale_scenario
 from dualcrane.core.motion.seaway import Jonswap, Seaway, example_rao
 from dualcrane.core.motion.sinusoids import ShipMotion, ShipState
 from dualcrane.engine.scenario import sinusoids

@@ -61,7 +61,7 @@ Assumptions (and the evidence for each)
 6. Weighting: the listing's constant power weights (`ik.LISTING_POWER_WEIGHTS`, what the
    full-scale "Identity" runs used) with their *numbers unchanged at lab scale*, as
    hard-coded in the MATLAB listing: full-scale W_scale = (1/lambda, 1/lambda, lambda,
-   lambda), so that `scaling.scale_scenario` hands the lab IK exactly the listing's W.
+   lambda), so that `engine.scaling.scale_scenario` hands the lab IK exactly the listing's W.
    W matters little: identity, Froude-scaled and unscaled power weights change the
    controlled pitch/combined J by at most 0.6 mm (25 %), far less than the gap to Table 6
    (STUDY).  IK row 3: the listing's J55/J56, as in
@@ -89,7 +89,7 @@ import numpy as np
 from dualcrane.core.geometry import CraneGeometry
 from dualcrane.core.metrics import displacement_metrics, input_calibration
 from dualcrane.core.plant import PlantParams
-from dualcrane.core.scaling import scale_scenario
+from dualcrane.engine.scaling import scale_scenario
 from dualcrane.engine.scenario import Scenario
 from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
 
@@ -267,7 +267,7 @@ def _describe(case, control, ship, height, unit, what):
 
 
 def lab_scenario(case: str, control: str = "ik") -> Scenario:
-    """A Table 6 case at lab scale: `scaling.scale_scenario` of `full_scale_scenario` with
+    """A Table 6 case at lab scale: `engine.scaling.scale_scenario` of `full_scale_scenario` with
     LAMBDA, named after the case (the uncontrolled twin keeps the name, control 'off')."""
     sc = scale_scenario(full_scale_scenario(case, control), LAMBDA, name=case)
     return sc.with_(description=_describe(case, control, sc.ship, sc.height, 1e-3, "1/32 scale model"))
@@ -528,7 +528,7 @@ def write_report(table: dict, md_path, json_path) -> tuple:
          "The text gives the forcing, rho and the payload height but not the model's dimensions, the run length, "
          "the weights or the actuator model: the values marked ASSUMED below were chosen by running the core "
          "reference engine against Table 6's simulation column (`dualcrane.experiments.labmodel`, which documents the "
-         "evidence). Every lab scenario is the exact Froude image (lambda = 1/32, `scaling.scale_scenario`) of "
+         "evidence). Every lab scenario is the exact Froude image (lambda = 1/32, `engine.scaling.scale_scenario`) of "
          "its full-scale equivalent.", "",
          "### Assumed model", "", "| quantity | lab model | full-scale equivalent | source |", "|---|---|---|---|"]
     for q, v_lab, v_full, ev in table.get("assumptions") or assumptions():
