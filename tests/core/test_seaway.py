@@ -116,7 +116,12 @@ def test_derivatives_equal_central_differences(t):
     e, ed, edd = sea.elevation(t, derivatives=True)
     ep, em = sea.elevation(t + h), sea.elevation(t - h)
     assert ed == pytest.approx((ep - em) / (2 * h), rel=1e-6, abs=1e-9)
-    assert edd == pytest.approx((ep - 2 * e + em) / h ** 2, rel=1e-5, abs=1e-7)
+    # the second difference divides the rounding of the phases omega t (eps * 1000 rad at
+    # t = 1234.5 s) by h2^2: h2 = 1e-3 s keeps that noise at 2e-7 m/s^2 and the truncation
+    # error h2^2 omega^4 / 12 at about 1e-6 m/s^2
+    h2 = 1e-3
+    e2p, e2m = sea.elevation(t + h2), sea.elevation(t - h2)
+    assert edd == pytest.approx((e2p - 2 * e + e2m) / h2 ** 2, rel=1e-5, abs=2e-6)
     # the vectorized form agrees with evaluate
     m = sea.motion([t])
     assert m["theta_ddot"][0] == pytest.approx(s.theta_ddot, rel=1e-12, abs=1e-15)
@@ -232,3 +237,22 @@ def test_bad_tables_name_the_problem(tmp_path, body, match):
 def test_missing_file_is_named(tmp_path):
     with pytest.raises(DataFileError, match="nope.csv: cannot read the RAO table"):
         RAO.from_csv(tmp_path / "nope.csv")
+
+
+def test_seaway_random_numbers_are_splitmix64():
+    """The documented generator (seaway.py, "The random numbers of a sea"): the vectorized
+    draws equal the scalar definition in Python integers, and Vigna's splitmix64.c seeded
+    with 1234567 gives 6457827717110365317 first."""
+    from dualcrane.core.motion.seaway import SeawayRng, splitmix64
+    mask = (1 << 64) - 1
+    s, ref = 1234567, []
+    for _ in range(5):
+        s = (s + 0x9E3779B97F4A7C15) & mask
+        z = ((s ^ (s >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        ref.append(z ^ (z >> 31))
+    assert [int(v) for v in splitmix64(1234567, 5)] == ref
+    assert ref[0] == 6457827717110365317
+    rng = SeawayRng(1234567)
+    assert rng.random(2).tolist() == [(v >> 11) * 2.0 ** -53 for v in ref[:2]]
+    assert rng.uniform(0.0, 2.0 * math.pi, 1)[0] == 2.0 * math.pi * ((ref[2] >> 11) * 2.0 ** -53)

@@ -14,11 +14,13 @@ columns, e.g. ``time [s],surge [m],heave [m],pitch [rad]``; names are case-insen
   its other columns (``ship.*``, ``plant.*``, ``elevation``, ...) are ignored.
 
 Interpolation: each DOF is an interpolating spline through the samples, ``kind``
-"quintic" (default; scipy make_interp_spline k=5, not-a-knot ends: position and its first
-four derivatives are continuous, so velocity, acceleration and jerk are continuous) or
-"cubic" (scipy CubicSpline, not-a-knot: position, velocity and acceleration are continuous,
-the acceleration is piecewise linear and its slope jumps at the samples).  Velocities and
-accelerations are the spline's exact derivatives.
+"quintic" (default; the not-a-knot quintic of scipy's make_interp_spline k=5: position and
+its first four derivatives are continuous, so velocity, acceleration and jerk are
+continuous) or "cubic" (scipy's CubicSpline, not-a-knot: position, velocity and
+acceleration are continuous, the acceleration is piecewise linear and its slope jumps at
+the samples).  Velocities and accelerations are the spline's exact derivatives.  The
+splines are computed by `dualcrane.core.motion.splines` in an operation order that the
+native ShipMotion FMU repeats, so both flavours replay a record to the last bit.
 
 ``relative=True`` (default) subtracts the first sample, so the motion starts at the pose
 (0, 0, 0) that `dualcrane.engine.scenario.Scenario` configures the cranes at; ``ramp_time`` > 0
@@ -29,17 +31,16 @@ record's end is an error (`RecordEndError`), never an extrapolation.
 
 from __future__ import annotations
 
-import bisect
 import math
 import os
 import re
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PPoly, make_interp_spline
 
 from dualcrane.core.datafile import DataFileError, check_increasing, read_table
 from dualcrane.core.errors import ParameterError, SimulationError, check_nonnegative
 from dualcrane.core.motion.sinusoids import DOFS, ShipState, ramp
+from dualcrane.core.motion.splines import evaluate_pieces, spline_pieces
 
 #: accepted units per column and their factor to SI
 UNITS = {
@@ -103,14 +104,7 @@ class RecordedMotion:
         self.end = float(t[-1] - t[0])
         self.samples = (t - t[0], Y)
         s = t - t[0]
-        if kind == "cubic":
-            pp = CubicSpline(s, Y, axis=0)
-        else:
-            parts = [PPoly.from_spline(make_interp_spline(s, Y[:, j], k=5)) for j in range(3)]
-            pp = PPoly(np.stack([q.c for q in parts], axis=-1), parts[0].x, extrapolate=False)
-        keep = np.diff(pp.x) > 0.0  # drop the zero-length intervals of repeated end knots
-        self._breaks = np.append(pp.x[:-1][keep], pp.x[-1]).tolist()
-        self._c = [q.c[:, keep, :] for q in (pp, pp.derivative(1), pp.derivative(2))]  # (order, intervals, 3)
+        self._breaks, self._c = spline_pieces(s, Y, kind)  # [c, c', c''], (order, pieces, 3)
         self._q0 = Y[0].copy()
         self._base = np.zeros(3) if self.relative else Y[0].copy()
         self._tol = 1e-9 * max(1.0, self.end)
@@ -163,15 +157,7 @@ class RecordedMotion:
         """Spline value, first and second derivative (3 arrays of (x, z, theta)) at t, before
         the relative offset and the ramp."""
         t = self._check_time(float(t))
-        b = self._breaks
-        i = min(max(bisect.bisect_right(b, t) - 1, 0), len(b) - 2)
-        dx = t - b[i]
-        out = []
-        for c in self._c:
-            k = c.shape[0]
-            p = dx ** np.arange(k - 1, -1, -1)
-            out.append(p @ c[:, i, :])
-        return out
+        return evaluate_pieces(self._breaks, self._c, t)
 
     def evaluate(self, t: float) -> ShipState:
         v, vd, vdd = self.raw(t)

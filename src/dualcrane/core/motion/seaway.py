@@ -20,7 +20,8 @@ Realization (`Seaway`): N components over the band [w_lo, w_hi] that holds
 width dw.  Component k has frequency w_k = w_lo + (k + 1/2 + jitter (u_k - 1/2)) dw with
 u_k ~ U(0, 1) (the jitter keeps the record from repeating with period 2 pi / dw),
 amplitude a_k = sqrt(2 S(w_k) dw) and phase phi_k ~ U(0, 2 pi); both u and phi are drawn,
-in that order, from ``numpy.random.default_rng(seed)``, so a seed fixes the signal.  Then
+in that order, from the splitmix64 generator of `SeawayRng` (defined bit for bit, so the
+native ShipMotion FMU draws the same sea), so a seed fixes the signal everywhere.  Then
 
     eta(t) = r(t) sum_k a_k cos(w_k t + phi_k)
     q(t)   = r(t) sum_k a_k |H_q(w_k)| cos(w_k t + phi_k + arg H_q(w_k)),  q = x, z, theta
@@ -96,13 +97,80 @@ class Spectrum:
         return lo, hi
 
 
-def _pm_shape(omega, hs, wp):
+def _pm_shape_scalar(w: float, hs: float, wp: float) -> float:
+    if not w > 0.0:
+        return 0.0
+    wr = wp / w
+    return 5.0 / 16.0 * hs * hs / wp * wr ** 5 * math.exp(-1.25 * wr ** 4)
+
+
+def _elementwise(f, omega, *args):
+    """f of a scalar (a float back) or elementwise of an array: the spectra are evaluated
+    with the math module (the C library), not numpy's SIMD exp and power, which differ in
+    the last bit for a few per cent of the arguments; the band edge is a root on the flat
+    tail of the cumulative spectrum, so one ulp there moves the phases of a long run by
+    1e-11 -- and the native ShipMotion FMU evaluates them with the C library."""
     w = np.asarray(omega, dtype=float)
-    out = np.zeros_like(w)
-    pos = w > 0.0
-    wr = wp / w[pos]
-    out[pos] = 5.0 / 16.0 * hs * hs / wp * wr ** 5 * np.exp(-1.25 * wr ** 4)
-    return out if out.ndim else float(out)
+    if w.ndim == 0:
+        return f(float(w), *args)
+    return np.fromiter((f(float(v), *args) for v in w.ravel()), dtype=float, count=w.size).reshape(w.shape)
+
+
+def _pm_shape(omega, hs, wp):
+    """5/16 Hs^2 / wp (wp/w)^5 exp(-5/4 (wp/w)^4), 0 for w <= 0 (Pierson-Moskowitz shape)."""
+    return _elementwise(_pm_shape_scalar, omega, float(hs), float(wp))
+
+
+def _jonswap_raw_scalar(w, hs, wp, gamma, sigma_low, sigma_high):
+    sigma = sigma_low if w <= wp else sigma_high
+    d = w - wp
+    return _pm_shape_scalar(w, hs, wp) * gamma ** math.exp(-(d * d) / (2.0 * sigma * sigma * wp * wp))
+
+
+# --- The random numbers of a sea (splitmix64) ---------------------------------------------
+# Defined bit for bit so that the Python core and the native ShipMotion FMU
+# (fmus/ship_motion/native/seaway.c, sea_rng_next) draw the same sea from the same seed:
+# the 64-bit state starts at seed mod 2^64; each draw adds 0x9E3779B97F4A7C15 and returns
+# mix(state) = z ^ (z >> 31) with z = (s ^ (s >> 30)) * 0xBF58476D1CE4E5B9,
+# z = (z ^ (z >> 27)) * 0x94D049BB133111EB (mod 2^64); the double is (z >> 11) 2^-53.
+# A sea of N components draws the N frequency jitters first, then the N phases 2 pi v.
+# Check value: seed 1234567 gives 6457827717110365317 as its first draw.
+
+_SM_GAMMA = 0x9E3779B97F4A7C15
+_SM_MIX1 = 0xBF58476D1CE4E5B9
+_SM_MIX2 = 0x94D049BB133111EB
+_MASK = (1 << 64) - 1
+
+
+def splitmix64(seed: int, count: int, start: int = 0) -> np.ndarray:
+    """Outputs start+1 .. start+count of splitmix64 with initial state seed mod 2**64
+    (uint64): state_k = seed + k GAMMA, z = mix(state_k)."""
+    k = np.arange(start + 1, start + count + 1, dtype=np.uint64)
+    z = np.uint64(int(seed) & _MASK) + k * np.uint64(_SM_GAMMA)          # wraps mod 2**64
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(_SM_MIX1)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(_SM_MIX2)
+    return z ^ (z >> np.uint64(31))
+
+
+def to_unit(z: np.ndarray) -> np.ndarray:
+    """(z >> 11) * 2**-53: the top 53 bits as a double in [0, 1) (exact)."""
+    return (z >> np.uint64(11)).astype(np.float64) * (2.0 ** -53)
+
+
+class SeawayRng:
+    """The two methods of numpy.random.Generator that Seaway uses, on splitmix64."""
+
+    def __init__(self, seed: int):
+        self.seed = int(seed) & _MASK
+        self.drawn = 0
+
+    def random(self, n: int) -> np.ndarray:
+        u = to_unit(splitmix64(self.seed, int(n), self.drawn))
+        self.drawn += int(n)
+        return u
+
+    def uniform(self, low: float, high: float, n: int) -> np.ndarray:
+        return low + (high - low) * self.random(n)
 
 
 @dataclass(frozen=True)
@@ -149,10 +217,8 @@ class Jonswap(Spectrum):
         object.__setattr__(self, "_norm", self.m0 / m0)
 
     def _raw(self, w):
-        wp = self.omega_peak
-        w = np.asarray(w, dtype=float)
-        sigma = np.where(w <= wp, self.sigma_low, self.sigma_high)
-        return _pm_shape(w, self.hs, wp) * self.gamma ** np.exp(-((w - wp) ** 2) / (2.0 * sigma * sigma * wp * wp))
+        return _elementwise(_jonswap_raw_scalar, w, float(self.hs), float(self.omega_peak), float(self.gamma),
+                            float(self.sigma_low), float(self.sigma_high))
 
     @property
     def normalization(self) -> float:
@@ -361,7 +427,7 @@ class Seaway:
     like `dualcrane.core.motion.sinusoids.ShipMotion`, plus ``elevation(t)``.
 
     spectrum: a Spectrum; rao: an RAO (None: elevation only, the ship stays still);
-    n_components: N; seed: int for numpy.random.default_rng; omega_range: (w_lo, w_hi) in
+    n_components: N; seed: int for `SeawayRng` (splitmix64); omega_range: (w_lo, w_hi) in
     rad/s, default ``spectrum.band(energy_fraction)``; jitter in [0, 1]: fraction of a bin
     over which each frequency is moved at random; dofs: the motions to include;
     ramp_time (s): quintic ramp-in multiplying elevation and motions alike.
@@ -393,7 +459,7 @@ class Seaway:
                     f"[{rlo:.4g}, {rhi:.4g}] rad/s{' (' + rao.source + ')' if rao.source else ''}; "
                     "pass omega_range or a smaller energy_fraction, or extend the table")
         n = int(n_components)
-        rng = np.random.default_rng(seed)
+        rng = SeawayRng(seed)
         u = rng.random(n)
         phi = rng.uniform(0.0, 2.0 * math.pi, n)
         dw = (hi - lo) / n
