@@ -27,6 +27,7 @@ import numpy as np
 
 from dualcrane.core.errors import NonFiniteInputError, ParameterError, WeightingError
 from dualcrane.core.geometry import CraneGeometry, hoist_fall_angles
+from dualcrane.core.linalg import cond2, spd_inverse4
 from dualcrane.core.statics import force_balance_jacobian
 
 #: A W^-1 A^T with a 2-norm condition number above this is treated as singular.
@@ -189,19 +190,13 @@ def check_weighting(W) -> np.ndarray:
     if not np.allclose(W, W.T, rtol=1e-12, atol=1e-300):
         i, j = np.unravel_index(np.argmax(np.abs(W - W.T)), W.shape)
         raise WeightingError(f"W is not symmetric: W[{i},{j}]={W[i, j]!r} but W[{j},{i}]={W[j, i]!r}")
-    try:
-        Lc = np.linalg.cholesky(W)
-    except np.linalg.LinAlgError:
-        ev = np.linalg.eigvalsh(W)
-        raise WeightingError(f"W is not positive definite (smallest eigenvalue {ev[0]:.6g})") from None
-    Linv = np.linalg.inv(Lc)
-    return Linv.T @ Linv
+    return spd_inverse4(W)  # in the operation order of the native IK (core/linalg)
 
 
 def min_norm(A, y, Winv, t: float | None = None):
     """x = W^-1 A^T (A W^-1 A^T)^-1 y (Eq. IV.11); returns (x, cond(A W^-1 A^T))."""
     AWA = np.asarray(A) @ Winv @ np.asarray(A).T
-    cond = float(np.linalg.cond(AWA))
+    cond = cond2(AWA)
     _check_cond(cond, t)
     return Winv @ np.asarray(A).T @ np.linalg.solve(AWA, y), cond
 
@@ -245,7 +240,7 @@ def _min_norm_rows(A, y, Wi, t=None, exact_cond=False):
                        + i20 * i20 + i21 * i21 + i22 * i22))
     cond = fro
     if exact_cond or fro > COND_LIMIT:
-        cond = float(np.linalg.cond(np.array(m)))
+        cond = cond2(m)
         _check_cond(cond, t)
     y0, y1, y2 = y
     l0 = i00 * y0 + i01 * y1 + i02 * y2

@@ -17,6 +17,7 @@ import numpy as np
 
 from dualcrane.core.errors import ConfigurationError
 from dualcrane.core.geometry import CraneGeometry, hoist_fall_angles, jib_tips_inertial
+from dualcrane.core.linalg import solve3
 
 
 def static_tensions(geom: CraneGeometry, theta_p: float, rho_I1: float, rho_I2: float):
@@ -93,7 +94,7 @@ def equilibrium_pose(geom: CraneGeometry, ship_pose, beta1: float, beta2: float,
             for i in range(3):
                 J[i][j] = (rp[i] - r[i]) / dq
         try:
-            step = np.linalg.solve(np.array(J), -np.array(r))
+            step = solve3(J, [-v for v in r])  # the native FMUs' operation order (core/linalg)
         except np.linalg.LinAlgError:
             break
         q = [q[j] + float(step[j]) for j in range(3)]
