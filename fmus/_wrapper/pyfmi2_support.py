@@ -9,9 +9,10 @@ module level, and it must define no state that a second wrapper copy could not s
 The C side calls:
 
 * :func:`instantiate` -- what pythonfmu 0.7.0 does at fmi2Instantiate: put the FMU's
-  ``resources/`` on ``sys.path``, import the module named in ``resources/slavemodule.txt``,
-  pick its ``Fmi2Slave`` subclass with the longest MRO and construct it with
-  ``instance_name=, resources=, visible=``;
+  ``resources/`` on ``sys.path``, import the module named in ``resources/slavemodule.txt``
+  (refusing an adapter or helper module of the same name that is already loaded with
+  other contents), pick its ``Fmi2Slave`` subclass with the longest MRO and construct it
+  with ``instance_name=, resources=, visible=``;
 * :func:`finish` -- after every call: drain the slave's ``log_queue`` and turn a Python
   exception into one log message (type, text, where it was raised);
 * :func:`serialize` / :func:`deserialize` -- the slave's ``_fmu_state_to_bytes`` /
@@ -123,18 +124,54 @@ def _sha256(path):
         return hashlib.sha256(f.read()).hexdigest()
 
 
+MODULE_TAG = "__pyfmi2_sha256__"
+
+
+def _own_modules(resources):
+    """{module name: sha256} of the ``*.py`` files directly in ``resources/``: the adapter
+    and its helper modules, which are imported by module name."""
+    out = {}
+    for entry in sorted(os.listdir(resources)):
+        stem, ext = os.path.splitext(entry)
+        path = os.path.join(resources, entry)
+        if ext == ".py" and stem.isidentifier() and os.path.isfile(path):
+            out[stem] = _sha256(path)
+    return out
+
+
+def _loaded_digest(module):
+    """sha256 of a loaded module's source: recorded by an earlier instantiation, else read
+    from its file (None if there is none any more)."""
+    known = module.__dict__.get(MODULE_TAG)
+    if known is None:
+        path = getattr(module, "__file__", None)
+        if path and path.endswith(".py") and os.path.isfile(path):
+            known = _sha256(path)
+    return known
+
+
 def _import_adapter(resources, name):
-    """Import the adapter module by name; refuse a module of that name that came from
-    another FMU with a different file (two FMUs cannot share one module name)."""
-    source = os.path.join(resources, name + ".py")
-    digest = _sha256(source) if os.path.isfile(source) else None
+    """Import the adapter module by name. All FMUs share one ``sys.modules``, so the adapter
+    and every helper module of this FMU must be the module of that name already loaded, if
+    any: a different one (another FMU's, another build's, the host's) is refused, since the
+    FMU would run code it does not ship."""
+    mine = _own_modules(resources)
+    for mod, digest in mine.items():
+        module = sys.modules.get(mod)
+        known = None if module is None else _loaded_digest(module)
+        if known is not None and known != digest:
+            raise ImportError(
+                f"a different module {mod!r} is already loaded in this process (from "
+                f"{getattr(module, '__file__', '?')}), not this FMU's {os.path.join(resources, mod + '.py')}; "
+                "FMUs whose adapter or helper modules share a name must be built from the same sources "
+                "(`dualcrane build-fmus`), or the modules renamed, to be used in one process")
     module = importlib.import_module(name)
-    known = module.__dict__.setdefault("__pyfmi2_sha256__", digest)
-    if digest is not None and known is not None and known != digest:
-        raise ImportError(
-            f"a different module {name!r} is already loaded in this process (from "
-            f"{getattr(module, '__file__', '?')}); FMUs whose adapters share a module name cannot be "
-            "used in one process")
+    for mod in mine:  # record what was loaded, for the next FMU (its file may be deleted by then)
+        loaded = sys.modules.get(mod)
+        if loaded is not None and MODULE_TAG not in loaded.__dict__:
+            digest = _loaded_digest(loaded)
+            if digest is not None:
+                loaded.__dict__[MODULE_TAG] = digest
     return module
 
 

@@ -122,9 +122,11 @@ from pythonfmu import Fmi2Slave
 from dualcrane.fmu import runtime as fmuvars
 fmuvars.bootstrap(__file__)
 
+from dualcrane.core import units as core_units  # noqa: E402
+
 
 class {cls}(Fmi2Slave):
-    """Static gain y = k*u (second toy FMU)."""
+    """Static gain y = k*u*TEST_GAIN (second toy FMU; TEST_GAIN: 1 unless its core sets it)."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -133,9 +135,25 @@ class {cls}(Fmi2Slave):
         fmuvars.register(self, "y", "output", "continuous", "N", "Output force", depends_on=("u",))
 
     def do_step(self, current_time, step_size):
-        self.y = self.k * self.u
+        self.y = self.k * self.u * getattr(core_units, "TEST_GAIN", 1.0)
         return True
 '''
+
+
+def modified_package(dest, version="9.9.9", test_gain=2.0):
+    """A copy of the checkout's package with another __version__ and a core that sets
+    dualcrane.core.units.TEST_GAIN (what the gain FMUs multiply by)."""
+    import re
+
+    from dualcrane.fmu.build import PACKAGE_DIR
+
+    pkg = Path(dest) / "dualcrane"
+    shutil.copytree(PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    init = pkg / "__init__.py"
+    init.write_text(re.sub(r"""__version__\s*=\s*['"][^'"]+['"]""", f'__version__ = "{version}"', init.read_text()))
+    units = pkg / "core" / "units.py"
+    units.write_text(units.read_text() + f"\n\n#: a modified core (tests/fmu/test_fmubuild.py)\nTEST_GAIN = {test_gain!r}\n")
+    return pkg
 
 
 @pytest.fixture(scope="session")
@@ -149,17 +167,12 @@ def gain_fmu(fmu_out):
 
 
 @pytest.fixture(scope="session")
-def gain_fmu_other_version(fmu_out):
-    """Same kind of FMU, but vendoring a dualcrane copy whose __version__ is 9.9.9."""
-    from dualcrane.fmu.build import PACKAGE_DIR, build_fmu
+def gain_fmu_other_core(fmu_out):
+    """The same kind of FMU built from other sources: a dualcrane copy whose __version__
+    is 9.9.9 and whose core sets TEST_GAIN = 2 (so this FMU's y is twice gain_fmu's)."""
+    from dualcrane.fmu.build import build_fmu
 
-    pkg = fmu_out / "pkg999" / "dualcrane"
-    shutil.copytree(PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    init = pkg / "__init__.py"
-    text = init.read_text()
-    import re
-
-    init.write_text(re.sub(r"""__version__\s*=\s*['"][^'"]+['"]""", '__version__ = "9.9.9"', text))
+    pkg = modified_package(fmu_out / "pkg999")
     src = fmu_out / "gain999_src" / "toy_gain_nine.py"
     src.parent.mkdir()
     src.write_text(GAIN_SRC.format(cls="ToyGainNine"))
@@ -211,25 +224,96 @@ def test_plain_pythonfmu_output_fails_validation_on_initial_unknowns(tmp_path):
 
 
 def test_version_stamp(toy_fmu):
+    """Version = package version + the git commit of the source (+ .dirty), in both
+    records; the sha256 of the vendored tree and the package name derived from it."""
+    import re
+
     import dualcrane
-    from dualcrane.fmu.build import read_fmu_stamp, read_fmu_version
+    from dualcrane.fmu.build import PACKAGE_DIR, _git, read_fmu_stamp
 
-    assert read_fmu_version(toy_fmu) == dualcrane.__version__
     stamp = read_fmu_stamp(toy_fmu)
-    assert stamp["xml_version"] == dualcrane.__version__
-    assert f"dualcrane {dualcrane.__version__}" in stamp["generationTool"]
-    assert len(stamp["sha256"]) == 64
+    version = stamp["version"]
+    assert stamp["xml_version"] == version
+    assert f"dualcrane {version}" in stamp["generationTool"]
+    assert len(stamp["sha256"]) == 64 and stamp["package"] == "dualcrane_" + stamp["sha256"][:12]
+    if _git(["rev-parse", "HEAD"], PACKAGE_DIR) is None:  # not a git checkout: the package version
+        assert version == dualcrane.__version__
+        return
+    m = re.fullmatch(re.escape(dualcrane.__version__) + r"\+g([0-9a-f]{7,40})(\.dirty)?", version)
+    assert m, version
+    assert _git(["rev-parse", "--verify", "--quiet", m.group(1) + "^{commit}"], PACKAGE_DIR), version
 
 
-def test_vendored_package_is_an_exact_copy(toy_fmu):
-    from dualcrane.fmu.build import PACKAGE_DIR, _tree_files, _tree_sha256, read_fmu_stamp
+def test_stamp_version_follows_git_and_changes_with_the_code(tmp_path):
+    """Build twice from a git checkout, with a vendored file changed in between: the version
+    gains .dirty, the sha256 and the package name change; a commit makes it clean again;
+    outside a git checkout the version is the package's."""
+    from dualcrane.fmu.build import build_fmu, package_version, read_fmu_stamp, source_version
 
+    if shutil.which("git") is None:
+        pytest.skip("git not installed")
+    repo = tmp_path / "repo"
+    pkg = modified_package(repo / "src", version="0.7.1")
+
+    def git(*args):
+        return subprocess.run(["git", "-c", "user.name=test", "-c", "user.email=test@example.invalid",
+                               "-c", "commit.gpgsign=false", "-c", "init.defaultBranch=main", *args],
+                              cwd=repo, check=True, capture_output=True, text=True).stdout.strip()
+
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-q", "-m", "first")
+    head1 = git("rev-parse", "--short", "HEAD")
+    first = read_fmu_stamp(build_fmu(TOY, tmp_path / "first", package_dir=pkg))
+    assert first["version"] == f"0.7.1+g{head1}" == first["xml_version"]
+
+    cli = pkg / "cli" / "main.py"  # not vendored: the stamp does not change
+    cli.write_text(cli.read_text() + "\n# an edit outside the vendored tree\n")
+    assert source_version(pkg) == f"0.7.1+g{head1}"
+    plant = pkg / "core" / "plant.py"  # vendored: a changed comment is a changed core
+    plant.write_text(plant.read_text() + "\n# an edit of the core\n")
+    second = read_fmu_stamp(build_fmu(TOY, tmp_path / "second", package_dir=pkg))
+    assert second["version"] == f"0.7.1+g{head1}.dirty" != first["version"]
+    assert second["sha256"] != first["sha256"] and second["package"] != first["package"]
+
+    git("commit", "-q", "-am", "second")
+    head2 = git("rev-parse", "--short", "HEAD")
+    assert head2 != head1 and source_version(pkg) == f"0.7.1+g{head2}"
+    (pkg / "core" / "new_module.py").write_text("X = 1\n")  # an untracked vendored file
+    assert source_version(pkg) == f"0.7.1+g{head2}.dirty"
+
+    plain = tmp_path / "plain" / "dualcrane"  # no git checkout around it
+    shutil.copytree(pkg, plain)
+    assert source_version(plain) == package_version(plain) == "0.7.1"
+
+
+def test_vendored_package_is_the_source_with_its_name_changed(toy_fmu):
+    """resources/dualcrane_<hash>/ is the vendored part of the checkout with only the NAME
+    tokens `dualcrane` renamed: renamed back it hashes to the stamp's sha256, which is the
+    checkout's; strings and comments keep `dualcrane`; nothing imports the plain name."""
+    from dualcrane.fmu.build import (PACKAGE_DIR, _plain_references, _snapshot_sha256, _tree_files,
+                                     _tree_sha256, read_fmu_stamp, rename_package)
+
+    stamp = read_fmu_stamp(toy_fmu)
+    pkg = stamp["package"]
     with zipfile.ZipFile(toy_fmu) as zf:
         names = set(zf.namelist())
-        vendored = {n[len("resources/dualcrane/"):]: zf.read(n) for n in names
-                    if n.startswith("resources/dualcrane/")}
-    source = {p.relative_to(PACKAGE_DIR).as_posix(): p.read_bytes() for p in _tree_files(PACKAGE_DIR)}
-    assert vendored == source
+        vendored = {n[len(f"resources/{pkg}/"):]: zf.read(n) for n in sorted(names)
+                    if n.startswith(f"resources/{pkg}/")}
+        toy = zf.read("resources/toy.py").decode()
+    assert not any(n.startswith("resources/dualcrane/") for n in names)
+    restored = [(rel, rename_package(data.decode(), "dualcrane", old=pkg).encode() if rel.endswith(".py") else data)
+                for rel, data in sorted(vendored.items())]
+    assert _snapshot_sha256(restored) == stamp["sha256"]
+    assert stamp["sha256"] == _tree_sha256(PACKAGE_DIR)  # the checkout's sources (as long as nobody edits them)
+    assert set(vendored) == {p.relative_to(PACKAGE_DIR).as_posix() for p in _tree_files(PACKAGE_DIR)}
+    assert all(_plain_references(data.decode()) == [] for rel, data in vendored.items() if rel.endswith(".py"))
+    runtime = vendored["fmu/runtime.py"].decode()
+    assert f"from {pkg}.core import units as _units" in runtime
+    assert "``dualcrane_<hash>.fmu.runtime``" in runtime  # docstrings untouched
+    # the adapter: its imports renamed, its strings not
+    assert f"from {pkg}.fmu import runtime as fmuvars" in toy and 'author = "dualcrane"' in toy
+    assert _plain_references(toy) == []
     # the core and the FMU runtime, and nothing the FMU does not run
     assert {"__init__.py", "core/plant.py", "fmu/runtime.py", "fmu/interface.py"} <= set(vendored)
     assert not any(n.startswith(("cli/", "cosim/", "engine/", "experiments/")) or n == "fmu/build.py"
@@ -237,16 +321,54 @@ def test_vendored_package_is_an_exact_copy(toy_fmu):
     assert not any("__pycache__" in n or n.endswith(".pyc") for n in names)
     assert {"resources/toy.py", "resources/slavemodule.txt", "resources/dualcrane_version.txt",
             "binaries/linux64/ToyLag.so", "modelDescription.xml"} <= names
-    assert read_fmu_stamp(toy_fmu)["sha256"] == _tree_sha256(PACKAGE_DIR)
 
 
-def test_check_versions_refuses_a_mix(toy_fmu, gain_fmu, gain_fmu_other_version):
-    from dualcrane.fmu.build import check_versions, read_fmu_version
+def test_rename_package_changes_names_only():
+    from dualcrane.fmu.build import _plain_references, _renamed_module, rename_package
 
-    assert check_versions([toy_fmu, gain_fmu]) == read_fmu_version(toy_fmu)
-    assert read_fmu_version(gain_fmu_other_version) == "9.9.9"
-    with pytest.raises(ValueError, match="different dualcrane versions"):
-        check_versions([toy_fmu, gain_fmu_other_version])
+    src = ('"""dualcrane.core in a docstring"""\r\n'
+           "import dualcrane\n"
+           "import dualcrane.core.plant as plant  # dualcrane in a comment\n"
+           "from dualcrane.fmu import runtime\n"
+           "x = (dualcrane.__path__, 'dualcrane', dualcrane_plant, mydualcrane, f'dualcrane {dualcrane.x!r}')\n"
+           "y = f\"\"\"é\n{dualcrane}\"\"\"\n")
+    want = ('"""dualcrane.core in a docstring"""\r\n'
+            "import dc_0\n"
+            "import dc_0.core.plant as plant  # dualcrane in a comment\n"
+            "from dc_0.fmu import runtime\n"
+            "x = (dc_0.__path__, 'dualcrane', dualcrane_plant, mydualcrane, f'dualcrane {dc_0.x!r}')\n"
+            "y = f\"\"\"é\n{dc_0}\"\"\"\n")
+    assert rename_package(src, "dc_0") == want
+    assert _plain_references(want) == [] and len(_plain_references(src)) == 6
+    # a module name in a string is not renamed: the build refuses it instead of shipping it
+    with pytest.raises(ValueError, match=r"import the host's dualcrane.*import_module\('dualcrane.core'\)"):
+        _renamed_module(b"import importlib\nm = importlib.import_module('dualcrane.core')\n", "dc_0", "x.py")
+
+
+def test_check_versions_compares_the_core_hash(toy_fmu, gain_fmu, gain_fmu_other_core, tmp_path):
+    """Same core: accepted whatever the version strings say (a variant with its own version);
+    another core: refused, naming each FMU and how to rebuild."""
+    from dualcrane.fmu.build import _rewrite_zip, check_versions, read_fmu_stamp, read_fmu_version
+
+    sha = read_fmu_stamp(toy_fmu)["sha256"]
+    assert check_versions([toy_fmu, gain_fmu]) == sha
+    variant = tmp_path / "ToyGainVariant.fmu"
+    shutil.copyfile(gain_fmu, variant)
+    with zipfile.ZipFile(variant) as zf:
+        text = zf.read("resources/dualcrane_version.txt").decode()
+        md = ET.fromstring(zf.read("modelDescription.xml"))
+    md.set("version", "3.0+my.variant")
+    _rewrite_zip(variant, {"resources/dualcrane_version.txt": text.replace(text.split()[0], "3.0+my.variant").encode(),
+                           "modelDescription.xml": ET.tostring(md)})
+    assert read_fmu_version(variant) == "3.0+my.variant"
+    assert check_versions([toy_fmu, variant]) == sha
+    assert read_fmu_version(gain_fmu_other_core).startswith("9.9.9")
+    with pytest.raises(ValueError) as exc:
+        check_versions([toy_fmu, gain_fmu_other_core])
+    msg = str(exc.value)
+    assert "FMUs built from different dualcrane sources" in msg
+    assert f"ToyGainNine.fmu: {read_fmu_version(gain_fmu_other_core)} (core " in msg
+    assert "`dualcrane build-fmus`" in msg and "`dualcrane build-fmus PATH/adapter.py`" in msg
 
 
 def test_start_values_round_trip_exactly(gain_fmu):
@@ -462,73 +584,153 @@ def test_nonfinite_input_fails_the_step_and_instance_recovers(toy_fmu):
 # vendoring and several FMUs in one process
 # --------------------------------------------------------------------------------------
 def test_fmu_runs_on_its_vendored_dualcrane(toy_fmu):
-    """Fresh isolated interpreter (-I: no PYTHONPATH, no cwd) -- dualcrane must come from
-    the FMU's resources/, whether or not some dualcrane is installed."""
+    """Fresh isolated interpreter (-I: no PYTHONPATH, no cwd): the FMU imports its own copy
+    under its build-unique name and nothing named plain `dualcrane`, whether or not some
+    dualcrane is installed."""
+    from dualcrane.fmu.build import read_fmu_stamp
+
     proc = run_py("""
-        import importlib.util
-        assert "dualcrane" not in sys.modules
+        assert not any(m.startswith("dualcrane") for m in sys.modules)
         inst = H.Instance(sys.argv[1]).init(tau=0.5, u=1.0)
         inst.step(0.0, 0.5)
-        import dualcrane
-        print(json.dumps([inst.unzip, dualcrane.__file__, inst.get("y"), sys.modules["toy"].__file__]))
+        tops = sorted({m.split(".")[0] for m in sys.modules if m.startswith("dualcrane")})
+        toy = sys.modules["toy"]
+        print(json.dumps([inst.unzip, tops, sys.modules[tops[0]].__file__, toy.fmuvars.__name__,
+                          inst.get("y"), toy.__file__]))
         inst.free()
     """, toy_fmu, isolated=True)
-    unzip, dc_file, y, toy_file = last_json(proc)
+    unzip, tops, pkg_file, runtime_name, y, toy_file = last_json(proc)
+    pkg = read_fmu_stamp(toy_fmu)["package"]
     res = Path(unzip).resolve() / "resources"
-    assert Path(dc_file).resolve() == res / "dualcrane" / "__init__.py"
+    assert tops == [pkg] and runtime_name == f"{pkg}.fmu.runtime"
+    assert Path(pkg_file).resolve() == res / pkg / "__init__.py"
     assert Path(toy_file).resolve() == res / "toy.py"
     assert abs(y - lag_exact(0.0, 1.0, 0.5, 0.5)) <= 1e-12
 
 
-def test_two_different_fmus_each_vendoring_dualcrane(toy_fmu, gain_fmu):
+def test_two_fmus_of_one_build_share_its_vendored_copy(toy_fmu, gain_fmu):
+    """Same sources, same package name: one copy in sys.modules; when the directory it was
+    imported from goes away (fmpy.simulate_fmu deletes its unzip dir), a later lazy import
+    resolves in the copy of the instance still alive (fmuvars.use_vendored)."""
+    from dualcrane.fmu.build import read_fmu_stamp
+
+    pkg = read_fmu_stamp(toy_fmu)["package"]
+    assert read_fmu_stamp(gain_fmu)["package"] == pkg
     proc = run_py("""
         import shutil
+        pkg = sys.argv[3]
         lag = H.Instance(sys.argv[1], name="lag").init(tau=0.5, u=1.0)
         gain = H.Instance(sys.argv[2], name="gain").init(u=3.0)
-        import dualcrane
-        paths = list(dualcrane.__path__)
+        top = sys.modules[pkg]
+        paths = list(top.__path__)
         for k in range(4):
             lag.step(0.1 * k, 0.1); gain.step(0.1 * k, 0.1)
         y_lag, y_gain = lag.get("y"), gain.get("y")
         # the copy that was imported first goes away (fmpy.simulate_fmu deletes its unzip dir)
         lag.free(); shutil.rmtree(lag.unzip)
-        import dualcrane.fmu.interface as late   # a submodule of a loaded sub-package nobody imported yet
+        import importlib
+        late = importlib.import_module(pkg + ".fmu.interface")  # a submodule nobody imported yet
         gain.set("u", 6.0); gain.step(0.4, 0.1)
-        print(json.dumps([lag.unzip, gain.unzip, dualcrane.__file__, paths, late.__file__,
-                          y_lag, y_gain, gain.get("y")]))
+        print(json.dumps([lag.unzip, gain.unzip, top.__file__, paths, late.__file__,
+                          y_lag, y_gain, gain.get("y"), sorted(m for m in sys.modules if m.startswith("dualcrane"))[:1]]))
         gain.free()
-    """, toy_fmu, gain_fmu, isolated=True)
-    lag_dir, gain_dir, dc_file, paths, late_file, y_lag, y_gain, y_gain2 = last_json(proc)
-    lag_pkg = str(Path(lag_dir).resolve() / "resources" / "dualcrane")
-    gain_pkg = str(Path(gain_dir).resolve() / "resources" / "dualcrane")
-    assert str(Path(dc_file).resolve().parent) == lag_pkg  # first FMU's copy is shared
+    """, toy_fmu, gain_fmu, pkg, isolated=True)
+    lag_dir, gain_dir, pkg_file, paths, late_file, y_lag, y_gain, y_gain2, first = last_json(proc)
+    lag_pkg = str(Path(lag_dir).resolve() / "resources" / pkg)
+    gain_pkg = str(Path(gain_dir).resolve() / "resources" / pkg)
+    assert str(Path(pkg_file).resolve().parent) == lag_pkg  # first FMU's copy is shared
     # the latest instance's copy first (fmuvars.use_vendored): lazy imports and package data
     # resolve in a directory that exists as long as that instance lives
     assert [str(Path(p).resolve()) for p in paths] == [gain_pkg, lag_pkg]
     assert str(Path(late_file).resolve().parent.parent) == gain_pkg
+    assert first == [pkg]  # the plain name is never imported
     assert abs(y_lag - lag_exact(0.0, 1.0, 0.5, 0.4)) <= 1e-12
     assert y_gain == 3.0 * (1.0 / 3.0) and y_gain2 == 6.0 * (1.0 / 3.0)
 
 
-def test_fmu_with_other_dualcrane_version_is_refused_in_same_process(toy_fmu, gain_fmu_other_version):
+def test_fmus_of_different_builds_run_side_by_side_each_on_its_own_core(toy_fmu, gain_fmu, gain_fmu_other_core):
+    """In a host that has imported (and changed) its own dualcrane: the gain FMU of the
+    checkout's build multiplies by 1, the one whose vendored core sets TEST_GAIN = 2 by 2,
+    the host's TEST_GAIN = 100 reaches neither, and the lag FMU is unaffected."""
+    from dualcrane.fmu.build import read_fmu_stamp
+
+    mine, other = read_fmu_stamp(gain_fmu)["package"], read_fmu_stamp(gain_fmu_other_core)["package"]
+    assert mine != other
     proc = run_py("""
+        import dualcrane.core.units as host_units
+        host_units.TEST_GAIN = 100.0   # the host's core, changed in this process
         lag = H.Instance(sys.argv[1], name="lag").init(tau=0.5, u=1.0)
+        gain = H.Instance(sys.argv[2], name="gain").init(u=3.0)
+        nine = H.Instance(sys.argv[3], name="nine").init(u=3.0)
+        ys = []
+        for k in range(3):
+            gain.set("u", 3.0 + k); nine.set("u", 3.0 + k)
+            for inst in (lag, gain, nine):
+                inst.step(0.1 * k, 0.1)
+            ys.append([lag.get("y"), gain.get("y"), nine.get("y")])
+        units = [sys.modules[m].core_units.__name__ for m in ("toy_gain", "toy_gain_nine")]
+        tops = sorted({m.split(".")[0] for m in sys.modules if m.startswith("dualcrane")})
+        print(json.dumps([ys, units, tops, nine.md.version, host_units.TEST_GAIN]))
+        for inst in (lag, gain, nine):
+            inst.free()
+    """, toy_fmu, gain_fmu, gain_fmu_other_core)
+    ys, units, tops, nine_version, host_gain = last_json(proc)
+    for k, (y_lag, y_gain, y_nine) in enumerate(ys):
+        assert abs(y_lag - lag_exact(0.0, 1.0, 0.5, 0.1 * (k + 1))) <= 1e-12
+        assert y_gain == (3.0 + k) * (1.0 / 3.0) and y_nine == 2.0 * y_gain, ys
+    assert units == [f"{mine}.core.units", f"{other}.core.units"]
+    assert tops == sorted(["dualcrane", mine, other]) and host_gain == 100.0
+    assert nine_version.startswith("9.9.9")
+
+
+def _pre_rename_copy(fmu, dest):
+    """``fmu`` as dualcrane.fmu.build wrote FMUs before the vendored copy was renamed:
+    resources/dualcrane/, adapter importing `dualcrane`, stamp without package line."""
+    from dualcrane.fmu.build import _rewrite_zip, read_fmu_stamp, rename_package
+
+    pkg = read_fmu_stamp(fmu)["package"]
+    shutil.copyfile(fmu, dest)
+    with zipfile.ZipFile(dest) as zf:
+        entries = {n: zf.read(n) for n in zf.namelist()}
+    old = {}
+    for name, data in entries.items():
+        if name.startswith(f"resources/{pkg}/"):
+            name = "resources/dualcrane/" + name[len(f"resources/{pkg}/"):]
+        if name.endswith(".py") and not name.startswith("resources/pythonfmu/"):
+            data = rename_package(data.decode(), "dualcrane", old=pkg).encode()
+        if name == "resources/dualcrane_version.txt":
+            data = b"\n".join(ln for ln in data.splitlines() if not ln.startswith(b"package:")) + b"\n"
+        old[name] = data
+    with zipfile.ZipFile(dest, "w") as zf:
+        for name, data in old.items():
+            zf.writestr(name, data)
+    return dest
+
+
+def test_an_fmu_that_would_run_the_hosts_code_is_refused(toy_fmu, gain_fmu, tmp_path):
+    """What is still refused: an FMU of the old layout (vendored as plain `dualcrane`) in a
+    host that has its own dualcrane would run the host's code; fmi2Instantiate fails with
+    the reason and how to rebuild, and the process's other FMUs are unaffected."""
+    old = _pre_rename_copy(toy_fmu, tmp_path / "ToyLag.fmu")
+    proc = run_py("""
+        import dualcrane
+        gain = H.Instance(sys.argv[1], name="gain").init(u=1.5)
         logs, err = [], None
         try:
-            H.Instance(sys.argv[2], name="nine", logs=logs)
+            H.Instance(sys.argv[2], name="old", logs=logs)
         except Exception as e:
             err = str(e)
-        lag.step(0.0, 0.5)   # the first FMU is unaffected
-        print(json.dumps([err, logs, lag.get("y")]))
-        lag.free()
-    """, toy_fmu, gain_fmu_other_version, isolated=True)
+        gain.step(0.0, 0.5)
+        print(json.dumps([err, logs, gain.get("y")]))
+        gain.free()
+    """, gain_fmu, old)
     err, logs, y = last_json(proc)
     assert err == "Failed to instantiate model"
-    from dualcrane.fmu.build import read_fmu_version
-
-    here = f"dualcrane {read_fmu_version(toy_fmu)} is already loaded"
-    assert any(s == FATAL and "vendors dualcrane 9.9.9" in m and here in m for s, c, m in logs), logs
-    assert abs(y - lag_exact(0.0, 1.0, 0.5, 0.5)) <= 1e-12
+    fatal = [m for s, c, m in logs if s == FATAL]
+    assert len(fatal) == 1, logs
+    assert "not the code its FMU ships" in fatal[0] and "built before dualcrane.fmu.build renamed" in fatal[0]
+    assert "`dualcrane build-fmus`" in fatal[0] and "`dualcrane build-fmus PATH/adapter.py`" in fatal[0]
+    assert y == 1.5 * (1.0 / 3.0)
 
 
 # --------------------------------------------------------------------------------------

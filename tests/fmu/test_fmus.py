@@ -62,10 +62,11 @@ def assert_close_all(got, want, what=""):
 # --------------------------------------------------------------------------------------
 # build, validation, units, contract
 # --------------------------------------------------------------------------------------
-def test_build_all_builds_the_five_fmus_with_one_version(fmus):
+def test_build_all_builds_the_six_fmus_with_one_version(fmus):
     assert sorted(fmus) == sorted(FMU_NAMES)
     stamps = {n: read_fmu_stamp(p) for n, p in fmus.items()}
-    assert {s["version"] for s in stamps.values()} == {dualcrane.__version__}
+    # the package version plus the source's git commit (fmu.build.source_version)
+    assert {s["version"].split("+")[0] for s in stamps.values()} == {dualcrane.__version__}
     assert len({s["sha256"] for s in stamps.values()}) == 1  # the same vendored core in all
     with zipfile.ZipFile(fmus["LuffActuator"]) as zf:
         names = set(zf.namelist())

@@ -192,7 +192,8 @@ def test_a_second_simulate_fmu_in_the_same_process_finds_the_lazily_imported_cor
                    {{"motion_source": "seaway", "Hs": 2.0, "Tp": 9.0}}):
             r = simulate_fmu(fmu, stop_time=1.0, step_size=0.1, start_values=sv, output=["x", "z"])
             out.append([float(r["x"][-1]), float(r["z"][-1])])
-        assert "dualcrane" in sys.modules and not sys.modules["dualcrane"].__file__.startswith({str(ROOT)!r})
+        # the FMU ran its own copy under its build's name, never a plain "dualcrane"
+        assert "dualcrane" not in sys.modules and any(m.startswith("dualcrane_") for m in sys.modules)
         print(json.dumps(out))
     """)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "DUALCRANE_FMU_DIR")}

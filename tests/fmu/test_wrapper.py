@@ -17,6 +17,8 @@
   fmpy (compared to 1e-12 relative, floor 1; they are in fact bit-identical), also after
   dlclose/dlopen cycles; errors reach its logger with the same texts;
 * many instantiate/free cycles in one fmpy process, including failing ones;
+* an FMU runs the core it ships: changing the host's dualcrane in this process changes
+  no FMU output; adapter or helper modules of the same name and other contents are refused;
 * the fallback to pythonfmu's binary.
 """
 
@@ -34,7 +36,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2FMUstate, fmi2LastSuccessfulTime, fmi2Terminated
 
-import dualcrane  # noqa: F401  (the host copy first, see fmuvars.bootstrap)
+import dualcrane  # noqa: F401  (the host's own copy is loaded: the FMUs must not use it)
 from dualcrane.fmu import build as fmubuild
 
 from fmu_helpers import DISCARD, ERROR, FATAL, OK, ROOT, Instance, run_py
@@ -385,6 +387,90 @@ def test_two_fmus_with_the_same_adapter_module_name_are_refused_clearly(tmp_path
     assert any(s == FATAL and "a different module 'same_name' is already loaded" in m for s, _, m in logs), logs
 
 
+HELPER_ADAPTER = '''
+from pythonfmu import Fmi2Slave
+from dualcrane.fmu import runtime as fmuvars
+
+fmuvars.bootstrap(__file__)
+
+from shared_helper import FACTOR  # noqa: E402  (shipped in resources/)
+
+
+class {cls}(Fmi2Slave):
+    """y = FACTOR (from its helper module)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        fmuvars.register(self, "y", "output", "continuous", "1", "the helper's factor", getter=lambda: FACTOR,
+                         depends_on=())
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def test_a_helper_module_of_another_fmu_with_the_same_name_is_refused(tmp_path):
+    """Two FMUs (different adapters) whose helper modules share a name but not their code:
+    the second would import the first one's helper, so its instantiation is refused."""
+    built = []
+    for cls, factor in (("HelperA", 1.0), ("HelperB", 2.0)):
+        d = tmp_path / cls
+        d.mkdir()
+        (d / f"{cls.lower()}.py").write_text(HELPER_ADAPTER.format(cls=cls))
+        (d / "shared_helper.py").write_text(f"FACTOR = {factor!r}\n")
+        built.append(fmubuild.build_fmu(d / f"{cls.lower()}.py", tmp_path / "out",
+                                        project_files=[d / "shared_helper.py"]))
+    out = run_py("""
+        a = H.Instance(sys.argv[1], name="a").init()
+        logs, err = [], None
+        try:
+            H.Instance(sys.argv[2], name="b", logs=logs)
+        except Exception as e:
+            err = str(e)
+        print(json.dumps([err, logs, a.get("y")]))
+        a.free()
+    """, *built)
+    err, logs, y = out
+    assert err == "Failed to instantiate model" and y == 1.0
+    assert any(s == FATAL and "a different module 'shared_helper' is already loaded" in m
+               and "built from the same sources" in m for s, _, m in logs), logs
+
+
+def _garbage_actuator_step(self, u, h, t=None, u_dot=0.0):
+    self.x = [1.0e6, -1.0e6, 42.0]
+    return self.x
+
+
+def _garbage_plant_step(self, t, h, ship0, crane0):
+    self.y = tuple(float(v) + 1.0 for v in self.y)
+    return self.y
+
+
+def test_fmus_run_their_own_core_when_the_host_core_is_changed(fmus, monkeypatch):
+    """The host (this test process) has dualcrane imported; its core is made to return
+    garbage in place. The FMUs run the copy they ship, so their outputs stay equal, to the
+    last bit, to those of an undisturbed run."""
+    import sys
+
+    import dualcrane.core.actuators as host_actuators
+    import dualcrane.core.plant as host_plant
+
+    cases = {n: C_HOST_CASES()[n] for n in ("LuffActuator", "DualCranePlant")}
+    before = {n: run_fmpy(fmus[n], *case) for n, case in cases.items()}
+    monkeypatch.setattr(host_actuators.Actuator, "step", _garbage_actuator_step)
+    monkeypatch.setattr(host_plant.PlantSimulator, "step", _garbage_plant_step)
+    act = host_actuators.Actuator(0.5)
+    act.step(0.1, 0.01)
+    assert list(act.x) == [1.0e6, -1.0e6, 42.0]  # the host's core is broken now
+    after = {n: run_fmpy(fmus[n], *case) for n, case in cases.items()}
+    assert after == before
+    assert all(len(rows) > 2 and rows[-1] != rows[0] for rows in before.values())  # something moved
+    # the adapters' core is the FMU's vendored package, not the host's
+    stamp = fmubuild.read_fmu_stamp(fmus["LuffActuator"])
+    assert sys.modules["actuator_channel"].Actuator.__module__ == f"{stamp['package']}.core.actuators"
+    assert sys.modules["dualcrane_plant"].core_plant.__name__ == f"{stamp['package']}.core.plant"
+
+
 # --------------------------------------------------------------------------------------
 # FMU state and reset
 # --------------------------------------------------------------------------------------
@@ -627,7 +713,7 @@ def test_c_host_reports_missing_recorded_site_packages(fmus, chost, tmp_path):
 # --------------------------------------------------------------------------------------
 # fallback
 # --------------------------------------------------------------------------------------
-def test_fallback_to_pythonfmus_binary(tmp_path, monkeypatch, capsys):
+def test_fallback_to_pythonfmus_binary(tmp_path, monkeypatch):
     import pythonfmu
 
     toy = ROOT / "fmus" / "_toy" / "toy.py"
@@ -639,8 +725,8 @@ def test_fallback_to_pythonfmus_binary(tmp_path, monkeypatch, capsys):
         assert "resources/python_env.txt" not in zf.namelist()
     assert "pyfmi2" not in read_model_description(str(explicit)).generationTool
     monkeypatch.setattr(fmubuild, "find_c_compiler", lambda info=None: None)
-    auto = fmubuild.build_fmu(toy, tmp_path / "auto")
-    assert "no C compiler found" in capsys.readouterr().err
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        auto = fmubuild.build_fmu(toy, tmp_path / "auto")
     with zipfile.ZipFile(auto) as zf:
         assert zf.read("binaries/linux64/ToyLag.so") == shipped
     with pytest.raises(RuntimeError, match="wrapper='own' requested"):

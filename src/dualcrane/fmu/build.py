@@ -6,10 +6,15 @@ lazily inside functions only, so ``import dualcrane.fmu.build`` works without th
 Pipeline of :func:`build_fmu` (by default in a fresh subprocess, so the caller's
 ``sys.modules`` is not polluted and the checkout's ``src/`` is what gets imported):
 
-1. stage a clean copy of the ``dualcrane`` package (no ``__pycache__``) plus
-   ``dualcrane_version.txt`` and hand them to pythonfmu as ``project_files``; they land
-   in ``resources/``, which pythonfmu's C wrapper puts at ``sys.path[0]`` before
-   importing the adapter, so ``import dualcrane`` works without dualcrane installed;
+1. stage the vendored part of the ``dualcrane`` package (`RUNTIME_PARTS`: the core and
+   the FMU runtime, no ``__pycache__``) under the name ``dualcrane_<first 12 hex of its
+   sha256>`` (`dualcrane.fmu.stamp.vendored_name`), with the NAME tokens ``dualcrane``
+   renamed in its code and in the adapter and helper modules (`rename_package`:
+   ``tokenize``, so strings and comments stay as they are), plus
+   ``dualcrane_version.txt`` (version from git, sha256, package name:
+   `source_version`, `dualcrane.fmu.stamp`), and hand them to pythonfmu; they land in
+   ``resources/``, which the wrapper puts on ``sys.path`` before importing the adapter,
+   so the FMU imports its own copy and never the host's ``dualcrane``;
 2. ``pythonfmu.FmuBuilder.build_FMU`` (with ``canGetAndSetFMUstate``/
    ``canSerializeFMUstate`` when the adapter uses ``fmuvars.FmuStateMixin``);
 3. instantiate the adapter class once to read the unit/description map recorded by
@@ -34,20 +39,25 @@ CLI: ``dualcrane build-fmus [--out DIR] [ADAPTER.py ...]`` (no adapter: build al
 
 from __future__ import annotations
 
+import ast
 import hashlib
+import io
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import tokenize
 import warnings
 import zipfile
 from pathlib import Path
 from typing import Iterable, Sequence
 from xml.etree import ElementTree as ET
 
-from dualcrane.fmu.stamp import VERSION_FILE, VERSION_RE, check_versions, read_fmu_stamp, read_fmu_version  # noqa: F401  (re-exported)
+from dualcrane.fmu.stamp import (  # noqa: F401  (re-exported)
+    VERSION_FILE, VERSION_RE, check_versions, read_fmu_stamp, read_fmu_version, stamp_text, vendored_name)
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/dualcrane
 PACKAGE_NAME = PACKAGE_DIR.name  # "dualcrane"
@@ -61,6 +71,10 @@ __all__ = [
     "build_all",
     "discover_adapters",
     "package_version",
+    "source_version",
+    "git_source",
+    "rename_package",
+    "RUNTIME_PARTS",
     "postprocess_model_description",
     "unit_definitions_element",
     "read_fmu_version",
@@ -96,6 +110,13 @@ def package_version(package_dir: Path = PACKAGE_DIR) -> str:
 RUNTIME_PARTS = ("__init__.py", "core", "fmu/__init__.py", "fmu/runtime.py", "fmu/interface.py", "fmu/stamp.py")
 
 
+def _vendorable(rel_parts: Sequence[str]) -> bool:
+    """Whether a file at these path parts (relative to the package) is vendored: not in a
+    cache, not hidden, not build metadata, not compiled."""
+    return not (any(part == "__pycache__" or part.startswith(".") or part.endswith(".egg-info")
+                    for part in rel_parts) or rel_parts[-1].endswith((".pyc", ".pyo")))
+
+
 def _tree_files(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> list[Path]:
     """The files of the package tree ``root`` an FMU vendors (``parts``; None: all),
     without caches and hidden files, sorted."""
@@ -104,27 +125,200 @@ def _tree_files(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> list
     out = set()
     for base in bases:
         for p in ([base] if base.is_file() else base.rglob("*")):
-            rel = p.relative_to(root)
-            if p.is_file() and not any(part == "__pycache__" or part.startswith(".") or part.endswith(".egg-info")
-                                       for part in rel.parts) and p.suffix not in (".pyc", ".pyo"):
+            if p.is_file() and _vendorable(p.relative_to(root).parts):
                 out.add(p)
     return sorted(out)
 
 
-def _tree_sha256(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> str:
+def _snapshot(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> list[tuple[str, bytes]]:
+    """(posix path relative to ``root``, bytes) of every vendored file, read once: the hash,
+    the dirty check and the copy all see the same bytes even while the tree is edited."""
+    root = Path(root)
+    return [(p.relative_to(root).as_posix(), p.read_bytes()) for p in _tree_files(root, parts)]
+
+
+def _snapshot_sha256(snapshot: Iterable[tuple[str, bytes]]) -> str:
     h = hashlib.sha256()
-    for p in _tree_files(root, parts):
-        h.update(p.relative_to(root).as_posix().encode() + b"\0")
-        h.update(p.read_bytes() + b"\0")
+    for rel, data in snapshot:
+        h.update(rel.encode() + b"\0")
+        h.update(data + b"\0")
     return h.hexdigest()
 
 
-def _stage_runtime(package_dir: Path, dest: Path) -> None:
-    """Copy the vendored part of ``package_dir`` (`RUNTIME_PARTS`) to ``dest``."""
-    for src in _tree_files(package_dir):
-        target = dest / src.relative_to(package_dir)
+def _tree_sha256(root: Path, parts: Sequence[str] | None = RUNTIME_PARTS) -> str:
+    """sha256 of the vendored tree (paths and contents) of the package at ``root``."""
+    return _snapshot_sha256(_snapshot(root, parts))
+
+
+# --------------------------------------------------------------------------------------
+# The version stamp from git
+# --------------------------------------------------------------------------------------
+def _git(args: Sequence[str], cwd: Path) -> str | None:
+    """stdout of ``git args`` in ``cwd``, None if git is missing or fails."""
+    try:
+        proc = subprocess.run(["git", *args], cwd=str(cwd), capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return proc.stdout if proc.returncode == 0 else None
+
+
+def _git_blob_id(data: bytes) -> str:
+    return hashlib.sha1(b"blob %d\0" % len(data) + data).hexdigest()
+
+
+def git_source(package_dir: Path = PACKAGE_DIR, snapshot: Sequence[tuple[str, bytes]] | None = None,
+               parts: Sequence[str] = RUNTIME_PARTS) -> tuple[str, bool] | None:
+    """``(short commit, dirty)`` of the git checkout that holds ``package_dir``, or None
+    outside a git work tree (or without a commit, or without git). ``dirty``: the vendored
+    tree (``snapshot``, default: read now) differs from HEAD's, byte for byte -- a
+    modified, added or deleted vendored file; changes elsewhere in the checkout do not count."""
+    package_dir = Path(package_dir).resolve()
+    top = _git(["rev-parse", "--show-toplevel"], package_dir)
+    head = _git(["rev-parse", "--short", "HEAD"], package_dir) if top else None
+    if not head:
+        return None
+    try:
+        prefix = package_dir.relative_to(Path(top.strip()).resolve()).as_posix()
+    except ValueError:
+        return None
+    prefix = "" if prefix == "." else prefix + "/"
+    listing = _git(["ls-tree", "-r", "-z", "--full-tree", "HEAD", "--", *[prefix + part for part in parts]],
+                   package_dir)
+    if listing is None:
+        return None
+    committed = {}
+    for entry in listing.split("\0"):
+        if not entry:
+            continue
+        meta, path = entry.split("\t", 1)
+        _mode, kind, oid = meta.split()
+        rel = path[len(prefix):]
+        if kind == "blob" and path.startswith(prefix) and _vendorable(rel.split("/")):
+            committed[rel] = oid
+    snapshot = _snapshot(package_dir, parts) if snapshot is None else snapshot
+    working = {rel: _git_blob_id(data) for rel, data in snapshot}
+    return head.strip(), working != committed
+
+
+def source_version(package_dir: Path = PACKAGE_DIR,
+                   snapshot: Sequence[tuple[str, bytes]] | None = None) -> str:
+    """The version stamped into an FMU: the package's ``__version__`` plus the git commit
+    of its checkout as a PEP 440 local label, ``0.1.0+g<short hash>``, with ``.dirty``
+    when the vendored tree differs from HEAD (`git_source`); just ``__version__`` outside
+    a git checkout (e.g. an installed package)."""
+    version = package_version(package_dir)
+    src = git_source(package_dir, snapshot)
+    if src is None:
+        return version
+    label = f"g{src[0]}" + (".dirty" if src[1] else "")
+    return f"{version}.{label}" if "+" in version else f"{version}+{label}"
+
+
+# --------------------------------------------------------------------------------------
+# Renaming the vendored package
+# --------------------------------------------------------------------------------------
+#: calls whose first argument names a module: a literal "dualcrane..." there is not renamed
+_IMPORT_CALLS = {"import_module", "__import__", "find_spec", "find_module", "run_module", "reload"}
+
+
+def _fstring_names(tok: tokenize.TokenInfo, old: str) -> list[tuple[int, int]]:
+    """(row, column) of the names ``old`` in the replacement fields of an f-string token
+    (before Python 3.12 the tokenizer returns an f-string as one STRING token)."""
+    prefix = re.match(r"[A-Za-z]*", tok.string).group(0)
+    if "f" not in prefix.lower() or old not in tok.string:
+        return []
+    lines = tok.string.split("\n")
+    out = []
+    for node in ast.walk(ast.parse(tok.string, mode="eval")):
+        if isinstance(node, ast.Name) and node.id == old:
+            col = len(lines[node.lineno - 1].encode()[:node.col_offset].decode())  # ast: UTF-8 bytes
+            out.append((tok.start[0] + node.lineno - 1, col + (tok.start[1] if node.lineno == 1 else 0)))
+    return out
+
+
+def rename_package(source: str, new: str, old: str = PACKAGE_NAME) -> str:
+    """``source`` with every NAME token ``old`` replaced by ``new`` (``import dualcrane``,
+    ``from dualcrane.core import x``, ``dualcrane.__path__``, a name inside an f-string's
+    replacement field). Everything else is kept character for character: strings,
+    comments, docstrings, other names that merely contain ``old`` (``dualcrane_plant``),
+    line endings. Uses the stdlib ``tokenize``."""
+    lines = io.StringIO(source).readlines()
+    starts = set()
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.NAME and tok.string == old:
+            starts.add(tok.start)
+        elif tok.type == tokenize.STRING:
+            starts.update(_fstring_names(tok, old))
+    for row, col in sorted(starts, reverse=True):  # right to left: earlier columns stay valid
+        line = lines[row - 1]
+        if line[col:col + len(old)] != old:  # cannot happen: tokenize and ast agree on positions
+            raise ValueError(f"line {row}, column {col}: expected {old!r} in {line!r}")
+        lines[row - 1] = line[:col] + new + line[col + len(old):]
+    return "".join(lines)
+
+
+def _plain_references(source: str, old: str = PACKAGE_NAME) -> list[str]:
+    """What still reaches the package ``old`` in renamed code: imports and names the
+    tokenizer did not see (inside an f-string before Python 3.12) and module names given
+    as string literals to import functions. Empty for clean code."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found += [f"line {node.lineno}: import {a.name}" for a in node.names
+                      if a.name == old or a.name.startswith(old + ".")]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module and (
+                node.module == old or node.module.startswith(old + ".")):
+            found.append(f"line {node.lineno}: from {node.module} import ...")
+        elif isinstance(node, ast.Name) and node.id == old:
+            found.append(f"line {node.lineno}: name {old!r}")
+        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant):
+            fn = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", None)
+            arg = node.args[0].value
+            if fn in _IMPORT_CALLS and isinstance(arg, str) and (arg == old or arg.startswith(old + ".")):
+                found.append(f"line {node.lineno}: {fn}({arg!r})")
+    return found
+
+
+def _renamed_module(data: bytes, new: str, origin) -> bytes:
+    """The bytes of a Python file with the package renamed (its own source encoding);
+    raises ValueError if something would still reach the host's package."""
+    encoding, _ = tokenize.detect_encoding(io.BytesIO(data).readline)
+    try:
+        text = rename_package(data.decode(encoding), new)
+        left = _plain_references(text)
+    except (SyntaxError, tokenize.TokenError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{origin}: cannot rename the package in this file: {exc}") from exc
+    if left:
+        raise ValueError(f"{origin}: the FMU would import the host's {PACKAGE_NAME} instead of its vendored copy "
+                         f"({'; '.join(left)}): use import statements (`import {PACKAGE_NAME}...`, "
+                         f"`from {PACKAGE_NAME}... import`) and plain names, which the build renames")
+    return text.encode(encoding)
+
+
+def _write_renamed(snapshot: Iterable[tuple[str, bytes]], dest: Path, new: str, origin: Path) -> None:
+    """Write a snapshot under ``dest``, ``*.py`` files renamed (`_renamed_module`)."""
+    for rel, data in snapshot:
+        target = dest / rel
         target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(src, target)
+        target.write_bytes(_renamed_module(data, new, origin / rel) if rel.endswith(".py") else data)
+
+
+def _stage_project_file(path: Path, dest_dir: Path, new: str) -> Path:
+    """What goes into ``resources/`` for one project file: a ``*.py`` file (or a folder
+    with ``*.py`` files) renamed into ``dest_dir``, anything else as it is."""
+    path = Path(path)
+    if path.is_dir():
+        snapshot = _snapshot(path, None)
+        if not any(rel.endswith(".py") for rel, _ in snapshot):
+            return path
+        target = dest_dir / path.name
+        _write_renamed(snapshot, target, new, path)
+        return target
+    if path.suffix != ".py":
+        return path
+    target = dest_dir / path.name
+    target.write_bytes(_renamed_module(path.read_bytes(), new, path))
+    return target
 
 
 # --------------------------------------------------------------------------------------
@@ -266,7 +460,7 @@ def _check_adapter_name(adapter: Path) -> None:
     stem = adapter.stem
     if not stem.isidentifier():
         raise ValueError(f"adapter file name {stem!r}.py is not a Python identifier")
-    clash = stem in _RESERVED or stem in sys.stdlib_module_names
+    clash = stem in _RESERVED or stem in sys.stdlib_module_names or re.fullmatch(r"dualcrane_[0-9a-f]{12}", stem)
     if not clash and stem not in sys.modules:
         try:
             spec = importlib.util.find_spec(stem)
@@ -297,7 +491,9 @@ def build_fmu(
         adapter_script: the pythonfmu adapter (one ``Fmi2Slave`` subclass using fmuvars).
         out_dir: destination folder (created); the FMU is ``<ClassName>.fmu``.
         project_files: extra files/folders copied into ``resources/``.
-        version: version stamp; default ``__version__`` of the vendored package.
+        version: version stamp; default `source_version` (``__version__`` of the vendored
+            package + the git commit of its checkout, ``.dirty`` if the vendored tree
+            differs from it). Checks compare the vendored tree's sha256, not this string.
         package_dir: the ``dualcrane`` package directory to vendor (default: this one).
         isolated: run the build in a fresh ``python`` subprocess (default True) with
             ``package_dir``'s parent first on PYTHONPATH.
@@ -344,16 +540,25 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
     from dualcrane.fmu import runtime as fmuvars
 
     adapter_script, out_dir, package_dir = Path(adapter_script), Path(out_dir), Path(package_dir)
-    pkg_version = package_version(package_dir)
-    version = version or pkg_version
     out_dir.mkdir(parents=True, exist_ok=True)
+    snapshot = _snapshot(package_dir)
+    sha = _snapshot_sha256(snapshot)
+    package = vendored_name(sha)
+    version = version or source_version(package_dir, snapshot)
+    before = {m for m in sys.modules if m == package or m.startswith(package + ".")}
 
     with tempfile.TemporaryDirectory(prefix="fmubuild_") as tmp:
         stage = Path(tmp)
-        vendored = stage / PACKAGE_NAME
-        _stage_runtime(package_dir, vendored)
-        (stage / VERSION_FILE).write_text(f"{version}\nsha256:{_tree_sha256(vendored)}\n")
+        vendored = stage / package
+        _write_renamed(snapshot, vendored, package, package_dir)
+        (stage / VERSION_FILE).write_text(stamp_text(version, sha, package))
+        code = stage / "code"  # the adapter and its helper modules, renamed like the package
+        code.mkdir()
+        staged_adapter = code / adapter_script.name
+        staged_adapter.write_bytes(_renamed_module(adapter_script.read_bytes(), package, adapter_script))
+        staged_files = [_stage_project_file(Path(p), code, package) for p in project_files]
 
+        # the unit/description map, from the adapter's source (the checkout's package)
         if str(adapter_script.parent) not in sys.path:
             sys.path.insert(0, str(adapter_script.parent))
         cls = get_model_class(adapter_script)
@@ -363,10 +568,17 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
         if meta["state"]:
             options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 
-        fmu = FmuBuilder.build_FMU(
-            adapter_script, dest=out_dir,
-            project_files=[vendored, stage / VERSION_FILE, *map(Path, project_files)],
-            **options)
+        # pythonfmu instantiates the renamed adapter on the renamed copy (a first check that
+        # the artefact's code imports) and zips the staged files into resources/
+        try:
+            fmu = FmuBuilder.build_FMU(
+                staged_adapter, dest=out_dir,
+                project_files=[vendored, stage / VERSION_FILE, *staged_files],
+                **options)
+        finally:  # an in-process build leaves no module of the staged copy behind
+            for m in [m for m in sys.modules if (m == package or m.startswith(package + ".")) and m not in before]:
+                del sys.modules[m]
+            sys.path[:] = [p for p in sys.path if p != str(code)]
 
     fmu = Path(fmu).resolve()
     wrapper = wrapper or {"kind": "pythonfmu"}

@@ -15,10 +15,19 @@ What it provides (each item works around a pythonfmu 0.7.0 behaviour, noted inli
 * :func:`fail`, :func:`discard`, :func:`report`, :func:`check_parameter`,
   :func:`check_finite_inputs`, :func:`guarded` -- error reporting that names the
   variable and the time.
-* :func:`bootstrap` -- sanity check of the vendored ``dualcrane`` copy when several
-  FMUs share one Python interpreter, and the balancing reference for pythonfmu's
-  per-instantiation ``Py_DECREF`` of the adapter module's globals (call it at the top of
-  every adapter file, before anything else).
+* :func:`bootstrap` -- checks that the adapter runs the package its FMU vendors, keeps
+  that package's search path on a live copy, and holds the balancing reference for
+  pythonfmu's per-instantiation ``Py_DECREF`` of the adapter module's globals (call it at
+  the top of every adapter file, before anything else).
+
+Inside an FMU this module is not ``dualcrane.fmu.runtime``: the build
+(`dualcrane.fmu.build`) vendors the core and the FMU runtime as
+``resources/dualcrane_<first 12 hex of their sha256>/`` and renames the name ``dualcrane``
+(the NAME tokens; strings and comments are left alone) in their code and in the adapter
+and helper modules, so the adapter's ``from dualcrane.fmu import runtime as fmuvars``
+imports ``dualcrane_<hash>.fmu.runtime`` of its own FMU. The host process's ``dualcrane``
+(a master, the tests) is never imported or changed by an FMU, and FMUs of different
+builds run side by side in one process, each on its own code.
 
 Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
 
@@ -27,7 +36,7 @@ Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
     from pythonfmu import Fmi2Slave
     from dualcrane.fmu import runtime as fmuvars
 
-    fmuvars.bootstrap(__file__)          # vendored-copy / version check
+    fmuvars.bootstrap(__file__)          # runs the FMU's own copy; pythonfmu keep-alive
 
     class Lag(fmuvars.FmuStateMixin, Fmi2Slave):   # mixin first
         description = "First-order lag"
@@ -58,8 +67,12 @@ Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
             return True
 
 Rules: the adapter file name must be unique across all FMUs and not shadow a module
-(the wrapper imports it by module name into the one shared interpreter); keep all model
-state on ``self`` (the module and class are shared by all instances in a process).
+(the wrapper imports it by module name into the one shared interpreter; two FMUs whose
+adapter or helper modules share a name must come from one build); keep all model state on
+``self`` (the module and class are shared by all instances in a process); reach the
+package through import statements and names (``import dualcrane...``,
+``from dualcrane... import``), never through strings such as
+``importlib.import_module("dualcrane.x")``, which the build does not rename (it refuses them).
 
 Status codes depend on the FMU's binary (``fmubuild.build_fmu(wrapper=...)``): with our
 own wrapper (``fmus/_wrapper/pyfmi2.c``, the default) an exception -- e.g. from
@@ -80,7 +93,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, NoReturn
 
 from dualcrane.core import units as _units
-from dualcrane.fmu.stamp import VERSION_RE
+from dualcrane.fmu.stamp import VERSION_FILE, parse_stamp
 
 __all__ = [
     "UNITS",
@@ -330,7 +343,11 @@ class FmuStateMixin:
     state twice works although the model mutates arrays in place). By default
     ``fmu_get_state`` collects the attributes named in ``STATE_ATTRS``; override
     ``fmu_get_state``/``fmu_set_state`` for anything else. Serialization uses pickle:
-    only deserialize states produced by the same FMU build.
+    only deserialize states produced by the same FMU build (the pickled classes live in
+    the build's ``dualcrane_<hash>`` package).
+
+    ``__init__`` also puts this instance's copy of the vendored package first on that
+    package's search path (:func:`use_vendored`).
     """
 
     STATE_ATTRS: tuple[str, ...] = ()
@@ -495,23 +512,42 @@ def guarded(method):
 
 
 # --------------------------------------------------------------------------------------
-# Vendored package sanity
+# The vendored package
 # --------------------------------------------------------------------------------------
+#: This module's top-level package: ``dualcrane`` in a checkout or installation, the
+#: build-unique ``dualcrane_<12 hex>`` inside an FMU (the build renames the vendored copy).
+_PACKAGE = __name__.partition(".")[0]
+
 #: One reference to an adapter module's globals per execution of the adapter file (see bootstrap).
 _GLOBALS_KEEPALIVE: list = []
+
+
+def _read_stamp(resources: Path) -> dict | None:
+    try:
+        text = (resources / VERSION_FILE).read_text(encoding="utf-8")
+    except OSError:
+        return None
+    return parse_stamp(text)
 
 
 def bootstrap(adapter_file: str) -> str:
     """Call at the top of an adapter: ``fmuvars.bootstrap(__file__)``.
 
-    Inside an FMU the adapter lives in ``<unzip>/resources`` next to the vendored
-    ``dualcrane/``. All FMUs in one process share one interpreter and thus one
-    ``sys.modules['dualcrane']`` (the first FMU's copy, or the host's own). This
-    function refuses (ImportError -> fmi2Instantiate returns NULL with a fatal log) if the
-    loaded dualcrane has a different ``__version__`` than the vendored one, and adds the
-    vendored directory to ``dualcrane.__path__`` so that later (lazy) submodule imports
-    still resolve after the first FMU's unzip directory is deleted (every later instance
-    does the same for its own copy: :func:`use_vendored`).
+    Inside an FMU the adapter lives in ``<unzip>/resources`` next to its vendored package,
+    ``dualcrane_<first 12 hex of its sha256>/``: the build (`dualcrane.fmu.build`) renames
+    the name ``dualcrane`` in the code of the vendored files, the adapter and its helper
+    modules, so ``from dualcrane.fmu import runtime`` in the adapter's source is
+    ``from dualcrane_<hash>.fmu import runtime`` in the FMU, and the FMU runs the code it
+    ships whatever the host process has imported (the host's ``dualcrane`` is never
+    imported or changed by an FMU). FMUs of different builds have different package names
+    and run side by side; FMUs of one build share one copy (same name, same bytes).
+
+    This function refuses (ImportError -> fmi2Instantiate returns NULL with a fatal log)
+    an adapter that does not run the package its FMU vendors: an FMU built before the
+    renaming (it would run the host's ``dualcrane``), or an adapter that reached the
+    package by a route the build cannot rename (e.g. ``importlib.import_module`` of a
+    string). It keeps the vendored package's search path on a live copy
+    (:func:`use_vendored`).
 
     It also works around a pythonfmu 0.7.0 reference-counting bug: at every
     fmi2Instantiate the C wrapper re-executes the adapter file in the module's globals
@@ -524,61 +560,55 @@ def bootstrap(adapter_file: str) -> str:
     Our own wrapper imports the adapter module once and never re-executes it, so there
     the function runs once per process and the extra reference is harmless.
 
-    Returns the directory the active ``dualcrane`` package was loaded from.
+    Returns the directory this runtime's package is imported from (first on its path).
     """
     import sys
 
-    import dualcrane
-
     _GLOBALS_KEEPALIVE.append(sys._getframe(1).f_globals)
-    use_vendored(Path(adapter_file).resolve().parent)
-    return str(Path(dualcrane.__file__).resolve().parent)
+    resources = Path(adapter_file).resolve().parent
+    stamp = _read_stamp(resources)
+    if stamp is not None and stamp["package"] != _PACKAGE:  # an FMU's adapter, not a source folder
+        here = Path(__file__).resolve().parent.parent
+        if stamp["package"] is None:
+            what = ("the FMU was built before dualcrane.fmu.build renamed the vendored copy, so its "
+                    "adapter imports the host's package under the plain name")
+        else:
+            what = (f"the FMU vendors {stamp['package']}, but the adapter reached {_PACKAGE} by a route the build "
+                    "does not rename (import the package with import statements, not by a string)")
+        raise ImportError(
+            f"{adapter_file}: the adapter runs {_PACKAGE}.fmu.runtime from {here}, not the code its FMU ships: "
+            f"{what}; rebuild the FMU: `dualcrane build-fmus` for the shipped FMUs, "
+            "`dualcrane build-fmus PATH/adapter.py` for a user's FMU")
+    use_vendored(resources)
+    return str(sys.modules[_PACKAGE].__path__[0])
 
 
 def use_vendored(resources) -> None:
-    """Check an FMU instance's vendored ``dualcrane`` (``<resources>/dualcrane``) against the
-    loaded one and add it to ``dualcrane.__path__``: first if the loaded package is itself
-    an FMU's copy, after the host's own package otherwise.
+    """Put the vendored copy in ``<resources>/dualcrane_<hash>`` first on the search path of
+    its package and sub-packages (``__path__``) and drop directories that no longer exist;
+    nothing happens unless ``resources`` belongs to an FMU that vendors this very package
+    (its stamp names it), so the host's own ``dualcrane`` is never touched.
 
     Called by :func:`bootstrap` and at every instantiation (``FmuStateMixin.__init__``):
-    our wrapper imports an adapter module only once per process, so a later instance of an
-    FMU (e.g. a second ``fmpy.simulate_fmu``, which deletes the first unzip directory)
-    would otherwise resolve lazy submodule imports and package data
-    (`dualcrane.core.motion.seaway.example_rao_path`) in a directory that no longer exists.  A
-    vendored copy of another version raises ImportError (fmi2Instantiate fails with it)."""
+    FMUs of one build share their package (and our wrapper imports an adapter module only
+    once per process), so a later instance -- e.g. of a second ``fmpy.simulate_fmu``,
+    which deletes the first unzip directory -- would otherwise resolve lazy submodule
+    imports and package data (`dualcrane.core.motion.seaway.example_rao_path`) in a
+    directory that no longer exists. All copies of one package name are byte-identical
+    (the name is their hash), so the order is only about which copy still exists."""
     if not resources:
         return
     import sys
 
-    import dualcrane
-
-    vendored = Path(resources).resolve() / "dualcrane"
-    init = vendored / "__init__.py"
-    if not init.is_file():
+    resources = Path(resources).resolve()
+    vendored = resources / _PACKAGE
+    stamp = _read_stamp(resources)
+    if stamp is None or stamp["package"] != _PACKAGE or not vendored.is_dir():
         return
-    m = VERSION_RE.search(init.read_text(encoding="utf-8"))
-    want = m.group(1) if m else None
-    have = getattr(dualcrane, "__version__", None)
-    if want != have:
-        loaded = Path(dualcrane.__file__).resolve().parent
-        raise ImportError(
-            f"FMU vendors dualcrane {want} ({vendored}) but dualcrane {have} is already "
-            f"loaded in this process from {loaded}; FMUs built from different dualcrane "
-            "versions cannot share one process"
-        )
-    loaded = Path(dualcrane.__file__).resolve()
-    # the host's own checkout or installation stays first (its later imports must not come
-    # from an FMU's temporary copy); a package that an FMU supplied gives way to the copy of
-    # the instance being created.  Directories that no longer exist are dropped.
-    from_fmu = loaded.parent.parent.name == "resources" and (
-        not loaded.is_file() or (loaded.parent.parent.parent / "modelDescription.xml").is_file())
-    # the same order for every sub-package already imported (dualcrane.core, ...): their
-    # __path__ was fixed when they were first imported, possibly from a copy now deleted
     for name, module in list(sys.modules.items()):
-        if not (name == "dualcrane" or name.startswith("dualcrane.")) or not hasattr(module, "__path__"):
+        if not (name == _PACKAGE or name.startswith(_PACKAGE + ".")) or not hasattr(module, "__path__"):
             continue
         mine = str(vendored.joinpath(*name.split(".")[1:]))
         if not Path(mine).is_dir():
             continue
-        path = [p for p in module.__path__ if p != mine and Path(p).is_dir()]
-        module.__path__[:] = [mine] + path if from_fmu else path + [mine]
+        module.__path__[:] = [mine] + [p for p in module.__path__ if p != mine and Path(p).is_dir()]
