@@ -1,6 +1,30 @@
-"""Froude scaling (Table 7) of quantities, motions and scenarios (dualcrane.core.scaling)."""
+"""Froude scaling (Appendix E, Table 7) of quantities, motions and scenarios
+(dualcrane.core.scaling, dualcrane.engine.scaling).
+
+The expected factors are not transcribed from Table 7: they follow from each quantity's SI
+dimensions M^a L^b T^c.  Froude similarity keeps g (L T^-2) and the material densities
+(M L^-3) unchanged, so L -> lambda, T -> sqrt(lambda), M -> lambda^3 and a quantity scales
+by lambda^(3a + b + c/2) (an angle, a ratio of lengths, by 1).  `froude` does this from a
+unit written in SI symbols; Table 7's own factors are then checked as a consequence.
+
+Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
+
+* ``MOTION_TOL = 6e-13`` (relative): the exact rescaling of a ShipMotion against the generic
+  ScaledMotion wrapper, and spot values against the full-scale motion; round-off, measured
+  6.3e-14 (10x).
+* ``IK_TOL = 8e-12`` (relative to the largest rate): IK rates of the scaled scenario against
+  the Froude image of the full-scale ones, nine weightings; round-off through the
+  configurator and the weighted solve, measured worst 7.5e-13 (luff1_off; 10x).
+* ``RUN_TOL = 1e-6`` (relative): every metric of a 12 s closed-loop run at 1/32 against the
+  Froude image of the full-scale run, both on the adaptive reference engine (rtol 1e-10);
+  measured 2.8e-7 (3.6x).
+* ``RUN_PAYLOAD_TOL = 2e-13`` (m, at full scale): the payload surge history, same runs;
+  measured 4.5e-14 (4.4x).
+"""
 
 import math
+import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,44 +33,94 @@ from dualcrane.experiments import paper
 
 from dualcrane.engine import reference
 from dualcrane.core.ik import SCHEMES, IKController
-from dualcrane.core.scaling import EXPONENTS, ScaledMotion, factor, scale_metrics, scale_motion
+from dualcrane.core.scaling import EXPONENTS, METRIC_KINDS, ScaledMotion, factor, scale_metrics, scale_motion
 from dualcrane.engine.scaling import scale_scenario
 from dualcrane.core.motion.seaway import Jonswap, Seaway, example_rao
 from dualcrane.core.motion.sinusoids import ShipMotion, ShipState
 from dualcrane.engine.scenario import sinusoids
 
 LAM = 1.0 / 32.0
+MOTION_TOL = 6e-13
+IK_TOL = 8e-12
+RUN_TOL = 1e-6
+RUN_PAYLOAD_TOL = 2e-13
+
+#: (M, L, T) exponents of the SI symbols the units below are written in; rad = m/m
+SI_SYMBOLS = {"1": (0, 0, 0), "rad": (0, 0, 0), "kg": (1, 0, 0), "m": (0, 1, 0), "s": (0, 0, 1),
+              "N": (1, 1, -2), "J": (1, 2, -2), "W": (1, 2, -3)}
+
+#: the SI unit of each kind of quantity of `scaling.EXPONENTS` (what the quantity is)
+SI_UNIT = {"length": "m", "displacement": "m", "time": "s", "velocity": "m/s", "acceleration": "m/s2",
+           "angle": "rad", "angular_velocity": "rad/s", "angular_acceleration": "rad/s2", "frequency": "1/s",
+           "mass": "kg", "force": "N", "torque": "N.m", "energy": "J", "power": "W", "inertia": "kg.m2",
+           "linear_damping": "N.s/m", "rotational_damping": "N.m.s/rad", "dimensionless": "1"}
+
+#: the SI unit of each metric of `metrics.all_metrics` (its definition in Chapters III-VI)
+METRIC_UNITS = {"J_l": "m", "J_theta": "m", "J_l_theta": "m", "X_max": "m", "Z_max": "m", "theta_max": "rad",
+                "J_rate": "m/s", "J_power": "W", "power_max": "W", "tension_max": "N", "torque_max": "N.m",
+                "hoist_rate_max": "m/s", "luff_rate_max": "rad/s"}
 
 
-def test_table7_factors():
-    sq = math.sqrt(LAM)
-    table7 = {"length": LAM, "time": sq, "displacement": LAM, "velocity": sq, "acceleration": 1.0,
-              "angular_velocity": 1 / sq, "angular_acceleration": 1 / LAM, "frequency": 1 / sq}
-    for kind, f in table7.items():
-        assert factor(kind, LAM) == pytest.approx(f, rel=1e-14)
-    derived = {"angle": 1.0, "mass": LAM ** 3, "force": LAM ** 3, "torque": LAM ** 4, "power": LAM ** 3.5,
-               "inertia": LAM ** 5}
-    for kind, f in derived.items():
-        assert factor(kind, LAM) == pytest.approx(f, rel=1e-14)
-    assert set(table7) | set(derived) <= set(EXPONENTS)
+def dimensions(unit: str):
+    """(M, L, T) exponents of a unit such as 'N.m.s/rad', 'm/s2', 'kg.m2', '1/s'."""
+    total = np.zeros(3)
+    num, _, den = unit.partition("/")
+    for sign, part in ((1, num), (-1, den)):
+        for symbol in filter(None, part.split(".")):
+            name, power = re.fullmatch(r"(1|[a-zA-Z]+)(\d*)", symbol).groups()
+            total += sign * int(power or 1) * np.array(SI_SYMBOLS[name])
+    return tuple(total)
+
+
+def froude(unit: str, lam: float = LAM) -> float:
+    """The Froude factor of a quantity in `unit`: L -> lam, T -> sqrt(lam), M -> lam^3."""
+    M, L, T = dimensions(unit)
+    return lam ** (3 * M + L + T / 2)
+
+
+def test_exponents_follow_from_the_dimensions():
+    assert set(EXPONENTS) == set(SI_UNIT)  # a new kind needs its dimension here
+    for kind, unit in SI_UNIT.items():
+        assert factor(kind, LAM) == pytest.approx(froude(unit), rel=1e-15), (kind, unit)
     with pytest.raises(Exception, match="unknown kind"):
         factor("colour", LAM)
+
+
+def test_the_dimensional_argument_gives_table7():
+    # Table 7 (Appendix E, lambda = model / full scale): the argument must reproduce it
+    sq = math.sqrt(LAM)
+    table7 = {"m": LAM, "s": sq, "m/s": sq, "m/s2": 1.0, "rad/s": 1 / sq, "rad/s2": 1 / LAM, "1/s": 1 / sq}
+    for unit, f in table7.items():
+        assert froude(unit) == pytest.approx(f, rel=1e-15), unit
+
+
+def test_every_metric_scales_as_its_dimensions():
+    assert set(METRIC_KINDS) == set(METRIC_UNITS)
+    for key, unit in METRIC_UNITS.items():
+        assert factor(METRIC_KINDS[key], LAM) == pytest.approx(froude(unit), rel=1e-15), key
+    scaled = scale_metrics({"J_l": 2.0, "tension_max": [3.0, 4.0], "J_power": 5.0, "not_a_metric": 1.0}, LAM)
+    assert set(scaled) == {"J_l", "tension_max", "J_power"}
+    assert scaled["J_l"] == pytest.approx(2.0 * froude("m"), rel=1e-15)
+    assert scaled["J_power"] == pytest.approx(5.0 * froude("W"), rel=1e-15)
+    assert scaled["tension_max"] == pytest.approx([3.0 * froude("N"), 4.0 * froude("N")], rel=1e-15)
 
 
 def test_scaled_ship_motion_exact_and_generic_agree():
     full = ShipMotion(sinusoids((1.0, 8.75), (1.0, 10.0), (5.0, 7.0)), 5.0)
     exact, generic = scale_motion(full, LAM), ScaledMotion(full, LAM)
-    assert isinstance(exact, ShipMotion) and exact.ramp_time == pytest.approx(5.0 * math.sqrt(LAM))
-    assert exact.components[0].amplitude == pytest.approx(1 / 32)  # Chapter VII: 31.25 mm
-    assert exact.components[0].period == pytest.approx(8.75 / math.sqrt(32))
-    assert exact.components[2].amplitude == pytest.approx(math.radians(5))  # angles unchanged
+    assert isinstance(exact, ShipMotion)
+    assert exact.ramp_time == pytest.approx(5.0 * froude("s"), rel=MOTION_TOL)
+    assert exact.components[0].amplitude == pytest.approx(1.0 * froude("m"), rel=MOTION_TOL)  # Chapter VII: 31.25 mm
+    assert exact.components[0].period == pytest.approx(8.75 * froude("s"), rel=MOTION_TOL)
+    assert exact.components[2].amplitude == pytest.approx(math.radians(5) * froude("rad"), rel=MOTION_TOL)
     for t in (0.3, 1.1, 2.7, 9.0):
         a, b = exact.evaluate(t), generic.evaluate(t)
-        assert np.allclose(list(vars(a).values()), list(vars(b).values()), rtol=1e-12, atol=1e-15)
-    f = full.evaluate(2.7 / math.sqrt(LAM))
+        assert np.allclose(list(vars(a).values()), list(vars(b).values()), rtol=MOTION_TOL, atol=1e-15)
+    f = full.evaluate(2.7 / froude("s"))
     m = exact.evaluate(2.7)
-    assert m.x_dot == pytest.approx(math.sqrt(LAM) * f.x_dot) and m.x_ddot == pytest.approx(f.x_ddot)
-    assert m.theta_ddot == pytest.approx(f.theta_ddot / LAM)
+    for name, unit in (("x", "m"), ("x_dot", "m/s"), ("x_ddot", "m/s2"), ("z_dot", "m/s"), ("theta", "rad"),
+                       ("theta_dot", "rad/s"), ("theta_ddot", "rad/s2")):
+        assert getattr(m, name) == pytest.approx(froude(unit) * getattr(f, name), rel=MOTION_TOL), name
     # any other motion is wrapped; rescaling composes
     sea = Seaway(Jonswap(2.0, 9.0), example_rao(), seed=2)
     s = scale_motion(scale_motion(sea, 0.5), LAM / 0.5)
@@ -54,27 +128,36 @@ def test_scaled_ship_motion_exact_and_generic_agree():
     assert scale_motion(full, 1.0) is full
 
 
+def _damped(sc):
+    """The scenario with payload damping, so that its Froude laws take part."""
+    return sc.with_(plant=replace(sc.plant, c_x=2000.0, c_z=1500.0, c_theta=2e5))
+
+
 def test_scenario_fields():
-    sc = paper.run_scenario("Run24J")
+    sc = _damped(paper.run_scenario("Run24J"))
     ss = scale_scenario(sc, LAM)
     g, gs = sc.geom, ss.geom
     assert ss.name == "Run24J_1to32"
-    assert (gs.ds1, gs.Lb1, gs.dp2) == pytest.approx((g.ds1 * LAM, g.Lb1 * LAM, g.dp2 * LAM))
-    assert gs.mp == pytest.approx(g.mp * LAM ** 3) and gs.Jp == pytest.approx(g.Jp * LAM ** 5)
-    assert ss.plant.Ib1 == pytest.approx(sc.plant.Ib1 * LAM ** 5) and gs.g == g.g
-    assert ss.height == pytest.approx(sc.height * LAM) and ss.rho_I == sc.rho_I
-    assert ss.duration == pytest.approx(sc.duration * math.sqrt(LAM))
-    assert ss.actuator_bandwidth == pytest.approx(sc.actuator_bandwidth / math.sqrt(LAM))
+    assert (gs.ds1, gs.Lb1, gs.dp2) == pytest.approx((g.ds1 * froude("m"), g.Lb1 * froude("m"), g.dp2 * froude("m")))
+    assert gs.mp == pytest.approx(g.mp * froude("kg")) and gs.Jp == pytest.approx(g.Jp * froude("kg.m2"))
+    assert ss.plant.Ib1 == pytest.approx(sc.plant.Ib1 * froude("kg.m2")) and gs.g == g.g * froude("m/s2")
+    assert ss.plant.c_x == pytest.approx(sc.plant.c_x * froude("N.s/m"))
+    assert ss.plant.c_z == pytest.approx(sc.plant.c_z * froude("N.s/m"))
+    assert ss.plant.c_theta == pytest.approx(sc.plant.c_theta * froude("N.m.s/rad"))
+    assert ss.height == pytest.approx(sc.height * froude("m")) and ss.rho_I == sc.rho_I
+    assert ss.duration == pytest.approx(sc.duration * froude("s"))
+    assert ss.output_step == pytest.approx(sc.output_step * froude("s"))
+    assert ss.actuator_bandwidth == pytest.approx(sc.actuator_bandwidth * froude("rad/s"))
     assert ss.actuator_damping == sc.actuator_damping
     c, cs = sc.configuration(), ss.configuration()
     assert (cs.beta1, cs.rho_I2) == pytest.approx((c.beta1, c.rho_I2), rel=1e-10)
-    assert cs.Lh1 == pytest.approx(c.Lh1 * LAM, rel=1e-10)
+    assert cs.Lh1 == pytest.approx(c.Lh1 * froude("m"), rel=1e-10)
     assert scale_scenario(sc, 1.0).geom == sc.geom
 
 
 @pytest.mark.parametrize("W", [s for s in SCHEMES if s != "dynamic_power"] + ["matrix"])
 def test_ik_rates_map_exactly_for_every_weighting(W):
-    """x = (b1', b2', L1', L2') must map as (l^-1/2, l^-1/2, l^1/2, l^1/2): W is rescaled."""
+    """x = (b1', b2', L1', L2') must map as angular and linear velocities: W is rescaled."""
     sc = paper.run_scenario("Run33").with_(rho_I=math.radians(10), W_scale=(2.0, 1.0, 1.0, 3.0))
     if W == "matrix":
         sc = sc.with_(W=np.array([[4.0, 0.5, 0.1, 0], [0.5, 3.0, 0, 0.2], [0.1, 0, 2.0, 0.3], [0, 0.2, 0.3, 1.0]]))
@@ -82,35 +165,30 @@ def test_ik_rates_map_exactly_for_every_weighting(W):
         sc = sc.with_(W=W)
     ss = scale_scenario(sc, LAM)
     ship = ShipState(0.3, 0.4, -0.1, -0.2, 0.5, 0.2, 0.03, 0.02, -0.01)
-    sq = math.sqrt(LAM)
-    ship_s = ShipState(LAM * ship.x, sq * ship.x_dot, ship.x_ddot, LAM * ship.z, sq * ship.z_dot, ship.z_ddot,
-                       ship.theta, ship.theta_dot / sq, ship.theta_ddot / LAM)
+    units = ("m", "m/s", "m/s2", "m", "m/s", "m/s2", "rad", "rad/s", "rad/s2")
+    ship_s = ShipState(*(froude(u) * v for u, v in zip(units, vars(ship).values())))
     out = []
-    for s, st, k in ((sc, ship, 1.0), (ss, ship_s, LAM)):
+    for s, st, k in ((sc, ship, 1.0), (ss, ship_s, froude("m"))):
         c = s.configuration()
         ik = IKController(s.geom, s.weighting(), row3=s.ik_row3)
         pose = (c.x8 + 0.1 * k, c.z8 - 0.05 * k, 0.01)
         out.append(ik.rates(0.0, st, (c.beta1 + 0.01, c.beta2, c.Lh1, c.Lh2 * 1.01), pose)[0])
-    D = np.array([1 / sq, 1 / sq, sq, sq])
-    assert np.allclose(out[1], D * np.array(out[0]), rtol=1e-9, atol=1e-14)
+    want = np.array([froude("rad/s"), froude("rad/s"), froude("m/s"), froude("m/s")]) * np.array(out[0])
+    err = np.max(np.abs(np.array(out[1]) - want)) / np.max(np.abs(want))
+    assert err < IK_TOL, err
 
 
 def test_short_closed_loop_run_obeys_the_scaling_laws():
-    sc = paper.run_scenario("Run07").with_(duration=12.0)  # 5 s ramp + 7 s (about 0.8 surge periods)
+    # 5 s ramp + 7 s (about 0.8 surge periods), with payload damping
+    sc = _damped(paper.run_scenario("Run07").with_(duration=12.0))
     ss = scale_scenario(sc, LAM)
     full, model = reference.simulate(sc), reference.simulate(ss)
     assert full.ok and model.ok
     assert len(full["time"]) == len(model["time"]) == 1201
     m, ms = full.metrics(), model.metrics()
-    expected = scale_metrics(m, LAM)
-    assert set(expected) >= {"J_l_theta", "J_rate", "J_power", "tension_max", "torque_max"}
-    for key, v in expected.items():
-        assert np.allclose(ms[key], v, rtol=1e-5, atol=0), key
-    # spot checks of the laws themselves
-    assert ms["J_l_theta"] == pytest.approx(LAM * m["J_l_theta"], rel=1e-5)
-    assert ms["J_rate"] == pytest.approx(math.sqrt(LAM) * m["J_rate"], rel=1e-5)
-    assert ms["tension_max"][0] == pytest.approx(LAM ** 3 * m["tension_max"][0], rel=1e-5)
-    assert ms["J_power"] == pytest.approx(LAM ** 3.5 * m["J_power"], rel=1e-5)
+    assert set(m) >= set(METRIC_UNITS)
+    for key, unit in METRIC_UNITS.items():
+        assert np.allclose(ms[key], froude(unit) * np.asarray(m[key]), rtol=RUN_TOL, atol=0), key
     # time histories too: payload surge in model units is lambda times the full-scale one
-    assert np.allclose(model["payload_x"] - model["payload_x"][0], LAM * (full["payload_x"] - full["payload_x"][0]),
-                       rtol=0, atol=1e-9 * LAM)
+    dx = (model["payload_x"] - model["payload_x"][0]) / froude("m") - (full["payload_x"] - full["payload_x"][0])
+    assert np.max(np.abs(dx)) < RUN_PAYLOAD_TOL, np.max(np.abs(dx))

@@ -12,8 +12,10 @@ SRC = ROOT / "src"
 if importlib.util.find_spec("dualcrane") is None:  # not installed: use the checkout
     sys.path.insert(0, str(SRC))
 
-pytest.importorskip("pythonfmu", reason="FMU tests need pythonfmu (pip install -e .[fmu])")
-pytest.importorskip("fmpy", reason="FMU tests need fmpy (pip install -e .[fmu])")
+# pythonfmu and fmpy are hard dependencies (pyproject): without them this tier errors, it
+# does not skip
+import fmpy  # noqa: E402,F401
+import pythonfmu  # noqa: E402,F401
 
 
 @pytest.fixture(autouse=True)

@@ -65,9 +65,20 @@ def jacobi_sampled_after_transfer(location, *, stop_time, step, fmu_dirs=None, p
 #: round-off at all because the hosts hand the FMUs slightly different times: libcosim
 #: t = (k * 10^7 ns) * 1e-9, one ulp off t0 + k h at k = 3, 6, 9, ... (the first output
 #: differences appear at t = 0.03 s); Ecos accumulates t += h (3e-13 s off after 20 s);
-#: the resonant payload carries that along (1e-9 of g after 20 s).
+#: the resonant payload carries that along (1e-9 of g after 20 s).  Measured (libcosim and
+#: Ecos, every system of these tests): the worst signal uses 8.5 % of RTOL * scale + ATOL
+#: (plant.payload_z_dot of Ecos, Run37: 3.0e-13 m/s against 3.6e-12); the smallest RTOL that
+#: passes with this ATOL is 4.8e-11, the smallest ATOL with this RTOL 2.0e-14.  So both sit
+#: at about 12x the measured round-off.
 RTOL, ATOL = 1e-9, 1e-12
 SCALE = {"plant.payload_x_ddot": 9.81, "plant.payload_z_ddot": 9.81, "plant.payload_theta_ddot": 9.81}
+
+#: Metrics of a Jacobi host (libcosim, Ecos) against our default Gauss-Seidel master on
+#: ik_compensation/Run37, 20 s at h = 0.01 s: that is the difference of the two coupling
+#: algorithms (the host itself equals our Jacobi master to RTOL).  Measured J_L+theta
+#: +0.35 %, J_rate +0.0079 %, J_power -0.66 % (libcosim) and -0.61 % (Ecos, which samples
+#: after its transfer); 3x that.
+HOST_METRICS_TOL = {"J_l_theta": 1.1e-2, "J_rate": 2.5e-4, "J_power": 2e-2}
 
 
 def assert_same(host, ours, what, time_tol=1e-12):

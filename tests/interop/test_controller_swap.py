@@ -11,9 +11,10 @@ import pytest
 
 from .conftest import SYSTEMS, copy_system, metrics_of
 
-pytest.importorskip("fmpy", reason="the controller swap runs on the fmpy master")
-
 STOP = 20.0
+#: what the IK leaves of the payload motion with the cranes held (J_L+theta, Run37, 20 s):
+#: measured 0.33 % (a 99.67 % reduction); 3x that
+IK_RESIDUAL = 0.01
 IK_SOURCE = 'source="resources/IKController.fmu"'
 HOLD_SOURCE = 'source="resources/HoldController.fmu"'
 PAYLOAD = ("plant.payload_x", "plant.payload_z", "plant.payload_theta")
@@ -92,5 +93,5 @@ def test_ik_variant_compensates_far_better(runs):
     print(f"\nJ_l_theta over {STOP} s: IK {mi['J_l_theta']:.4g} m, hold {mh['J_l_theta']:.4g} m "
           f"(reduction {100 * (1 - mi['J_l_theta'] / mh['J_l_theta']):.2f} %)")
     assert mh["J_l_theta"] > 0.1  # the ship really moves the payload when the cranes hold still
-    assert mi["J_l_theta"] < 0.05 * mh["J_l_theta"]
+    assert mi["J_l_theta"] < IK_RESIDUAL * mh["J_l_theta"]
     assert mh["J_rate"] == 0.0 and mi["J_rate"] > 0.0

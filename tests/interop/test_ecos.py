@@ -1,5 +1,6 @@
 """The shipped systems, unchanged, in Ecos (ecospy): same numbers as our fmpy master in
-Jacobi mode at the same step, and the default (Gauss-Seidel) metrics within 5 %.
+Jacobi mode at the same step, and the default (Gauss-Seidel) metrics up to the difference of
+the two algorithms (HOST_METRICS_TOL).
 
 Ecos reads outputs *after* its input transfer (libcosim's observer before it), so
 outputs with direct feedthrough (IK commands, plant tensions, torques, power,
@@ -11,10 +12,12 @@ import pytest
 
 from dualcrane.cosim import ecos_host
 
-from .conftest import SYSTEMS, assert_same, copy_system, jacobi_sampled_after_transfer, metrics_of
+from .conftest import HOST_METRICS_TOL, SYSTEMS, assert_same, copy_system, jacobi_sampled_after_transfer, metrics_of
 
-_WHY = ecos_host.available()
-pytestmark = pytest.mark.skipif(_WHY is not None, reason=f"{_WHY} (pip install ecospy; apt-get install -y libtbb12)")
+# ecospy is a test dependency and links Debian's libtbb12: skipped without them on a
+# developer's machine, a failure in CI (tests/conftest.py)
+pytestmark = pytest.mark.prerequisite("Ecos (ecospy, libtbb12)", ecos_host.available(),
+                                      "pip install -e .[test]; apt-get install -y libtbb12")
 
 STOP = 20.0
 STEP = 0.01
@@ -39,12 +42,12 @@ def test_ik_compensation_matches_the_jacobi_master(runs):
     assert_same({k: ec[k] for k in ("time",) + STATES}, runs["before"], "Ecos states vs fmpy jacobi")
 
 
-def test_ik_compensation_metrics_within_5_percent_of_the_default_mode(runs):
+def test_ik_compensation_metrics_are_those_of_the_default_mode_up_to_jacobi(runs):
     ec = metrics_of({k: v for k, v in runs["ecos"].items() if k != "_log"})
     gs = metrics_of(runs["default"].columns)
-    for k in ("J_l_theta", "J_rate", "J_power"):
-        print(f"{k}: Ecos {ec[k]:.6g}, fmpy gauss-seidel {gs[k]:.6g} ({100 * (ec[k] / gs[k] - 1):+.3f} %)")
-        assert ec[k] == pytest.approx(gs[k], rel=0.05), k
+    for k, tol in HOST_METRICS_TOL.items():
+        print(f"{k}: Ecos {ec[k]:.6g}, fmpy gauss-seidel {gs[k]:.6g} ({100 * (ec[k] / gs[k] - 1):+.4f} %)")
+        assert ec[k] == pytest.approx(gs[k], rel=tol), k
 
 
 def test_open_loop_ssp_archive(fmu_dir, tmp_path):

@@ -15,8 +15,6 @@ from dualcrane.cosim import ssp
 
 from .conftest import SYSTEMS, copy_system
 
-pytest.importorskip("fmpy", reason="the foreign-system runs use the fmpy master")
-
 STOP = 3.0
 SET = "Run37_off"
 #: (component, parameter) -> (unit, factor from SI to that unit) written by the "other tool"

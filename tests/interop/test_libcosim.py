@@ -1,6 +1,6 @@
 """The shipped systems, unchanged, in libcosim (libcosimpy): same numbers as our fmpy
 master in Jacobi mode (libcosim's algorithm) at the same step, and the default
-(Gauss-Seidel) metrics within 5 %."""
+(Gauss-Seidel) metrics up to the difference of the two algorithms (HOST_METRICS_TOL)."""
 
 import shutil
 
@@ -9,10 +9,11 @@ import pytest
 
 from dualcrane.cosim import libcosim_host
 
-from .conftest import SYSTEMS, assert_same, copy_system, metrics_of
+from .conftest import HOST_METRICS_TOL, SYSTEMS, assert_same, copy_system, metrics_of
 
-_WHY = libcosim_host.available()
-pytestmark = pytest.mark.skipif(_WHY is not None, reason=f"{_WHY} (pip install libcosimpy)")
+# libcosimpy is a test dependency: skipped without it on a developer's machine, a failure
+# in CI (tests/conftest.py)
+pytestmark = pytest.mark.prerequisite("libcosim (libcosimpy)", libcosim_host.available(), "pip install -e .[test]")
 
 STOP = 20.0
 STEP = 0.01
@@ -36,12 +37,12 @@ def test_ik_compensation_matches_the_jacobi_master(ik_runs):
     assert_same(ik_runs["libcosim"], ik_runs["jacobi"].columns, "ik_compensation Run37, 20 s")
 
 
-def test_ik_compensation_metrics_within_5_percent_of_the_default_mode(ik_runs):
+def test_ik_compensation_metrics_are_those_of_the_default_mode_up_to_jacobi(ik_runs):
     lc = metrics_of({k: v for k, v in ik_runs["libcosim"].items() if k != "_log"})
     gs = metrics_of(ik_runs["default"].columns)
-    for k in ("J_l_theta", "J_rate", "J_power"):
-        print(f"{k}: libcosim {lc[k]:.6g}, fmpy gauss-seidel {gs[k]:.6g} ({100 * (lc[k] / gs[k] - 1):+.3f} %)")
-        assert lc[k] == pytest.approx(gs[k], rel=0.05), k
+    for k, tol in HOST_METRICS_TOL.items():
+        print(f"{k}: libcosim {lc[k]:.6g}, fmpy gauss-seidel {gs[k]:.6g} ({100 * (lc[k] / gs[k] - 1):+.4f} %)")
+        assert lc[k] == pytest.approx(gs[k], rel=tol), k
 
 
 def test_open_loop_ssp_archive_matches_the_jacobi_master(fmu_dir, tmp_path):

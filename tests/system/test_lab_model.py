@@ -1,16 +1,19 @@
 """systems/lab_model: the Chapter VII scale model through the FMUs, against the monolithic
 reference engine on the same parameter files (`dualcrane.experiments.runner.run_one`, both engines).
 
-Tolerances:
+Tolerances (Lab_combined, 6 s, measured on x86-64):
 
-* ``SAME_CORE = 1e-12`` (relative to the signal's peak): the ship motion and the hexapod legs
-  are the same core functions of time in both engines (ShipMotion.fmu vs.
-  `runner.ship_extras`), evaluated at the same communication points.
-* ``COSIM_PAYLOAD = 2e-3`` (relative to the payload motion's peak): the co-simulation at the
-  lab set's own step (0.01 s x sqrt(1/32), the Froude image of the full-scale 0.01 s)
-  against the adaptive reference; at full scale and h = 0.01 s the J's agree within 0.07 %
-  (validation/cosim_accuracy.md), and the signals themselves within a few 1e-4 of their
-  peak; 2e-3 leaves room for the lab set's unscaled 500 rad/s actuators (relatively faster).
+* ``SAME_CORE = 1.1e-13`` (relative to the signal's peak): the ship motion and the hexapod
+  legs are the same core functions of time in both engines (ShipMotion.fmu vs.
+  `runner.ship_extras`), evaluated at the same communication points; round-off, measured
+  1.1e-14 (10x).
+* ``COSIM_PAYLOAD = 1.3e-3`` (relative to the payload motion's peak): the co-simulation at
+  the lab set's own step (0.01 s x sqrt(1/32), the Froude image of the full-scale 0.01 s)
+  against the adaptive reference; measured 4.3e-4 (theta), 4.2e-4 (x), 1.8e-5 (z) (3x).
+  That is more than the few 1e-5 of the full-scale runs (validation/cosim_accuracy.md):
+  the lab set keeps the unscaled 500 rad/s actuators, relatively faster.
+* ``AMPLITUDE = 1e-12`` (relative): the base's peak surge and pitch against the Froude
+  image of the full-scale 1 m and 5 deg; a sample falls on the crest, measured 0.
 """
 
 import math
@@ -23,8 +26,9 @@ from dualcrane.experiments import labmodel
 from dualcrane.experiments import runner
 from dualcrane.experiments.sweep import Case
 
-SAME_CORE = 1e-12
-COSIM_PAYLOAD = 2e-3
+SAME_CORE = 1.1e-13
+COSIM_PAYLOAD = 1.3e-3
+AMPLITUDE = 1e-12
 LEGS = [f"ship.leg_{q}_{i}" for q in ("stroke", "rate", "acceleration") for i in range(1, 7)]
 PAYLOAD = ("plant.payload_x", "plant.payload_z", "plant.payload_theta")
 
@@ -52,8 +56,8 @@ def test_lab_combined_through_the_fmus_equals_the_reference_with_the_hexapod_leg
     for k in PAYLOAD:
         assert peak_error(fm.columns[k], ref.columns[k]) < COSIM_PAYLOAD, k
     # the motion the base really makes: 31.25 mm surge and heave, 5 deg pitch, legs within the stroke
-    assert np.max(np.abs(fm.columns["ship.x"])) == pytest.approx(0.03125, rel=1e-3)
-    assert np.max(np.abs(fm.columns["ship.theta"])) == pytest.approx(math.radians(5.0), rel=1e-3)
+    assert np.max(np.abs(fm.columns["ship.x"])) == pytest.approx(1.0 / 32, rel=AMPLITUDE)
+    assert np.max(np.abs(fm.columns["ship.theta"])) == pytest.approx(math.radians(5.0), rel=AMPLITUDE)
     assert 0.01 < np.max(np.abs(fm.columns["ship.leg_stroke_1"])) < 0.1016
     assert not np.any(fm.columns["ship.hexapod_limit_exceeded"])
 

@@ -1,5 +1,11 @@
 """The co-simulation master on the shipped systems: accuracy against the monolithic
-reference, the two algorithms, and what happens with malformed input."""
+reference, the two algorithms, and what happens with malformed input.
+
+The master issue's criterion is 5 % at h = 0.01 s; the co-simulation does far better
+(validation/cosim_accuracy.md), so the tolerances below sit at 3x the error measured on
+x86-64 (the worst over the runs of each test), where a regression of the coupling (a lost
+first-order hold, a one-step lag) shows.
+"""
 
 import os
 import shutil
@@ -18,8 +24,17 @@ from dualcrane.experiments.sweep import Case
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEMS = ROOT / "systems"
-#: The master issue's criterion: co-simulated metrics within 5 % of the monolithic reference at h = 0.01 s.
-COSIM_TOL = 0.05
+#: fmpy master (Gauss-Seidel, h = 0.01 s) against the monolithic reference, 100 s of Run07,
+#: Run21J, Run24J: measured J_L+theta 4.1e-5 (Run21J), J_rate 1.7e-5 (Run24J), J_power
+#: 6.8e-4 (Run24J), relative.
+COSIM_TOL = {"J_l_theta": 1.3e-4, "J_rate": 5e-5, "J_power": 2.1e-3}
+#: Jacobi against Gauss-Seidel, both fmpy at h = 0.01 s, 30 s of Run07: measured J_rate
+#: 6.6e-5, J_L+theta 1.5e-3, J_power 1.6e-3 (Jacobi's one-step lag, compensated to first
+#: order by the IK's predict_outputs; Gauss-Seidel is within 2.1e-4 of the reference here).
+JACOBI_TOL = {"J_rate": 2e-4, "J_l_theta": 5e-3, "J_power": 5e-3}
+#: `dualcrane run` on both engines, 20 s of Run21J: measured J_rate 1.1e-5, J_power 2.6e-5,
+#: J_L+theta 3.3e-4.
+ENGINES_TOL = {"J_rate": 4e-5, "J_power": 8e-5, "J_l_theta": 1e-3}
 
 
 @pytest.mark.parametrize("run", ["Run07", "Run21J", "Run24J"])
@@ -29,7 +44,7 @@ def test_cosimulation_matches_the_monolithic_reference(fmu_dir, default_reproduc
     assert res.ok, res.error
     for key, ref_value in (("J_l_theta", ref["J_L_theta"]), ("J_rate", ref["J_rate"]),
                            ("J_power", 1e3 * ref["J_power_kW"])):
-        assert m[key] == pytest.approx(ref_value, rel=COSIM_TOL), key
+        assert m[key] == pytest.approx(ref_value, rel=COSIM_TOL[key]), key
     # and the time grid is t0 + k h exactly
     assert np.array_equal(res["time"], np.arange(len(res["time"])) * 0.01)
 
@@ -40,8 +55,8 @@ def test_jacobi_runs_and_stays_close(fmu_dir):
     res_gs, m_gs = run_one(Case("gs", scenario="Run07", step=0.01, stop_time=30.0))
     res_j, m_j = run_one(Case("j", scenario="Run07", step=0.01, stop_time=30.0, algorithm="jacobi"))
     assert res_gs.ok and res_j.ok
-    assert m_j["J_rate"] == pytest.approx(m_gs["J_rate"], rel=COSIM_TOL)
-    assert m_j["J_l_theta"] == pytest.approx(m_gs["J_l_theta"], rel=0.25)
+    for key, tol in JACOBI_TOL.items():
+        assert m_j[key] == pytest.approx(m_gs[key], rel=tol), key
 
 
 def _copy_system(name, tmp_path):
@@ -149,8 +164,8 @@ def test_cli_reference_engine_runs_the_same_parameter_set(fmu_dir, tmp_path):
     a, ma = run_one(Case("a", scenario="Run21J", engine="fmpy", stop_time=20.0))
     b, mb = run_one(Case("b", scenario="Run21J", engine="reference", stop_time=20.0))
     assert a.ok and b.ok
-    for k in ("J_rate", "J_power", "J_l_theta"):
-        assert ma[k] == pytest.approx(mb[k], rel=COSIM_TOL), k
+    for k, tol in ENGINES_TOL.items():
+        assert ma[k] == pytest.approx(mb[k], rel=tol), k
 
 
 def test_shipped_runs_keep_their_own_duration():

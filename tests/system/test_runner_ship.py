@@ -12,6 +12,10 @@ from dualcrane.core.motion.recorded import RecordEndError
 from dualcrane.experiments.sweep import Case
 
 LAB_STEP = 0.01 * math.sqrt(1 / 32)
+#: a recorded motion played back by both engines (and by an .ssp) against RecordedMotion
+#: itself: the same core spline at the same instants, round-off only; measured 2.2e-16 m
+#: on signals of 0.27-0.5 m (10x)
+SAME_CORE = 2.5e-15
 
 
 def run(engine, **kw):
@@ -65,7 +69,7 @@ def test_a_record_shorter_than_the_run_keeps_the_same_rows_in_both_engines(fmu_d
     assert "past the end of the record (it ends at t=3 s)" in str(ref.error)
     assert "short.csv" in str(res["fmpy"].error) and "ends at t=3 s" in str(res["fmpy"].error)
     assert len(ref.columns["time"]) == len(res["fmpy"].columns["time"]) == 301  # 0 ... 3 s at 0.01 s
-    np.testing.assert_allclose(ref.columns["ship.x"], res["fmpy"].columns["ship.x"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.columns["ship.x"], res["fmpy"].columns["ship.x"], rtol=0, atol=SAME_CORE)
 
 
 def test_a_system_folder_runs_at_its_own_base_step(fmu_dir):
@@ -109,10 +113,10 @@ def test_a_record_next_to_its_parameter_file_travels_with_it(fmu_dir, tmp_path, 
         r = run(engine, system=system, parameters=[str(sets)], stop_time=3.0)
         assert r.error is None, (engine, r.error)
         z = [want.evaluate(float(x)).z for x in r.columns["time"]]
-        np.testing.assert_allclose(r.columns["ship.z"], z, rtol=0, atol=1e-12, err_msg=engine)
+        np.testing.assert_allclose(r.columns["ship.z"], z, rtol=0, atol=SAME_CORE, err_msg=engine)
     archive = package_ssp(runner.systems_dir() / "open_loop", fmu_dir, tmp_path / "rec.ssp", parameters=str(sets))
     assert "parameters/Recorded/rec.csv" in zipfile.ZipFile(archive).namelist()
     res = simulate_system(archive, stop_time=3.0, step=0.01)
     assert res.ok, res.error
     np.testing.assert_allclose(res.columns["ship.z"], [want.evaluate(float(x)).z for x in res.columns["time"]],
-                               rtol=0, atol=1e-12)
+                               rtol=0, atol=SAME_CORE)

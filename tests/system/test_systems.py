@@ -21,16 +21,16 @@ import sys
 import zipfile
 from pathlib import Path, PurePosixPath
 
+import fmpy
 import numpy as np
 import pytest
+from lxml import etree
 
 from dualcrane.experiments import labmodel
 
-etree = pytest.importorskip("lxml.etree")
-
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEMS = ROOT / "systems"
-SCHEMA_DIR = Path(pytest.importorskip("fmpy").__file__).parent / "ssp" / "schema"
+SCHEMA_DIR = Path(fmpy.__file__).parent / "ssp" / "schema"
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -74,7 +74,6 @@ def _restore_sys_path():
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
-    pytest.importorskip("pythonfmu")
     import dualcrane  # noqa: F401  (the host copy first)
     from dualcrane.fmu.build import build_all
 
@@ -198,7 +197,7 @@ def test_a_sets_files_share_the_sets_name_and_experiment():
 
 
 def test_generated_files_are_up_to_date(gen):
-    pytest.importorskip("pythonfmu")  # the generator reads the interfaces from the adapters
+    # the generator reads the interfaces from the adapters (pythonfmu, a hard dependency)
     files = gen.generate()
     assert gen.differences(files) == [], "run `python systems/generate.py`"
     assert len(files) == len(SSD_FILES) + len(SSV_FILES) + len(SYSTEM_NAMES)
@@ -447,17 +446,26 @@ def payload_error(system, set_name, fmus, t_end, h):
     return np.max(np.abs(got - want))
 
 
+#: open loop (Table 2 row, 0.1 m surge), h = 0.01 s: measured 2.4e-9 m (3.3x)
+JACOBI_OPEN_LOOP = 8e-9
+#: closed loop (Run37), h = 0.01 s: measured 2.1e-4 m (3x)
+JACOBI_CLOSED_LOOP = 6.5e-4
+#: halving h divides the closed-loop error by this at least: measured 4.0 (second order); a
+#: first-order coupling gives 2
+JACOBI_ORDER_RATIO = 3.0
+
+
 def test_a_jacobi_master_on_the_files_reproduces_the_reference(fmus):
     """4 s (ramp-in and beyond) against ``dualcrane.engine.reference`` on the same Scenario; error
     = max |dx|, |dz|, L_p |dtheta| (the J_l+theta measure).
 
-    Open loop (Table 2 row, 0.1 m surge), h = 0.01 s: < 1e-7 m [measured 2.4e-9].
-    Closed loop (Run37), h = 0.01 s: < 1e-3 m [2.1e-4 m, against a residual payload motion of
-    7.1e-3 m], and second order: halving h divides it by > 3 [4.0]. That is the effect of
+    Open loop (Table 2 row, 0.1 m surge), h = 0.01 s: < JACOBI_OPEN_LOOP.
+    Closed loop (Run37), h = 0.01 s: < JACOBI_CLOSED_LOOP [against a residual payload motion
+    of 7.1e-3 m], and second order: halving h divides it by > 3 [4.0]. That is the effect of
     the first-order hold (ik.*_ddot_cmd -> rate_command_dot) and predict_outputs under a
     Jacobi master; measured without them at h = 0.01 s: 1.8e-2 (no prediction), 2.7e-2
     (neither), both first order."""
-    assert payload_error("open_loop", "Table2_T8.75_rho0", fmus, 4.0, 0.01) < 1e-7
+    assert payload_error("open_loop", "Table2_T8.75_rho0", fmus, 4.0, 0.01) < JACOBI_OPEN_LOOP
     e1 = payload_error("ik_compensation", "Run37", fmus, 4.0, 0.01)
     e2 = payload_error("ik_compensation", "Run37", fmus, 4.0, 0.005)
-    assert e1 < 1e-3 and e1 / e2 > 3.0, (e1, e2)
+    assert e1 < JACOBI_CLOSED_LOOP and e1 / e2 > JACOBI_ORDER_RATIO, (e1, e2)
