@@ -134,9 +134,11 @@ def test_a_sea_state_file_replays_as_recorded_motion_through_the_fmus(fmu_dir, t
     want = sea.motion(t)
     for col, key in (("ship.x", "x"), ("ship.z", "z"), ("ship.theta", "theta"), ("ship.z_ddot", "z_ddot")):
         got = np.array([float(r[col]) for r in rows])
-        # quintic interpolation of a sea whose energy lies below ~2 rad/s, sampled at 0.05 s:
-        # error ~ (omega h)^6 of the motion, far below 1e-4 of its peak (accelerations: 1e-3)
-        tol = (1e-3 if key.endswith("ddot") else 1e-4) * np.max(np.abs(want[key]))
+        # quintic interpolation of a sea whose energy lies below ~2.3 rad/s, sampled at 0.05 s:
+        # error ~ (omega h)^6 of the motion, far below 1e-4 of its peak; the accelerations are
+        # worst where the sea's own 5 s ramp ends (its jerk jumps there and the spline
+        # smooths it): measured 3.6e-3 of the peak at t = 5 s, scipy's make_interp_spline alike
+        tol = (5e-3 if key.endswith("ddot") else 1e-4) * np.max(np.abs(want[key]))
         assert np.max(np.abs(got - want[key])) < tol, col
     p = _cli(replay + ["--stop-time", "45"], tmp_path, fmu_dir, check=False)
     assert p.returncode == 1

@@ -18,15 +18,16 @@ acceleration of the payload end and F_i = lambda_i |r_i| the cable tension.  Eli
 q'' leaves a 2x2 system for lambda (a Schur complement of the 5x5 A), solved in closed
 form.  Drift of the cable lengths is removed by projecting (q, q') back onto the
 position and velocity constraints after every integrator step (`project`).
+
+Protocol option ``PlantParams.ship_translation_frame`` ("inertial" | "ship"): how the
+ship's surge/heave states enter the payload dynamics; see `PlantParams` and
+`ship_frame_acceleration`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-import numpy as np
-from scipy.integrate import solve_ivp
 
 from dualcrane.core.errors import (NonFiniteInputError, ParameterError, SimulationError, SlackCableError,
                      check_nonnegative)
@@ -35,6 +36,8 @@ from dualcrane.core.motion.sinusoids import ShipState
 
 #: Jib inertia about its hinge that reproduces J_power (ERRATA.md), kg m^2.
 IB_PAPER = 5.0e6
+#: Values of ``PlantParams.ship_translation_frame``; the first is the default.
+SHIP_TRANSLATION_FRAMES = ("inertial", "ship")
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,28 @@ class PlantParams:
     c_x, c_z (N s/m), c_theta (N m s/rad): optional viscous damping of the payload's
     inertial velocities ("a small amount of damping", end of Chapter II; zero reproduces
     Table 2 best).  Ib1, Ib2: jib inertias of Eq. V.2, kg m^2.
+
+    ship_translation_frame: a protocol option, "inertial" (default) or "ship".
+
+    * "inertial" (physically consistent): the ship states (x_s, z_s) and their derivatives
+      are the inertial position of the ship-frame origin (point 1); the jib tips and the
+      payload both feel the ship's true acceleration.
+    * "ship" (the dissertation's convention, inferred in ERRATA.md; it reproduces the
+      J_L+theta of Tables 4/5 for the combined-motion runs): the dissertation writes
+      Newton's law in the ship frame with a1 = (x_s'', z_s'') unrotated (Eq. II.25), i.e.
+      it takes the surge/heave states as components along the *pitching* ship's axes,
+      while its IK (Appendix D) uses x_s', z_s' as inertial velocities.  Here: the jib
+      tips still move with the inertial (x_s, z_s), but the payload responds to the ship
+      acceleration R(theta_s) a1 instead of a1 -- an extra force
+      mp (I - R(theta_s)) a1 on the payload (`ship_frame_acceleration`).  Physically, the
+      IK then compensates a ship velocity that differs from the one the payload responds
+      to by about theta_s x v (v the surge/heave velocity: up to 0.09 m/s for 5 deg of
+      pitch and 1 m/s), so the payload moves although the IK is exact.  The payload state
+      stays the inertial P1 + R(theta_s) P8/1 that the IK measures (the listing's IK reads
+      the plant's own ship-relative state); the dissertation's *reported* inertial
+      position R(theta_s) (P1 + P8/1) is formed by the metric
+      (`dualcrane.core.metrics.dissertation_position`).  Without pitch, or without surge
+      and heave, the two conventions give identical results bit for bit.
     """
 
     geom: CraneGeometry = CraneGeometry()
@@ -53,10 +78,24 @@ class PlantParams:
     c_theta: float = 0.0
     Ib1: float = IB_PAPER
     Ib2: float = IB_PAPER
+    ship_translation_frame: str = "inertial"
 
     def __post_init__(self):
         for name in ("c_x", "c_z", "c_theta", "Ib1", "Ib2"):
             check_nonnegative(name, getattr(self, name))
+        if self.ship_translation_frame not in SHIP_TRANSLATION_FRAMES:
+            raise ParameterError(f"ship_translation_frame={self.ship_translation_frame!r} is not "
+                                 + " or ".join(repr(f) for f in SHIP_TRANSLATION_FRAMES))
+
+
+def ship_frame_acceleration(ship):
+    """The extra payload acceleration (I - R(theta_s)) a1 of ship_translation_frame = "ship"
+    (m/s^2, inertial x and z): the payload responds to R(theta_s) a1, a1 = (x_s'', z_s''),
+    while the jib tips move with a1.  Exactly (0, 0) when theta_s = 0 or a1 = 0."""
+    c, s = math.cos(ship.theta), math.sin(ship.theta)
+    ax, az = ship.x_ddot, ship.z_ddot
+    # R(theta) (x, z) = (c x + s z, -s x + c z), the ship-to-inertial rotation of tip_kinematics
+    return ax - (c * ax + s * az), az - (-s * ax + c * az)
 
 
 def tip_kinematics(geom: CraneGeometry, ship, crane):
@@ -119,6 +158,11 @@ def solve(params: PlantParams, y, ship, crane):
     fx = -params.c_x * xd
     fz = mp * geom.g - params.c_z * zd
     ft = -params.c_theta * thd
+    if params.ship_translation_frame == "ship":
+        dax, daz = ship_frame_acceleration(ship)
+        if dax != 0.0 or daz != 0.0:  # an exact zero is skipped: no signed-zero differences
+            fx += mp * dax
+            fz += mp * daz
     minv = (1.0 / mp, 1.0 / mp, 1.0 / Jp)
     k1, k2 = k
     a11 = k1[0] * k1[0] * minv[0] + k1[1] * k1[1] * minv[1] + k1[2] * k1[2] * minv[2]
@@ -250,16 +294,27 @@ class PlantSimulator:
     actuator states) or held (``"hold"``), then projects onto the cable constraints.
     A slack cable raises SlackCableError naming the cable and the time; a non-finite input
     raises NonFiniteInputError; the state is then left as it was at the start of the step.
+
+    Integrator: ``n_substeps`` classical fourth-order Runge-Kutta steps per macro step
+    (`rk4_integrate`), in an operation order that the native plant FMU repeats
+    (fmus/dualcrane_plant/native/plant_core.c, pc_step), so both flavours agree to the bit.
+    Against the adaptive DOP853 at rtol = atol = 1e-10, one RK4 step per 0.01 s differs by
+    3.8e-10 m in the payload's x8 over Run37's 100 s (0.36 m excursion; 2.6e-11 m with two
+    substeps): far below the co-simulation's coupling error.  ``rtol``/``atol`` are kept
+    for the FMU's parameter interface and not used.
     """
 
     def __init__(self, params: PlantParams, y0, *, rtol: float = 1e-10, atol: float = 1e-10,
-                 extrapolation: str = "taylor"):
+                 extrapolation: str = "taylor", n_substeps: int = 1):
         if extrapolation not in ("taylor", "hold"):
             raise ParameterError(f"extrapolation={extrapolation!r} is not 'taylor' or 'hold'")
+        if not (isinstance(n_substeps, int) and not isinstance(n_substeps, bool) and n_substeps >= 1):
+            raise ParameterError(f"n_substeps={n_substeps!r} is not an integer >= 1")
         self.params = params
         self.y = tuple(float(v) for v in y0)
         self.rtol, self.atol = rtol, atol
         self.extrapolation = extrapolation
+        self.n_substeps = n_substeps
 
     def inputs_at(self, ship0, crane0, tau):
         """Ship state and crane tuple at tau seconds into a step that started from the
@@ -275,22 +330,39 @@ class PlantSimulator:
             cr.extend(taylor(*crane0[3 * j: 3 * j + 3], tau))
         return sh, tuple(cr)
 
+    def rk4_integrate(self, y, h: float, ship0, crane0):
+        """The state after h seconds (before the projection): ``n_substeps`` RK4 steps of
+        hs = h / n, k1..k4 at tau, tau + hs/2, tau + hs/2, tau + hs, and
+        y + (hs / 6) (((k1 + 2 k2) + 2 k3) + k4), elementwise in this order."""
+        params = self.params
+        n = self.n_substeps
+        hs = h / n
+        half = 0.5 * hs
+        sixth = hs / 6.0
+        y = tuple(float(v) for v in y)
+
+        def f(tau, yy):
+            sh, cr = self.inputs_at(ship0, crane0, tau)
+            return derivatives(params, yy, sh, cr)
+
+        for j in range(n):
+            tau = j * hs
+            k1 = f(tau, y)
+            k2 = f(tau + half, tuple(y[i] + half * k1[i] for i in range(6)))
+            k3 = f(tau + half, tuple(y[i] + half * k2[i] for i in range(6)))
+            k4 = f(tau + hs, tuple(y[i] + hs * k3[i] for i in range(6)))
+            y = tuple(y[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(6))
+        return y
+
     def step(self, t: float, h: float, ship0, crane0):
         vals = (ship0.x, ship0.x_dot, ship0.x_ddot, ship0.z, ship0.z_dot, ship0.z_ddot,
                 ship0.theta, ship0.theta_dot, ship0.theta_ddot) + tuple(crane0)
         if not all(math.isfinite(v) for v in vals):
             raise NonFiniteInputError(f"plant: non-finite input at t={t:.6f} s", t)
         params = self.params
-
-        def rhs(tt, y):
-            sh, cr = self.inputs_at(ship0, crane0, tt - t)
-            return derivatives(params, y, sh, cr)
-
-        sol = solve_ivp(rhs, (t, t + h), np.array(self.y), method="DOP853", rtol=self.rtol, atol=self.atol)
-        if not sol.success:
-            raise SimulationError(f"plant integration failed at t={t:.6f} s: {sol.message}", t)
+        y_end = self.rk4_integrate(self.y, h, ship0, crane0)
         sh, cr = self.inputs_at(ship0, crane0, h)
-        y_new = project(params.geom, tuple(sol.y[:, -1]), sh, cr)
+        y_new = project(params.geom, y_end, sh, cr)
         if not all(math.isfinite(v) for v in y_new):
             raise SimulationError(f"plant state became non-finite at t={t + h:.6f} s", t + h)
         o = outputs(params, y_new, sh, cr)

@@ -626,9 +626,10 @@ def _is_adapter(path: Path) -> bool:
 
 def _helper_files(adapter: Path) -> list[Path]:
     """Files next to ``adapter`` that go into its ``resources/``: everything in the folder
-    except adapters, ``_*``, ``.*`` and ``__pycache__`` (helpers, README, data)."""
+    except adapters, ``_*``, ``.*``, ``__pycache__`` and ``native/`` (the C model of the
+    native flavour: not what the Python FMU runs) -- helpers, README, data."""
     return sorted(p for p in adapter.parent.iterdir()
-                  if p != adapter and not p.name.startswith(("_", ".")) and p.name != "__pycache__"
+                  if p != adapter and not p.name.startswith(("_", ".")) and p.name not in ("__pycache__", "native")
                   and not (p.is_file() and _is_adapter(p)))
 
 
