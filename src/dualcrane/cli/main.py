@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -51,6 +52,31 @@ class Progress:
             sys.stderr.write("\n")
 
 
+class UsageError(DualCraneErrorBase, ValueError):
+    """A command line that cannot be run as given (exit code 2)."""
+
+    exit_code = 2
+
+
+#: what `dualcrane run` keeps in memory of an FMU run for the metrics (the rest streams to
+#: the CSV only): the signals `dualcrane.core.metrics.all_metrics` reads
+METRIC_SIGNALS = ("time", "payload_x", "payload_z", "payload_theta", "beta1_dot", "beta2_dot", "Lh1_dot", "Lh2_dot",
+                  "F1", "F2", "tau1", "tau2", "power", "x_s", "z_s", "theta_s")
+#: more steps than this need --force
+MAX_STEPS = 10**7
+
+
+def _seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds (nan, inf and words are refused)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number of seconds")
+    return v
+
+
 def _cases(args):
     """The runs a `dualcrane run` invocation asks for, as sweep Cases."""
     from dualcrane.experiments.request import RunRequest
@@ -58,47 +84,155 @@ def _cases(args):
                   stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record)
     if args.system is not None:
         if args.scenario:
-            raise SystemExit("dualcrane run: give either a SYSTEM or --scenario, not both")
-        return [RunRequest(Path(args.system).stem or "system", system=args.system, **common)]
+            raise UsageError("give either a SYSTEM or --scenario, not both")
+        system = _system_location(args)
+        if Path(args.system).suffix.lower() == ".fmu":
+            common["overrides"] = _single_fmu_overrides(Path(args.system).stem, common["overrides"])
+        label = Path(args.ssd).stem if getattr(args, "ssd", None) else (Path(args.system).stem or "system")
+        return [RunRequest(label, system=str(system), **common)]
+    if getattr(args, "ssd", None):
+        raise UsageError("--ssd chooses the .ssd inside an .ssp SYSTEM")
     name = args.scenario or DEFAULT_RUN
     control = args.control or ("both" if args.scenario is None else "on")
     controls = ("on", "off") if control == "both" else (control,)
     return [RunRequest(name if c == "on" else f"{name}_off", scenario=name, control=c, **common) for c in controls]
 
 
-def cmd_run(args) -> int:
+def _system_location(args):
+    """SYSTEM as the runner loads it: with --ssd, the chosen .ssd inside the (once)
+    extracted .ssp."""
+    from dualcrane.cosim import ssp
+    loc = Path(args.system)
+    if not getattr(args, "ssd", None):
+        return loc
+    if loc.suffix.lower() != ".ssp" or not loc.is_file():
+        raise UsageError(f"--ssd {args.ssd}: {loc} is not an .ssp archive")
+    root = ssp.extract_archive(loc)
+    name = args.ssd if args.ssd.lower().endswith(".ssd") else args.ssd + ".ssd"
+    path = root / name
+    if not path.is_file():
+        found = ssp.ssd_files(root)
+        raise UsageError(f"--ssd {args.ssd}: {loc} has no {name} at its root (it has {', '.join(found) or 'no .ssd'})")
+    return path
+
+
+def _single_fmu_overrides(instance: str, overrides):
+    """`dualcrane run X.fmu --set k=2`: the variable of the one instance (named X)."""
+    out = []
+    for text in overrides:
+        lhs = text.partition("=")[0].strip()
+        out.append(text if lhs.startswith(instance + ".") else f"{instance}.{text.strip()}")
+    return out
+
+
+def _stop_on(reference_progress):
+    """A progress callback that also stops the reference engine (which has no step loop of
+    ours) when a signal asked to stop."""
+    from dualcrane.cosim import interrupt
+
+    def progress(*a):
+        if interrupt.requested():
+            raise interrupt.Interrupted(interrupt.requested(), None)
+        reference_progress(*a)
+    return progress
+
+
+def _read_numeric_columns(csv_path, info) -> dict:
+    """The numeric columns of a result CSV (core names), for the plots after a streamed run."""
+    import numpy as np
+
     from dualcrane.core.results import FROM_CSV
+    names, kinds = info.get("columns"), info.get("kinds")
+    if not names:
+        from dualcrane.core.results import read_csv
+        return read_csv(csv_path)
+    use = [j for j, k in enumerate(kinds) if k != "String"]
+    data = np.loadtxt(csv_path, delimiter=",", skiprows=1, usecols=use, ndmin=2)
+    return {FROM_CSV.get(names[j], names[j]): data[:, i] for i, j in enumerate(use)}
+
+
+def cmd_run(args) -> int:
+    from dualcrane.cosim import interrupt, tempfiles
+    before = tempfiles.registered()
+    try:
+        with interrupt.stop_on_signals():
+            return _run(args)
+    finally:
+        tempfiles.remove_since(before)  # every temporary folder of the run, on every way out
+
+
+def _run(args) -> int:
     from dualcrane.cli.plots import plot_runs
-    from dualcrane.experiments.runner import RunError, run_one
-    from dualcrane.cosim.ssp import SystemFileError
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from dualcrane.core.results import FROM_CSV, TO_CSV
+    from dualcrane.cosim import interrupt
+    from dualcrane.cosim.output import check_output_folder, check_output_path
+    from dualcrane.experiments.runner import run_one
     cases = _cases(args)
+    # every output path is checked before anything is loaded or run
+    out_dir = Path(args.out)
+    single = bool(args.output) and len(cases) == 1
+    csvs = {c.label: (Path(args.output) if single else out_dir / f"{c.label}.csv") for c in cases}
+    if args.output and not single:
+        print(f"  --output applies to a single run; {len(cases)} runs write {out_dir}/<run>.csv")
+    if not single or args.plots is None:
+        check_output_folder(out_dir, "--out folder")
+    for c in cases:
+        check_output_path(csvs[c.label], "--output" if single else "result file")
+    plots_dir = None
+    if args.plots != "none":
+        plots_dir = Path(args.plots) if args.plots else out_dir / "plots"
+        check_output_folder(plots_dir, "--plots folder", create=False)
+    keep = [TO_CSV[k] for k in METRIC_SIGNALS]
     status = 0
     results, metrics = {}, {}
     for case in cases:
+        if interrupt.requested():
+            break
         what = case.scenario or case.system
         print(f"{case.label}: {what} [{'control ' + case.control if case.scenario else 'system'}] on the "
-              f"{case.engine} engine" + (f", {case.algorithm}" if case.engine == "fmpy" else ""))
+              f"{case.engine} engine" + (f", {case.algorithm}" if case.engine == "fmpy" else ""), flush=True)
+        csv = csvs[case.label]
         prog = Progress(case.label, enabled=not args.quiet)
+        options = {}
+        if case.engine == "fmpy":
+            options = dict(output=csv, keep=keep, max_steps=None if args.force else MAX_STEPS, end="partial")
         try:
-            res, m = run_one(case, progress=prog, log=lambda msg: print(f"  {msg}"))
-        except (RunError, SystemFileError, DualCraneErrorBase) as exc:
+            res, m = run_one(case, progress=prog if case.engine == "fmpy" else _stop_on(prog),
+                             log=lambda msg: print(f"  {msg}", flush=True), **options)
+        except interrupt.Interrupted as exc:
             prog.close()
-            print(f"dualcrane run: {exc}", file=sys.stderr)
-            return 2
+            print(f"dualcrane run: {case.label}: interrupted at t = 0 s (the reference engine keeps no partial "
+                  "rows); nothing written", file=sys.stderr)
+            return exc.exit_code
         prog.close()
-        csv = Path(args.output) if (args.output and len(cases) == 1) else out_dir / f"{case.label}.csv"
-        res.to_csv(csv)
-        n = len(res.columns.get("time", []))
-        print(f"  wrote {csv} ({n} rows)")
+        if case.engine != "fmpy":
+            try:
+                res.to_csv(csv)
+            except OSError as exc:
+                raise UsageError(f"cannot write {csv}: {exc.strerror or exc}") from None
+        n = res.info.get("rows", len(res.columns.get("time", [])))
+        if case.engine != "fmpy" or res.info.get("csv"):
+            print(f"  wrote {csv} ({n} rows)")
         if res.error is not None:
-            print(f"dualcrane run: {case.label} stopped: {res.error}\n  the {n} rows computed before are in {csv}",
-                  file=sys.stderr)
-            status = 1
+            code = getattr(res.error, "exit_code", 1)
+            if isinstance(res.error, interrupt.Interrupted):
+                t = res.error.time
+                print(f"dualcrane run: {case.label} interrupted at t = {t if t is not None else 0:.6g} s "
+                      f"({'SIGINT' if res.error.signum == 2 else 'SIGTERM' if res.error.signum == 15 else res.error.signum}); "
+                      f"the {n} rows computed are in {csv}", file=sys.stderr)
+                return code
+            if n == 0:
+                print(f"dualcrane run: {case.label}: {res.error}", file=sys.stderr)
+            else:
+                print(f"dualcrane run: {case.label} stopped: {res.error}\n  the {n} rows computed before are in "
+                      f"{csv}", file=sys.stderr)
+            status = max(status, code)
         if m:
-            results[case.control if case.scenario else case.label] = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
-            metrics[case.control if case.scenario else case.label] = m
+            key = case.control if case.scenario else case.label
+            metrics[key] = m
+            if plots_dir is not None:
+                results[key] = (_read_numeric_columns(csv, res.info) if case.engine == "fmpy" else
+                                {FROM_CSV.get(k, k): v for k, v in res.columns.items()})
     for k, m in metrics.items():
         extra = f", J_rate {m['J_rate']:.4f} m/s, J_power {m['J_power'] / 1e3:.4f} kW" if "J_rate" in m else ""
         print(f"  {('control ' + k) if k in ('on', 'off') else k:11s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
@@ -106,11 +240,15 @@ def cmd_run(args) -> int:
     if "on" in metrics and "off" in metrics:
         on, off = metrics["on"]["J_l_theta"], metrics["off"]["J_l_theta"]
         print(f"motion reduction: J_L+theta {off:.4f} m -> {on:.4f} m, {100 * (1 - on / off):.1f} % less payload motion")
-    if args.plots != "none" and results:
+    if plots_dir is not None and results and not interrupt.requested():
+        check_output_folder(plots_dir, "--plots folder")
         labels = {k: (f"control {k}" if k in ("on", "off") else k) for k in results}
-        paths = plot_runs({labels[k]: v for k, v in results.items()}, Path(args.plots or out_dir / "plots"),
+        paths = plot_runs({labels[k]: v for k, v in results.items()}, plots_dir,
                           title=cases[0].scenario or cases[0].label)
         print(f"  wrote {len(paths)} plots to {paths[0].parent}")
+    if interrupt.requested():
+        print("dualcrane run: interrupted between runs; the next run was not started", file=sys.stderr)
+        return 128 + interrupt.requested()
     return status
 
 
@@ -123,7 +261,8 @@ def cmd_paper(args) -> int:
         rows = []
     prog = Progress("paper", enabled=not args.quiet)
     t0 = time.perf_counter()
-    report = paper.run_paper(jobs=args.jobs, runs=runs, table2_rows=rows, progress=prog, engine=args.engine)
+    report = paper.run_paper(jobs=args.jobs, runs=runs, table2_rows=rows, progress=prog, engine=args.engine,
+                             scheduler=_scheduler(args))
     prog.close()
     md, js = paper.write_report(report, args.out)
     cmp = paper.compare_report(report)
@@ -168,7 +307,7 @@ def cmd_lab(args) -> int:
         if results is not None:
             raise SystemExit("dualcrane lab: --results needs --engine fmpy (use `dualcrane run --scenario <set> --engine "
                              "reference` for one reference run's CSV)")
-        table = labmodel.table6(progress=prog, jobs=args.jobs)
+        table = labmodel.table6(progress=prog, jobs=args.jobs, scheduler=_scheduler(args))
         stem = "report_lab"
     prog.close()
     md, js = labmodel.write_report(table, out / f"{stem}.md", out / f"{stem}.json")
@@ -253,14 +392,37 @@ def cmd_sweep(args) -> int:
             names = [n.strip() for n in spec.split(",") if n.strip()]
         unknown = [n for n in names if n not in known]
         if unknown:
-            raise SystemExit(f"dualcrane sweep: unknown scenarios {unknown}; `dualcrane scenarios` lists them")
+            raise UsageError(f"unknown scenarios {unknown}; `dualcrane scenarios` lists them")
         for n in names:
             for combo in combos:
                 cases.append(RunRequest(n + ("" if not combo else "[" + ";".join(combo) + "]"), scenario=n,
                                   control=args.control, overrides=list(args.set or []) + combo, **common))
+    from dualcrane.cosim import interrupt, tempfiles
+    from dualcrane.cosim.output import check_output_path
+    check_output_path(args.output, "--output")
+    sched = _scheduler(args)
+    before = tempfiles.registered()
     print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine")
     prog = Progress("sweep", enabled=not args.quiet)
-    rows = run_sweep(cases, args.output, jobs=args.jobs, progress=prog)
+    in_process = getattr(sched, "kind", "processes") == "processes" and (getattr(sched, "workers", 1) or 1) <= 1
+
+    def progress(*a):  # after each finished case (its row is written): stop if asked to
+        prog(*a)
+        if interrupt.requested():
+            raise interrupt.Interrupted(interrupt.requested(), None)
+
+    try:
+        with _sweep_signals(in_process):
+            rows = run_sweep(cases, args.output, jobs=args.jobs, progress=progress, scheduler=sched)
+    except interrupt.Interrupted as exc:
+        prog.close()
+        done = max(sum(1 for _ in open(args.output, encoding="utf-8")) - 1, 0) if Path(args.output).exists() else 0
+        print(f"dualcrane sweep: interrupted ({'SIGINT' if exc.signum == 2 else 'SIGTERM' if exc.signum == 15 else exc.signum}): "
+              f"{done} of {len(cases)} cases finished, their rows are in {args.output}; the others were not run "
+              "or were stopped", file=sys.stderr)
+        return exc.exit_code
+    finally:
+        tempfiles.remove_since(before)
     prog.close()
     failed = [r for r in rows if r.get("error")]
     for r in failed:
@@ -269,12 +431,47 @@ def cmd_sweep(args) -> int:
     return 1 if failed else 0
 
 
+@contextlib.contextmanager
+def _sweep_signals(in_process: bool):
+    """SIGINT/SIGTERM during a sweep: in this process (--jobs 1) the running case stops at
+    its next step and the sweep after its row; with worker processes the workers are
+    terminated and the sweep stops at once (the finished cases' rows are in the summary)."""
+    import multiprocessing
+    import signal
+    import threading
+
+    from dualcrane.cosim import interrupt
+    with interrupt.stop_on_signals():
+        if in_process:
+            yield
+            return
+
+        def handler(signum, frame):
+            first = not interrupt.requested()
+            interrupt.request(signum)
+            if first:
+                # the pool's own threads see their workers die: not worth a traceback
+                hook = threading.excepthook
+                threading.excepthook = lambda a: None if interrupt.requested() else hook(a)
+                for child in multiprocessing.active_children():
+                    child.terminate()
+                raise interrupt.Interrupted(signum, None)
+
+        old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h)
+
+
 def cmd_accuracy(args) -> int:
     from dualcrane.experiments import accuracy
     runs = tuple(args.runs.split(",")) if args.runs else accuracy.RUNS
     steps = tuple(float(h) for h in args.steps.split(",")) if args.steps else accuracy.STEPS
     prog = Progress("accuracy", enabled=not args.quiet)
-    report = accuracy.measure(runs, steps, jobs=args.jobs, algorithm=args.algorithm, progress=prog)
+    report = accuracy.measure(runs, steps, jobs=args.jobs, algorithm=args.algorithm, progress=prog,
+                              scheduler=_scheduler(args))
     prog.close()
     path = accuracy.write(report, args.out)
     print(path.read_text())
@@ -330,13 +527,35 @@ def cmd_seaway(args) -> int:
 
 
 def cmd_build_fmus(args) -> int:
+    import tempfile
+
     from dualcrane.fmu import build as fmubuild
+    from dualcrane.fmu import native
     out = Path(args.out)
-    if args.adapters:
-        paths = [fmubuild.build_fmu(p, out, version=args.version, wrapper=args.wrapper) for p in args.adapters]
-    else:
-        kw = {"fmus_dir": Path(args.fmus_dir)} if args.fmus_dir else {}
-        paths = fmubuild.build_all(out, version=args.version, wrapper=args.wrapper, **kw)
+    native_out = Path(args.native_out) if args.native_out else out.with_name(out.name + "-native")
+    kw = {"fmus_dir": Path(args.fmus_dir)} if args.fmus_dir else {}
+
+    def python_fmus(where):
+        if args.adapters:
+            return [fmubuild.build_fmu(p, where, version=args.version, wrapper=args.wrapper) for p in args.adapters]
+        return fmubuild.build_all(where, version=args.version, wrapper=args.wrapper, **kw)
+
+    paths = []
+    with tempfile.TemporaryDirectory(prefix="dualcrane-pyfmus-") as tmp:
+        pydir = out if args.flavor in ("python", "both") else Path(tmp)
+        py = python_fmus(pydir)
+        if args.flavor in ("python", "both"):
+            paths += py
+        if args.flavor in ("native", "both"):
+            targets = tuple(t for t in args.targets.split(",") if t)
+            try:
+                built, skipped = native.build_all(pydir, native_out, kw.get("fmus_dir"), targets=targets,
+                                                  only=[Path(p).stem for p in py])
+            except native.NativeBuildError as exc:
+                raise SystemExit(f"dualcrane build-fmus: {exc}")
+            paths += built
+            for mid, why in skipped.items():
+                print(f"not built natively: {mid}: {why}", file=sys.stderr)
     for p in paths:
         print(p)
     return 0
@@ -362,13 +581,31 @@ def cmd_scenarios(args) -> int:
 
 
 def _algorithm_option(p) -> None:
-    p.add_argument("--algorithm", default="gauss-seidel", choices=("gauss-seidel", "jacobi"),
-                   help="co-simulation algorithm of the fmpy engine (default gauss-seidel; jacobi is what libcosim "
-                        "and Ecos do)")
+    p.add_argument("--algorithm", default="ordered", choices=("ordered", "jacobi", "gauss-seidel"),
+                   help="co-simulation algorithm of the fmpy engine: ordered (default: inputs set at t_k in the order "
+                        "of the FMUs' declared dependencies, so feedthrough outputs are current; refuses algebraic "
+                        "loops), jacobi (what libcosim and Ecos do: every input from the outputs after the previous "
+                        "step; runs any loop); gauss-seidel is the old name of ordered")
 
 
 def _jobs_option(p, what: str = "") -> None:
     p.add_argument("--jobs", type=int, default=2, help=f"worker processes{what} (default 2: the machine's cores)")
+
+
+def _scheduler_option(p) -> None:
+    _jobs_option(p, " of the processes scheduler")
+    p.add_argument("--scheduler", default="processes",
+                   help="where the runs execute: processes (default, --jobs local workers), processes:N, "
+                        "local:N (a Dask LocalCluster of N workers) or tcp://host:port (an existing Dask cluster)")
+
+
+def _scheduler(args):
+    """The --scheduler of a many-run command, checked (a bad one is a usage error)."""
+    from dualcrane.experiments.scheduler import SchedulerError, parse_scheduler
+    try:
+        return parse_scheduler(args.scheduler, args.jobs)
+    except SchedulerError as exc:
+        raise SystemExit(f"dualcrane {args.command}: {exc}")
 
 
 def _quiet_option(p) -> None:
@@ -389,7 +626,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the monolithic core, write the results as CSV and plots and print the metrics. With "
                                    "no arguments: the default scenario (Run37: combined surge, heave and pitch, rho = 0, "
                                    "payload 5 m above the hinges) with the IK control on and off, and the motion reduction.")
-    r.add_argument("system", nargs="?", help="system folder (with SystemStructure.ssd), .ssd file or .ssp archive")
+    r.add_argument("system", nargs="?", help="system folder (with SystemStructure.ssd), .ssd file, .ssp archive, "
+                                            "OspSystemStructure.xml, or a single .fmu (its variables set with --set "
+                                            "VAR=VALUE)")
+    r.add_argument("--ssd", metavar="NAME", help="the .ssd inside an .ssp archive that holds several (default "
+                                                 "SystemStructure.ssd)")
     r.add_argument("--scenario", help="a shipped run by name: Run03 ... Run38 (Table 4), Table2_T8.05_rho10 ...; "
                                       "`dualcrane scenarios` lists them")
     r.add_argument("--parameters", nargs="+", metavar="SSV",
@@ -399,9 +640,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--control", choices=("on", "off", "both"),
                    help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
                         "(default: both for the default scenario, else on)")
-    r.add_argument("--stop-time", type=float, help="simulated time, s (default: a shipped run's own, else the "
-                                                   "system's DefaultExperiment)")
-    r.add_argument("--step", type=float, help="communication / output step, s (default: a shipped run's own, "
+    r.add_argument("--stop-time", type=_seconds, help="simulated time, s, a multiple of the step (default: a "
+                                                      "shipped run's own, else the system's DefaultExperiment)")
+    r.add_argument("--force", action="store_true", help=f"run more than {MAX_STEPS:.0e} steps")
+    r.add_argument("--step", type=_seconds, help="communication / output step, s (default: a shipped run's own, "
                                               "0.01 s at full scale, 0.01/sqrt(32) s for the lab model; else the "
                                               "system's osp:FixedStepAlgorithm baseStepSize; else 0.01)")
     r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
@@ -420,7 +662,7 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run all of Table 2 (1000 s each) and every run of Table 4 (100 s each) on the "
                                     "reference model in worker processes and write report.md and report.json.")
     pp.add_argument("--out", default="validation", help="output folder (default validation/)")
-    _jobs_option(pp)
+    _scheduler_option(pp)
     pp.add_argument("--runs", help="comma-separated subset of Table 4 runs (default all)")
     pp.add_argument("--table2", choices=("all", "none"), default="all", help="run Table 2 (default all)")
     pp.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
@@ -436,7 +678,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "or report_lab_fmu.md/.json (FMUs).")
     lb.add_argument("--engine", default="reference", choices=("reference", "fmpy"),
                     help="reference: the monolithic core (default, ~1 min on 2 cores); fmpy: the FMUs (~6 min)")
-    _jobs_option(lb, " of the reference engine")
+    _scheduler_option(lb)
     lb.add_argument("--results", help="folder for each run's CSV (payload motion with the hexapod leg strokes; "
                                       "fmpy engine)")
     lb.add_argument("--out", default="validation", help="report folder (default validation/)")
@@ -470,9 +712,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
                     help="fmpy: the FMU co-simulation (default); reference: the monolithic core")
     _algorithm_option(sw)
-    sw.add_argument("--stop-time", type=float, help="simulated time, s (default: each run's own)")
-    sw.add_argument("--step", type=float, help="communication / output step, s (default: each run's own, else 0.01)")
-    _jobs_option(sw)
+    sw.add_argument("--stop-time", type=_seconds, help="simulated time, s (default: each run's own)")
+    sw.add_argument("--step", type=_seconds, help="communication / output step, s (default: each run's own, else 0.01)")
+    _scheduler_option(sw)
     sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
     _quiet_option(sw)
     sw.set_defaults(func=cmd_sweep)
@@ -484,7 +726,7 @@ def build_parser() -> argparse.ArgumentParser:
     ac.add_argument("--runs", help="comma-separated runs (default Run07,Run21J,Run24J)")
     ac.add_argument("--steps", help="comma-separated steps in s (default 0.02,0.01,0.005,0.001)")
     _algorithm_option(ac)
-    _jobs_option(ac)
+    _scheduler_option(ac)
     ac.add_argument("--out", default="validation", help="output folder (default validation/)")
     _quiet_option(ac)
     ac.set_defaults(func=cmd_accuracy)
@@ -522,6 +764,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("adapters", nargs="*", type=Path, help="adapter scripts to build (default: all under fmus/)")
     b.add_argument("--fmus-dir", default=None, help="folder of FMU adapter folders (default: the checkout's fmus/)")
     b.add_argument("--version", default=None, help="override the version stamp")
+    b.add_argument("--flavor", choices=("python", "native", "both"), default="python",
+                   help="python: pythonfmu adapters over the Python core (needs Python at run time); native: C "
+                        "binaries for linux64, win64 and darwin64, no Python at run time; both (default python)")
+    b.add_argument("--native-out", default=None, help="folder of the native FMUs (default: OUT-native)")
+    b.add_argument("--targets", default="linux64,win64,darwin64",
+                   help="native platforms, comma separated (default linux64,win64,darwin64)")
     b.add_argument("--wrapper", choices=("own", "pythonfmu"), default=None,
                    help="FMU binary: our pyfmi2 wrapper or pythonfmu's (default: own if it can be compiled)")
     b.set_defaults(func=cmd_build_fmus)
@@ -533,15 +781,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("scenarios", help="list the shipped scenarios")
     s.set_defaults(func=cmd_scenarios)
+    from dualcrane.cli import operability
+    operability.add_parser(sub, _scheduler_option)
     return p
 
 
 def main(argv=None) -> int:
+    """Exit codes: 0 done; 1 a simulation stopped early (the rows computed are kept); 2 bad
+    input (a file, option or parameter refused before anything ran); 130/143 interrupted by
+    SIGINT/SIGTERM (the rows computed are kept)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args) or 0
     except BrokenPipeError:  # e.g. `dualcrane scenarios | head`
         return 0
+    except DualCraneErrorBase as exc:  # a user's mistake: one message, no traceback
+        print(f"dualcrane {args.command}: {exc}", file=sys.stderr)
+        return getattr(exc, "exit_code", 2)
+    except KeyboardInterrupt:
+        print(f"dualcrane {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

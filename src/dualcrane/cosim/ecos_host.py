@@ -24,11 +24,9 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -50,19 +48,27 @@ def available() -> str | None:
     return None
 
 
-def _real_outputs(system: ssp.System, fmu_dirs=()) -> list[str]:
-    from lxml import etree
-    out = []
+def _fmu_path(name, comp, fmu_dirs):
+    path = comp.path if comp.path is not None and comp.path.exists() else next(
+        (Path(d) / Path(comp.source).name for d in fmu_dirs if (Path(d) / Path(comp.source).name).exists()), None)
+    if path is None:
+        raise EcosError(f"{name}: {comp.source} not found")
+    return path
+
+
+def _variables(system: ssp.System, fmu_dirs=()) -> dict:
+    """{'instance.variable': (FMI type, causality)} of every FMU of the system."""
+    out = {}
     for name, comp in system.components.items():
-        path = comp.path if comp.path is not None and comp.path.exists() else next(
-            (Path(d) / Path(comp.source).name for d in fmu_dirs if (Path(d) / Path(comp.source).name).exists()), None)
-        if path is None:
-            raise EcosError(f"{name}: {comp.source} not found")
-        with zipfile.ZipFile(path) as zf:
-            root = etree.fromstring(zf.read("modelDescription.xml"))
-        out += [f"{name}.{sv.get('name')}" for sv in root.iter("ScalarVariable")
-                if sv.get("causality") == "output" and sv.find("Real") is not None]
+        root = ssp.read_fmu_model_description(_fmu_path(name, comp, fmu_dirs))
+        for sv in root.iter("ScalarVariable"):
+            typ = next((c.tag for c in sv if isinstance(c.tag, str)), "Real")
+            out[f"{name}.{sv.get('name')}"] = ("Integer" if typ == "Enumeration" else typ, sv.get("causality", "local"))
     return out
+
+
+def _real_outputs(system: ssp.System, fmu_dirs=()) -> list[str]:
+    return [k for k, (typ, caus) in _variables(system, fmu_dirs).items() if caus == "output" and typ == "Real"]
 
 
 def _parameter_set_name(system: ssp.System) -> str | None:
@@ -94,14 +100,17 @@ def _child(spec: dict) -> dict:
     if not sim.init(parameter_set=spec["parameter_set"]):
         fail(f"init(parameter_set={spec['parameter_set']!r})")
     ids = [c.replace(".", "::", 1) for c in spec["record"]]
+    getters = {"Real": sim.get_real, "Integer": sim.get_integer, "Boolean": sim.get_bool, "String": sim.get_string}
+    get = [getters[spec["types"][c]] for c in spec["record"]]
 
     def read():
         vals = []
-        for i in ids:
+        for g, i in zip(get, ids):
             try:
-                vals.append(sim.get_real(i))
+                v = g(i)
             except Exception as exc:  # noqa: BLE001
                 raise EcosError(f"Ecos: reading {i}: {exc}") from None
+            vals.append(v.decode(errors="replace") if isinstance(v, bytes) else v)
         return vals
 
     times, rows = [sim.get_time()], [read()]
@@ -135,18 +144,24 @@ def run_ecos(path, *, stop_time: float, step: float = 0.01, record=None, paramet
     """Run ``path`` in Ecos from 0 to ``stop_time`` with step ``step`` (s).
 
     parameter_set: the name Ecos applies (default: the name of the bound .ssv files);
-    record: 'instance.variable' list (default: every Real output of the FMUs).  Returns
+    record: 'instance.variable' list of any type (default: every Real output of the FMUs;
+    each column read with its type's getter).  Returns
     ``{"time": array, name: array, ..., "_log": host output}``; raises :class:`EcosError`."""
     system = ssp.load_system(path)
     try:
-        record = list(record) if record is not None else _real_outputs(system, fmu_dirs)
+        variables = _variables(system, fmu_dirs)
+        record = list(record) if record is not None else [k for k, (t, c) in variables.items()
+                                                           if c == "output" and t == "Real"]
+        unknown = [c for c in record if c not in variables]
+        if unknown:
+            raise EcosError(f"cannot record {unknown}: no such instance.variable in the system's FMUs")
         pset = parameter_set if parameter_set is not None else _parameter_set_name(system)
     finally:
-        if system.root is not None:
-            shutil.rmtree(system.root, ignore_errors=True)
+        ssp.release(system)
     p = Path(path)
+    types = {c: variables[c][0] for c in record}
     spec = {"path": str(p), "step": float(step), "n_steps": int(round(stop_time / step)), "record": record,
-            "parameter_set": pset, "log_level": log_level}
+            "types": types, "parameter_set": pset, "log_level": log_level}
     with tempfile.TemporaryDirectory(prefix="dualcrane_ecos_") as tmp:
         sp, op = Path(tmp) / "spec.json", Path(tmp) / "out.json"
         sp.write_text(json.dumps(spec))
@@ -168,8 +183,10 @@ def run_ecos(path, *, stop_time: float, step: float = 0.01, record=None, paramet
         raise EcosError(f"Ecos: FMU error (Ecos ignored it and went on): fmi2{first}"
                         f"\n{len(fmu_errors)} FMU error message(s); host log:\n{_excerpt(log)}")
     cols = {"time": np.asarray(res["time"], dtype=float)}
-    cols.update({k: np.asarray(v, dtype=float) for k, v in res["columns"].items()})
-    bad = [(k, float(cols["time"][np.argmax(~np.isfinite(v))])) for k, v in cols.items() if not np.all(np.isfinite(v))]
+    dtypes = {"Real": float, "Integer": np.int64, "Boolean": bool, "String": object}
+    cols.update({k: np.asarray(v, dtype=dtypes[types[k]]) for k, v in res["columns"].items()})
+    bad = [(k, float(cols["time"][np.argmax(~np.isfinite(v))])) for k, v in cols.items()
+           if v.dtype.kind == "f" and not np.all(np.isfinite(v))]
     if bad:
         k, t = min(bad, key=lambda b: b[1])
         raise EcosError(f"Ecos reported no error, but {k} is not finite from t = {t} s "

@@ -15,10 +15,18 @@ returns a bool, and an FMU error during initialization even ends the process thr
 execution status' error code, and the host log (libcosim logs FMU messages to stderr at
 the level set by ``cosim_log_set_output_level``, WARNING here).
 
-Times cross the API in integer nanoseconds (``round(t * 1e9)``).  Samples are read with
-``cosim_observer_slave_get_real_samples`` directly: libcosimpy's
+Times cross the API in integer nanoseconds (``round(t * 1e9)``).  Real and Integer samples
+are read from a buffered time-series observer whose buffer holds every sample of the run
+(libcosimc's default buffer keeps only the last 10,000), with
+``cosim_observer_slave_get_real_samples`` / ``_integer_samples`` directly: libcosimpy's
 ``time_series_real_samples`` trims its result by counting zero step numbers, which drops
-the last sample because step 0 is a legitimate step number.
+the last sample because step 0 is a legitimate step number.  Boolean and String variables
+have no time-series observer in libcosimc: they are read from a file observer's CSV (one
+row per step, t0 included; libcosim does not quote that file, so a String holding a comma
+or a line break cannot be read back).  The number of samples comes from the step actually used: the
+one given, else the file's own (SSP DefaultExperiment osp:FixedStepAlgorithm, OSP
+BaseStepSize).  Only the variables asked for are recorded (default: every Real output),
+each column with its type (Integer int64, Boolean bool, String object arrays).
 """
 
 from __future__ import annotations
@@ -69,6 +77,7 @@ def _child(spec: dict) -> dict:
 
     log_output_level(getattr(CosimLogLevel, spec.get("log_level", "WARNING")))
     path, step_ns, stop_ns = spec["path"], spec["step_ns"], spec["stop_ns"]
+    n = int(spec["samples"])
 
     def fail(what):
         raise LibcosimError(f"libcosim: {what}: {get_last_error_message() or '(no error message)'}")
@@ -83,7 +92,7 @@ def _child(spec: dict) -> dict:
         fail(f"loading {path}")
     if not ex:
         fail(f"loading {path}")
-    obs = CosimObserver.create_time_series()
+    obs = CosimObserver.create_time_series(buffer_size=n + 3)
     if not ex.add_observer(obs):
         fail("adding the time series observer")
     record = spec.get("record")
@@ -104,30 +113,83 @@ def _child(spec: dict) -> dict:
             if name not in slaves or vname not in slaves[name][1]:
                 raise LibcosimError(f"cannot record {col!r}: no such instance.variable in libcosim's model")
             columns.append((name, vname))
+    kinds = {}
     for name, vname in columns:
         idx, vs = slaves[name]
-        if not obs.start_time_series(idx, vs[vname][0], CosimVariableType.REAL):
-            fail(f"observing {name}.{vname}")
+        typ = vs[vname][1]
+        kind = {CosimVariableType.REAL.value: "Real", CosimVariableType.INTEGER.value: "Integer",
+                CosimVariableType.BOOLEAN.value: "Boolean", CosimVariableType.STRING.value: "String"}[typ]
+        kinds[f"{name}.{vname}"] = kind
+        if kind in ("Real", "Integer"):
+            if not obs.start_time_series(idx, vs[vname][0], CosimVariableType(typ)):
+                fail(f"observing {name}.{vname}")
+    file_dir = fobs = None
+    if any(k in ("Boolean", "String") for k in kinds.values()):
+        import tempfile
+        file_dir = tempfile.mkdtemp(prefix="dualcrane_libcosim_log_")
+        fobs = CosimObserver.create_to_dir(file_dir)
+        if not ex.add_observer(fobs):
+            fail("adding the file observer")
     if not ex.simulate_until(stop_ns):
         st = ex.status()
         fail(f"simulate_until({stop_ns} ns) stopped at t = {st.current_time / NS} s (error code {st.error_code})")
-    n = int(round(stop_ns / (spec["step_ns"] or spec["default_step_ns"]))) + 1
-    get = wrap_function(libcosimc(), "cosim_observer_slave_get_real_samples", c_int64,
-                        [POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t, POINTER(c_double),
-                         POINTER(c_int64), POINTER(c_int64)])
+    getters = {}
+    for kind, fname, ctype in (("Real", "cosim_observer_slave_get_real_samples", c_double),
+                               ("Integer", "cosim_observer_slave_get_integer_samples", c_int)):
+        getters[kind] = (wrap_function(libcosimc(), fname, c_int64,
+                                       [POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t, POINTER(ctype),
+                                        POINTER(c_int64), POINTER(c_int64)]), ctype)
     obs_ptr = obs.ptr() if callable(obs.ptr) else obs.ptr
     out, times = {}, None
     for name, vname in columns:
+        key = f"{name}.{vname}"
+        if kinds[key] not in getters:
+            continue
         idx, vs = slaves[name]
-        vals, steps, tps = (c_double * n)(), (c_int64 * n)(), (c_int64 * n)()
-        got = get(obs_ptr, idx, vs[vname][0], 0, n, vals, steps, tps)
+        get, ctype = getters[kinds[key]]
+        vals, steps, tps = (ctype * (n + 1))(), (c_int64 * (n + 1))(), (c_int64 * (n + 1))()
+        got = get(obs_ptr, idx, vs[vname][0], 0, n + 1, vals, steps, tps)
         if got < 0:
-            fail(f"reading the samples of {name}.{vname}")
+            fail(f"reading the samples of {key}")
         if times is None:
             times = [tps[i] for i in range(got)]
-        out[f"{name}.{vname}"] = [vals[i] for i in range(got)]
-    del obs, ex  # free (terminate the FMUs) while the interpreter is fully alive
-    return {"time_ns": times or [], "columns": out}
+        out[key] = [vals[i] for i in range(got)]
+    del obs, ex, fobs  # free (terminate the FMUs) and close the file observer's files
+    if file_dir is not None:
+        import gc
+        gc.collect()
+        file_cols = _read_file_observer(file_dir, [c for c in columns if kinds[f"{c[0]}.{c[1]}"] in ("Boolean", "String")])
+        import shutil
+        shutil.rmtree(file_dir, ignore_errors=True)
+        if times is None:
+            times = file_cols.pop("_time_ns")
+        file_cols.pop("_time_ns", None)
+        out.update(file_cols)
+    return {"time_ns": times or [], "columns": out, "kinds": kinds}
+
+
+def _read_file_observer(folder, columns) -> dict:
+    """Boolean/String columns from libcosim's file observer (<slave>_<date>.csv, header
+    'Time,StepCount,<variables...>', one row per step)."""
+    import csv
+    out = {}
+    by_slave = {}
+    for name, vname in columns:
+        by_slave.setdefault(name, []).append(vname)
+    for name, vnames in by_slave.items():
+        files = sorted(Path(folder).glob(f"{name}_*.csv"))
+        if not files:
+            raise LibcosimError(f"libcosim's file observer wrote no file for {name} in {folder}")
+        with open(files[-1], newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+        header = [h.strip() for h in rows[0]]
+        data = rows[1:]
+        if "_time_ns" not in out:
+            out["_time_ns"] = [to_ns(float(r[0])) for r in data]
+        for vname in vnames:
+            j = header.index(vname)
+            out[f"{name}.{vname}"] = [r[j] for r in data]
+    return out
 
 
 def _child_main(spec_path, out_path):
@@ -141,6 +203,17 @@ def _child_main(spec_path, out_path):
     gc.collect()
 
 
+def _file_step(path: Path, osp: bool) -> float | None:
+    """The step a system file declares (SSP: osp:FixedStepAlgorithm; OSP: BaseStepSize)."""
+    from dualcrane.cosim import ssp
+    try:
+        system = ssp.load_osp(path) if osp else ssp.load_system(path)
+    except ssp.SystemFileError:
+        return None
+    ssp.release(system)
+    return system.step
+
+
 def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=None, osp: bool = False,
                  log_level: str = "WARNING", timeout: float = 600.0) -> dict:
     """Run ``path`` (system folder, ``.ssd``, ``.ssp`` or, with ``osp=True``, an
@@ -148,14 +221,20 @@ def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=No
 
     step: the fixed step (s) passed to libcosim, or None for the file's own
     (``osp:FixedStepAlgorithm baseStepSize`` / ``BaseStepSize``).  record: list of
-    'instance.variable' (default: every Real output).  Returns ``{"time": array, name:
-    array, ..., "_log": host stderr}``; raises :class:`LibcosimError` with libcosim's last
-    error message and the log."""
+    'instance.variable' of any type (default: every Real output).  Returns ``{"time": array,
+    name: array, ..., "_log": host stderr}`` with every sample; raises
+    :class:`LibcosimError` with libcosim's last error message and the log."""
     path = Path(path)
     if not osp and path.is_dir():
         path = path / "SystemStructure.ssd" if (path / "SystemStructure.ssd").exists() else path
+    if osp and path.is_dir():
+        path = path / "OspSystemStructure.xml"
+    used = step if step else (_file_step(path, osp) or 0.01)
+    # the steps that end at or before the stop time (libcosim may take one more, which the
+    # buffer makes room for and the reading leaves out, as our master ends there too)
+    samples = int((to_ns(stop_time) + 1) // to_ns(used))
     spec = {"path": str(path), "kind": "osp" if osp else "ssp", "step_ns": to_ns(step) if step else None,
-            "default_step_ns": to_ns(0.01), "stop_ns": to_ns(stop_time), "record": record, "log_level": log_level}
+            "samples": samples, "stop_ns": to_ns(stop_time), "record": record, "log_level": log_level}
     with tempfile.TemporaryDirectory(prefix="dualcrane_libcosim_") as tmp:
         sp, op = Path(tmp) / "spec.json", Path(tmp) / "out.json"
         sp.write_text(json.dumps(spec))
@@ -175,6 +254,15 @@ def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=No
     if "error" in res:
         raise LibcosimError(f"{res['error']}\nhost log:\n{log}")
     cols = {"time": np.asarray(res["time_ns"], dtype=np.int64) / NS}
-    cols.update({k: np.asarray(v, dtype=float) for k, v in res["columns"].items()})
+    for k, v in res["columns"].items():
+        kind = res.get("kinds", {}).get(k, "Real")
+        if kind == "Real":
+            cols[k] = np.asarray(v, dtype=float)
+        elif kind == "Integer":
+            cols[k] = np.asarray([int(x) for x in v], dtype=np.int64)
+        elif kind == "Boolean":
+            cols[k] = np.asarray([str(x).strip() in ("1", "true", "True") for x in v], dtype=bool)
+        else:
+            cols[k] = np.asarray(v, dtype=object)
     cols["_log"] = log
     return cols

@@ -3,7 +3,9 @@
 What is supported is read exactly; what is not is refused with the element's name and
 line, never ignored: one system (no nested systems), FMU components
 (type application/x-fmu-sharedlibrary, co-simulation), connectors of type Real,
-Integer, Boolean or String, connections with an optional ssc:LinearTransformation,
+Integer, Boolean, String or Enumeration (an FMI Enumeration is an Integer on the wire;
+ssv:Enumeration values name an item of the FMU's type), connections with an optional
+ssc:LinearTransformation (Real connections only),
 ssd:Units (for unit conversion between connectors), parameter bindings on the system or
 on components, inline (ssd:ParameterValues) or from an .ssv file, with an optional
 ``prefix``, ssd:DefaultExperiment, and annotations (which SSP lets tools skip).
@@ -18,18 +20,38 @@ Parameter names: in a component's binding they are the component's variable name
 component binding (``plant.mp`` on component ``plant``, a convention of some tools) is
 accepted too.
 
+What :func:`load_system` reads, besides a folder holding SystemStructure.ssd or an .ssd
+file:
+
+* an ``.ssp`` archive, extracted once per process (later loads of the same unchanged
+  archive reuse the folder) within the limits of `dualcrane.cosim.tempfiles`, into a
+  temporary folder removed at exit; its ``SystemStructure.ssd``, or another ``.ssd`` at the
+  archive's root chosen with ``ssd=NAME`` (``dualcrane run X.ssp --ssd NAME``);
+* a single ``.fmu``: a system of that one component (instance name: the file's stem),
+  with the FMU's DefaultExperiment as the system's;
+* an ``OspSystemStructure.xml`` (libcosim's format, version 0.1): Simulators (one step
+  for all), InitialValues, VariableConnections (either variable first: the output is
+  found from the FMUs), StartTime, EndTime, BaseStepSize; functions, signal and
+  variable-group connections, other algorithms than fixedStep and per-simulator step
+  sizes are refused with their line.
+
+Component sources are paths relative to the file, or ``file:`` URIs; other schemes
+(``proxyfmu://``, ``http://``, ...) are kept as written and refused by the master by name.
+
 This module needs lxml and the SSP schemas that ship with fmpy, but not fmpy's runtime.
 """
 
 from __future__ import annotations
 
-import tempfile
+import re
 import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path, PurePosixPath
+from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 from dualcrane.core.units import BASE, UNITS, Unit  # noqa: F401  (Unit: the type of System.units)
 from dualcrane.core.errors import DualCraneError, parse_boolean
+from dualcrane.cosim import tempfiles
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -42,10 +64,38 @@ NS = {
 }
 _TYPES = ("Real", "Integer", "Boolean", "String")
 FMU_TYPE = "application/x-fmu-sharedlibrary"
+OSPSS_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 
 
 class SystemFileError(DualCraneError, ValueError):
     """A malformed or unsupported system file; the message names file, line and element."""
+
+    exit_code = 2
+
+
+_SCHEME = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]+):")
+
+
+def source_scheme(source: str | None) -> str | None:
+    """The URI scheme of a component source ('file', 'proxyfmu', ...), None for a plain
+    path (a Windows drive letter is not a scheme)."""
+    m = _SCHEME.match(source or "")
+    return m.group(1).lower() if m and len(m.group(1)) > 1 else None
+
+
+def source_path(source: str | None, base: Path) -> Path | None:
+    """The file a component source names: relative to ``base``, or a file: URI; None for
+    other schemes."""
+    if not source:
+        return None
+    scheme = source_scheme(source)
+    if scheme is None:
+        return base / source
+    if scheme == "file":
+        u = urlparse(source)
+        path = unquote(u.path)
+        return Path(path) if (u.netloc in ("", "localhost") and path.startswith("/")) else base / path
+    return None
 
 
 def _q(prefix, tag):
@@ -100,6 +150,8 @@ class Connection:
     offset: float = 0.0
     origin: str = ""
     transformed: bool = False  # an ssc:LinearTransformation replaces the unit conversion
+    #: OSP VariableConnection: either end may be the output (the master finds out)
+    unordered: bool = False
 
 
 @dataclass
@@ -113,7 +165,8 @@ class System:
     start_time: float | None = None
     stop_time: float | None = None
     step: float | None = None  # osp:FixedStepAlgorithm baseStepSize of the DefaultExperiment
-    root: Path | None = None
+    root: Path | None = None  # the temporary folder of an extracted archive (tempfiles)
+    kind: str = "ssd"  # "ssd", "fmu" (a single FMU) or "osp" (OspSystemStructure.xml)
 
 
 _BASE = BASE
@@ -158,7 +211,9 @@ def validate(path, kind: str) -> list[str]:
     from lxml import etree
     try:
         doc = etree.parse(str(path))
-    except (OSError, etree.XMLSyntaxError) as exc:
+    except etree.XMLSyntaxError as exc:
+        return [f"{path}:{exc.lineno}: not well-formed XML: {exc.msg}"]
+    except OSError as exc:
         return [f"{path}: {exc}"]
     schema = _schema(kind)
     if schema.validate(doc):
@@ -177,23 +232,54 @@ def _parse(path, kind):
 # --- archives ----------------------------------------------------------------------------
 
 def safe_extract(archive, dest) -> Path:
-    """Extract an .ssp (zip) into dest, refusing entries that would land outside it."""
-    dest = Path(dest).resolve()
+    """Extract an .ssp (zip) into dest within the limits of `dualcrane.cosim.tempfiles`,
+    refusing entries that would land outside it and symbolic links."""
     try:
-        zf = zipfile.ZipFile(archive)
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise SystemFileError(f"{archive}: not a readable .ssp archive ({exc})") from None
-    with zf:
-        for info in zf.infolist():
-            name = info.filename
-            p = PurePosixPath(name.replace("\\", "/"))
-            target = (dest / Path(*p.parts)).resolve() if p.parts else dest
-            if p.is_absolute() or ".." in p.parts or (target != dest and dest not in target.parents):
-                raise SystemFileError(f"{archive}: entry {name!r} escapes the extraction folder; refused")
-            if (info.external_attr >> 16) & 0o170000 == 0o120000:
-                raise SystemFileError(f"{archive}: entry {name!r} is a symbolic link; refused")
-        zf.extractall(dest)
-    return dest
+        return tempfiles.extract(archive, dest, what=".ssp archive")
+    except tempfiles.ArchiveError as exc:
+        raise SystemFileError(str(exc)) from None
+
+
+#: (resolved path, size, mtime) -> extracted folder: an archive is extracted once per process
+_EXTRACTED: dict = {}
+
+
+def extract_archive(archive) -> Path:
+    """The folder an .ssp is extracted to, extracting it the first time (a temporary folder
+    removed at exit, `dualcrane.cosim.tempfiles`)."""
+    p = Path(archive).resolve()
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise SystemFileError(f"{archive}: {exc.strerror or exc}") from None
+    key = (str(p), st.st_size, st.st_mtime_ns)
+    root = _EXTRACTED.get(key)
+    if root is not None and root.is_dir():
+        return root
+    root = tempfiles.make("dualcrane-ssp-")
+    try:
+        safe_extract(p, root)
+    except BaseException:
+        tempfiles.remove(root)
+        raise
+    _EXTRACTED[key] = root
+    return root
+
+
+def release(system) -> None:
+    """Forget an extracted archive's folder and remove it (it is extracted again if loaded
+    again)."""
+    root = getattr(system, "root", None)
+    if root is None:
+        return
+    for k, v in list(_EXTRACTED.items()):
+        if v == root:
+            del _EXTRACTED[k]
+    tempfiles.remove(root)
+
+
+def ssd_files(root: Path) -> list[str]:
+    return sorted(p.name for p in Path(root).glob("*.ssd"))
 
 
 # --- parameter values --------------------------------------------------------------------
@@ -209,7 +295,9 @@ def _value(el, typ, where):
             if v not in ("true", "false", "1", "0"):  # xs:boolean is case-sensitive in a file
                 raise ValueError(v)
             return parse_boolean(v)
-        return v
+        if v is None:
+            raise ValueError(v)
+        return v  # String; Enumeration: the item's name
     except (TypeError, ValueError):
         raise SystemFileError(f"{where}: value {v!r} is not a valid {typ}") from None
 
@@ -250,7 +338,7 @@ def _parameter_set(root, path) -> list[Parameter]:
         name = p.get("name")
         typed = [c for c in p if isinstance(c.tag, str) and c.tag.startswith(f"{{{NS['ssv']}}}")
                  and _local(c) in _TYPES + ("Enumeration", "Binary")]
-        if len(typed) != 1 or _local(typed[0]) not in _TYPES:
+        if len(typed) != 1 or _local(typed[0]) not in _TYPES + ("Enumeration",):
             raise SystemFileError(f"{_where(path, p)}: parameter {name!r}: unsupported value type "
                                   f"{[_local(c) for c in typed]}")
         t = typed[0]
@@ -323,26 +411,47 @@ def _connectors(parent, path) -> dict:
             if not isinstance(child.tag, str):
                 continue
             ln = _local(child)
-            if ln in _TYPES:
+            if ln in _TYPES or ln == "Enumeration":
                 typ, unit = ln, child.get("unit")
-            elif ln in ("Enumeration", "Binary"):
+            elif ln == "Binary":
                 raise SystemFileError(f"{_where(path, child)}: connector {c.get('name')!r}: type {ln} is not supported")
         out[c.get("name")] = Connector(c.get("name"), c.get("kind"), typ, unit)
     return out
 
 
-def load_system(location, workdir=None) -> System:
-    """Read a system from a folder holding SystemStructure.ssd, an .ssd file, or an .ssp
-    archive (extracted safely into ``workdir`` or a temporary folder)."""
+def load_system(location, workdir=None, ssd: str | None = None) -> System:
+    """Read a system from a folder holding SystemStructure.ssd, an .ssd file, an .ssp
+    archive (extracted safely, once, into a temporary folder, or into ``workdir``; ``ssd``
+    picks another .ssd at the archive's root), a single .fmu, or an OspSystemStructure.xml
+    (or a folder holding one and no .ssd)."""
     loc = Path(location)
     if not loc.exists():
         raise SystemFileError(f"{loc}: no such system folder or file")
     root_dir = None
     if loc.is_file() and loc.suffix.lower() == ".ssp":
-        root_dir = safe_extract(loc, workdir or tempfile.mkdtemp(prefix="dualcrane-ssp-"))
-        ssd = root_dir / "SystemStructure.ssd"
+        if workdir is not None:
+            root_dir = safe_extract(loc, workdir)
+        else:
+            root_dir = extract_archive(loc)
+        name = ssd or "SystemStructure.ssd"
+        if not name.lower().endswith(".ssd"):
+            name += ".ssd"
+        ssd_path = root_dir / name
+        if not ssd_path.is_file():
+            found = ssd_files(root_dir)
+            hint = (f"; it holds {', '.join(found)}: choose one with --ssd NAME" if found else "; it holds no .ssd file")
+            raise SystemFileError(f"{location}: no {name} at the archive's root{hint}")
+        ssd = ssd_path
+    elif ssd is not None:
+        raise SystemFileError(f"{location}: --ssd {ssd} applies to an .ssp archive only")
     elif loc.is_dir():
         ssd = loc / "SystemStructure.ssd"
+        if not ssd.exists() and (loc / "OspSystemStructure.xml").exists():
+            return load_osp(loc / "OspSystemStructure.xml")
+    elif loc.suffix.lower() == ".fmu":
+        return load_fmu(loc)
+    elif loc.suffix.lower() == ".xml":
+        return load_osp(loc)
     else:
         ssd = loc
     if not ssd.exists():
@@ -375,7 +484,7 @@ def load_system(location, workdir=None) -> System:
             raise SystemFileError(f"{_where(ssd, el)}: component {name!r}: implementation {impl!r} is not supported")
         if name in system.components:
             raise SystemFileError(f"{_where(ssd, el)}: component name {name!r} is used twice")
-        comp = Component(name, src, (base / src) if src else None, _connectors(el, ssd),
+        comp = Component(name, src, source_path(src, base), _connectors(el, ssd),
                          _bindings(el, base, ssd), _where(ssd, el))
         for p in comp.parameters:
             if p.name.startswith(name + "."):
@@ -431,3 +540,165 @@ def split_qualified(name: str, components) -> tuple[str, str]:
         raise SystemFileError(f"parameter {name!r}: expected 'component.variable' with a component of the system "
                               f"({', '.join(components)})")
     return head, tail
+
+
+# --- a single FMU ---------------------------------------------------------------------------
+
+def read_fmu_model_description(path, what: str = "FMU"):
+    """The parsed modelDescription.xml (lxml root) of an FMU file, or a SystemFileError
+    naming the file and what is wrong with it (empty, not a zip archive, truncated, no
+    modelDescription.xml, not XML)."""
+    from lxml import etree
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise SystemFileError(f"{path}: {exc.strerror or exc}") from None
+    if path.is_dir():
+        raise SystemFileError(f"{path}: the {what} is a folder, not an .fmu file")
+    if size == 0:
+        raise SystemFileError(f"{path}: the {what} is an empty file")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            try:
+                data = zf.read("modelDescription.xml")
+            except KeyError:
+                raise SystemFileError(f"{path}: the {what} has no modelDescription.xml (entries: "
+                                      f"{', '.join(zf.namelist()[:8]) or 'none'})") from None
+    except SystemFileError:
+        raise
+    except (OSError, zipfile.BadZipFile, EOFError, ValueError, RuntimeError) as exc:
+        raise SystemFileError(f"{path}: the {what} is not a readable zip archive (damaged or truncated?): "
+                              f"{exc}") from None
+    except Exception as exc:  # noqa: BLE001 - zlib.error and the like: a damaged archive
+        raise SystemFileError(f"{path}: the {what} is damaged: {type(exc).__name__}: {exc}") from None
+    try:
+        return etree.fromstring(data)
+    except etree.XMLSyntaxError as exc:
+        raise SystemFileError(f"{path}!modelDescription.xml:{exc.lineno}: not well-formed XML: {exc.msg}") from None
+
+
+def load_fmu(path) -> System:
+    """A system of one FMU: instance name = the file's stem, no connections, the FMU's
+    DefaultExperiment as the system's."""
+    path = Path(path)
+    md = read_fmu_model_description(path)
+    name = path.stem
+    system = System(md.get("modelName") or name, path, kind="fmu")
+    system.components[name] = Component(name, path.name, path, {}, [], f"{path}")
+    de = md.find("DefaultExperiment")
+    if de is not None:
+        try:
+            system.start_time = float(de.get("startTime")) if de.get("startTime") else None
+            system.stop_time = float(de.get("stopTime")) if de.get("stopTime") else None
+            system.step = float(de.get("stepSize")) if de.get("stepSize") else None
+        except ValueError:
+            raise SystemFileError(f"{path}!modelDescription.xml:{de.sourceline}: DefaultExperiment has a "
+                                  "value that is not a number") from None
+    return system
+
+
+# --- OspSystemStructure.xml -----------------------------------------------------------------
+
+def _osp(tag):
+    return f"{{{OSPSS_NS}}}{tag}"
+
+
+def load_osp(path) -> System:
+    """A system from libcosim's OspSystemStructure.xml (see the module docstring)."""
+    from lxml import etree
+    path = Path(path)
+    try:
+        root = etree.parse(str(path)).getroot()
+    except (OSError, etree.XMLSyntaxError) as exc:
+        raise SystemFileError(f"{path}: not a readable XML file: {exc}") from None
+    if root.tag != _osp("OspSystemStructure"):
+        raise SystemFileError(f"{_where(path, root)}: not an OspSystemStructure (root element {_local(root)!r} "
+                              f"in namespace {root.tag.split('}')[0].lstrip('{') or 'none'})")
+    if root.get("version") not in ("0.1", None):
+        raise SystemFileError(f"{_where(path, root)}: OspSystemStructure version {root.get('version')!r} is not "
+                              "supported (0.1 is)")
+    base = path.parent
+    system = System(path.stem, path, kind="osp")
+
+    def number(el, what):
+        try:
+            return float(el.text)
+        except (TypeError, ValueError):
+            raise SystemFileError(f"{_where(path, el)}: {what} {el.text!r} is not a number") from None
+
+    sims = None
+    for el in root:
+        if not isinstance(el.tag, str):
+            continue
+        ln = _local(el)
+        if ln == "StartTime":
+            system.start_time = number(el, "StartTime")
+        elif ln == "EndTime":
+            system.stop_time = number(el, "EndTime")
+        elif ln == "BaseStepSize":
+            system.step = number(el, "BaseStepSize")
+        elif ln == "Algorithm":
+            if (el.text or "").strip() != "fixedStep":
+                raise SystemFileError(f"{_where(path, el)}: Algorithm {el.text!r} is not supported (fixedStep is)")
+        elif ln == "Simulators":
+            sims = el
+        elif ln == "Connections":
+            pass
+        elif ln == "Functions":
+            if len([c for c in el if isinstance(c.tag, str)]):
+                first = next(c for c in el if isinstance(c.tag, str))
+                raise SystemFileError(f"{_where(path, first)}: OSP function {_local(first)} "
+                                      f"{first.get('name')!r} is not supported")
+        else:
+            raise SystemFileError(f"{_where(path, el)}: {ln} is not supported")
+    if sims is None:
+        raise SystemFileError(f"{_where(path, root)}: no Simulators")
+    for el in sims:
+        if not isinstance(el.tag, str):
+            continue
+        where = _where(path, el)
+        name, src = el.get("name"), el.get("source")
+        if not name or not src:
+            raise SystemFileError(f"{where}: a Simulator needs a name and a source")
+        if name in system.components:
+            raise SystemFileError(f"{where}: simulator name {name!r} is used twice")
+        if el.get("stepSize") is not None:
+            try:
+                h = float(el.get("stepSize"))
+            except ValueError:
+                raise SystemFileError(f"{where}: stepSize {el.get('stepSize')!r} is not a number") from None
+            if system.step is None or abs(h - system.step) > 1e-12 * max(h, system.step):
+                raise SystemFileError(f"{where}: simulator {name!r}: stepSize {h:g} s differs from BaseStepSize "
+                                      f"({system.step}); one step for all simulators is supported")
+        params = []
+        for iv in el.iter(_osp("InitialValue")):
+            typed = [c for c in iv if isinstance(c.tag, str)]
+            if len(typed) != 1 or _local(typed[0]) not in _TYPES:
+                raise SystemFileError(f"{_where(path, iv)}: InitialValue {iv.get('variable')!r}: expected one of "
+                                      f"{', '.join(_TYPES)}")
+            t = typed[0]
+            typ = _local(t)
+            value = _value(t, typ, f"{_where(path, t)}: initial value {iv.get('variable')!r}")
+            params.append(Parameter(iv.get("variable"), typ, value, None, _where(path, t)))
+        system.components[name] = Component(name, src, source_path(src, base), {}, params, where)
+    conns = root.find(_osp("Connections"))
+    for c in (conns if conns is not None else []):
+        if not isinstance(c.tag, str):
+            continue
+        where = _where(path, c)
+        if _local(c) != "VariableConnection":
+            raise SystemFileError(f"{where}: {_local(c)} is not supported (VariableConnection is)")
+        ends = [v for v in c if isinstance(v.tag, str) and _local(v) == "Variable"]
+        if len(ends) != 2:
+            raise SystemFileError(f"{where}: a VariableConnection needs two Variable elements")
+        for v in ends:
+            if v.get("simulator") not in system.components:
+                raise SystemFileError(f"{_where(path, v)}: simulator {v.get('simulator')!r} is not in Simulators")
+        a, b = ends
+        if a.get("causality") == "input" or b.get("causality") == "output":
+            a, b = b, a
+        explicit = a.get("causality") == "output" or b.get("causality") == "input"
+        system.connections.append(Connection(a.get("simulator"), a.get("name"), b.get("simulator"), b.get("name"),
+                                             origin=where, unordered=not explicit))
+    return system

@@ -123,7 +123,8 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
     plant = values.get("plant", {})
     gkeys = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
     geom = CraneGeometry(**{k: float(plant[k]) for k in gkeys if k in plant})
-    params = PlantParams(geom, **{k: float(plant[k]) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2") if k in plant})
+    params = PlantParams(geom, **{k: float(plant[k]) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2") if k in plant},
+                         ship_translation_frame=ship_translation_frame(values))
     try:
         motion = motion_from_parameters(values.get("ship", {}), n_slots=None)
     except DualCraneError as exc:
@@ -264,6 +265,18 @@ def ship_extras(res, motion, base) -> None:
             res.error = first
 
 
+def ship_translation_frame(values: dict) -> str:
+    """The plant's protocol option ship_translation_frame as the parameters give it
+    ("inertial" when not set; `dualcrane.core.plant.PlantParams`); an unknown value is a
+    RunError naming the parameter, as the FMU refuses it at initialization."""
+    from dualcrane.core.plant import SHIP_TRANSLATION_FRAMES
+    value = values.get("plant", {}).get("ship_translation_frame", SHIP_TRANSLATION_FRAMES[0])
+    if value not in SHIP_TRANSLATION_FRAMES:
+        raise RunError(f"parameter 'plant.ship_translation_frame' = {value!r} is invalid: must be "
+                       + " or ".join(repr(f) for f in SHIP_TRANSLATION_FRAMES))
+    return value
+
+
 def _geometry_for_metrics(values):
     from dualcrane.core.geometry import CraneGeometry
     plant = values.get("plant", {})
@@ -271,9 +284,10 @@ def _geometry_for_metrics(values):
     return g.Lb1, g.Lb2, g.payload_length
 
 
-def run_one(case, progress=None, log=None):
+def run_one(case, progress=None, log=None, **master_options):
     """Run a `dualcrane.experiments.request.RunRequest`; returns (result, metrics).  result.columns use the
-    'instance.variable' headers of `dualcrane.core.results` for both engines."""
+    'instance.variable' headers of `dualcrane.core.results` for both engines.  master_options go to
+    `dualcrane.cosim.master.simulate_system` (fmpy engine: output, keep, max_steps, end)."""
     from dualcrane.core.results import FROM_CSV, TO_CSV
     from dualcrane.core.metrics import all_metrics
     overrides = list(case.overrides)
@@ -291,6 +305,10 @@ def run_one(case, progress=None, log=None):
     if log is not None:
         log(f"{stop:g} s simulated, step {step:.6g} s")
     values = collect_values(system, parameter_sets, overrides)
+    frame = ship_translation_frame(values)
+    if log is not None and frame != "inertial":
+        log(f"plant.ship_translation_frame = {frame}: the dissertation's convention (ERRATA.md), not the "
+            "physically consistent one; J_L+theta of the dissertation's payload position")
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
     if case.engine == "reference":
         from dualcrane.engine.reference import simulate
@@ -307,12 +325,15 @@ def run_one(case, progress=None, log=None):
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,
                               stop_time=stop, step=step, algorithm=case.algorithm, progress=progress, log=log,
                               record=getattr(case, "record", None),
-                              skip_unknown_components=bool(case.scenario), build_missing=build_own_fmus)
+                              skip_unknown_components=bool(case.scenario), build_missing=build_own_fmus,
+                              **master_options)
     else:
         raise RunError(f"engine {case.engine!r} is not 'fmpy' or 'reference'")
+    res.info["ship_translation_frame"] = frame  # recorded with the result, both engines
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
     try:
-        metrics = all_metrics(core, Lb1, Lb2, Lp) if len(core.get("time", [])) > 1 else {}
+        metrics = (all_metrics(core, Lb1, Lb2, Lp, ship_translation_frame=frame)
+                   if len(core.get("time", [])) > 1 else {})
     except KeyError:  # a --record selection without the signals the metrics need
         metrics = {}
     return res, metrics

@@ -1,0 +1,148 @@
+"""Nothing computed is lost: rows stream to the CSV while the run goes on, memory does not
+grow with the run's length, and SIGINT/SIGTERM stop a run (and `--control both`, and a
+sweep) between two steps with every row computed written."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from . import cfmu
+from .conftest import Model, Var
+
+SLOW = Model("Slow", [Var("x", causality="parameter", start=1.0), Var("y", causality="output", depends=[])],
+             prelude="#include <unistd.h>", hooks={"calc": "V(y) = V(x) * T;", "step": "usleep(2000);"})
+CHEAP = Model("Cheap", [Var("a", causality="parameter", start=1.0), Var("y", causality="output", depends=[]),
+                        Var("z", causality="output", depends=[])],
+              hooks={"calc": "V(y) = V(a) * T; V(z) = -T;"})
+
+
+def _start(args, cwd, env=None):
+    return subprocess.Popen([sys.executable, "-m", "dualcrane.cli", *map(str, args)], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ, MPLBACKEND="Agg", **(env or {})))
+
+
+def _rows(path: Path) -> list:
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.reader(f))[1:]
+
+
+def _wait_for_rows(path, proc, n=2, timeout=120.0):
+    """Until the CSV has ``n`` data rows; returns (seconds from the header to the first rows)."""
+    t0 = time.monotonic()
+    header_at = None
+    while time.monotonic() - t0 < timeout:
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended early: {proc.communicate()}")
+        if header_at is None and path.exists() and path.stat().st_size:
+            header_at = time.monotonic()
+        if len(_rows(path)) >= n:
+            return time.monotonic() - (header_at or t0)
+        time.sleep(0.05)
+    raise AssertionError(f"no rows in {path} after {timeout} s")
+
+
+@pytest.fixture
+def slow_system(tmp_path, fmu_cache):
+    # 10,000 steps of 2 ms each: 20 s, far longer than the tests wait
+    return cfmu.write_system(tmp_path / "slow", {"slow": SLOW}, cache_dir=fmu_cache, stop_time=100.0, step=0.01)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_stops_the_run_between_steps_and_keeps_every_row(slow_system, tmp_path, sig, code):
+    out = tmp_path / "out.csv"
+    p = _start(["run", slow_system, "--output", out, "--plots", "none", "--quiet"], tmp_path)
+    waited = _wait_for_rows(out, p)
+    assert waited < 5.0  # rows reach the file while the run goes on (flushed at least every second)
+    p.send_signal(sig)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == code, stdout + stderr
+    rows = _rows(out)
+    t_last = float(rows[-1][0])
+    assert f"interrupted at t = {t_last:.6g} s" in stderr, stderr
+    assert f"the {len(rows)} rows computed are in {out}" in stderr and "Traceback" not in stderr
+    assert 2 <= len(rows) < 10001
+    assert [float(r[0]) for r in rows] == [k * 0.01 for k in range(len(rows))]  # complete, in order, none lost
+
+
+def test_control_both_stops_too(fmu_dir, tmp_path):
+    """SIGINT during the first case of `--control both`: the second is not started."""
+    p = _start(["run", "--scenario", "Run37", "--control", "both", "--stop-time", "100", "--out", tmp_path,
+                "--plots", "none", "--quiet"], tmp_path, env={"DUALCRANE_FMU_DIR": str(fmu_dir)})
+    _wait_for_rows(tmp_path / "Run37.csv", p, timeout=300)
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stdout + stderr
+    assert "Run37 interrupted at t = " in stderr and not (tmp_path / "Run37_off.csv").exists()
+    assert "Run37_off" not in stdout and "Traceback" not in stderr
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_sweep_stops_and_keeps_the_finished_cases(slow_system, tmp_path, jobs):
+    out = tmp_path / "sweep.csv"
+    p = _start(["sweep", slow_system, "--vary", "slow.x=1,2,3,4", "--jobs", str(jobs), "--output", out, "--quiet"],
+               tmp_path)
+    t0 = time.monotonic()
+    while not out.exists() and time.monotonic() - t0 < 60:
+        time.sleep(0.05)
+    time.sleep(2.0)  # the first cases are running (each takes 20 s)
+    p.send_signal(signal.SIGTERM)
+    t1 = time.monotonic()
+    stdout, stderr = p.communicate(timeout=60)
+    assert time.monotonic() - t1 < 30  # the running cases were stopped, not waited for
+    assert p.returncode == 143, stdout + stderr
+    assert "dualcrane sweep: interrupted (SIGTERM)" in stderr and "Traceback" not in stderr
+    rows = list(csv.DictReader(open(out)))
+    if jobs == 1:  # in this process: the running case stopped at its next step, its row says so
+        assert len(rows) == 1 and "interrupted at t = " in rows[0]["error"]
+    else:
+        assert rows == []
+
+
+_DRIVER = """
+import sys
+from dualcrane.cli.main import main
+code = main(sys.argv[1:])
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM:")][0].split()[1]
+print("VMHWM", hwm, code)
+"""
+
+
+def _peak_kib(system, stop, step, out, cwd):
+    p = subprocess.run([sys.executable, "-c", _DRIVER, "run", str(system), "--stop-time", str(stop), "--step",
+                        str(step), "--output", str(out), "--plots", "none", "--quiet"], capture_output=True,
+                       text=True, cwd=cwd, timeout=1800)
+    line = [ln for ln in p.stdout.splitlines() if ln.startswith("VMHWM")]
+    assert line and line[0].split()[2] == "0", p.stdout + p.stderr
+    return int(line[0].split()[1])
+
+
+def _memory_check(tmp_path, fmu_cache, step):
+    d = cfmu.write_system(tmp_path / "cheap", {"cheap": CHEAP}, cache_dir=fmu_cache)
+    short = _peak_kib(d, 100.0, step, tmp_path / "short.csv", tmp_path)
+    long = _peak_kib(d, 10000.0, step, tmp_path / "long.csv", tmp_path)
+    n = len(open(tmp_path / "long.csv").readlines()) - 1
+    assert n == int(round(10000 / step)) + 1
+    print(f"\npeak memory: 100 s {short} KiB, 10,000 s {long} KiB ({n} rows)")
+    assert long <= 1.10 * short, (short, long)
+
+
+def test_memory_does_not_grow_with_the_run(tmp_path, fmu_cache):
+    """10,000 s against 100 s (h = 0.1 s: 100,001 rows against 1,001) through `dualcrane run`:
+    the same peak memory within 10 %."""
+    _memory_check(tmp_path, fmu_cache, 0.1)
+
+
+@pytest.mark.slow
+def test_memory_does_not_grow_with_the_run_at_h_001(tmp_path, fmu_cache):
+    """The same at h = 0.01 s: 1,000,001 rows."""
+    _memory_check(tmp_path, fmu_cache, 0.01)
+
+
