@@ -51,13 +51,14 @@ def _reference_metrics(cols, h):
     return {k: m[k] for k in KEYS}
 
 
-def measure(runs=RUNS, steps=STEPS, jobs: int = 2, algorithm: str = "gauss-seidel", progress=None) -> dict:
+def measure(runs=RUNS, steps=STEPS, jobs: int = 2, algorithm: str = "gauss-seidel", progress=None,
+            scheduler=None) -> dict:
     for h in steps:
         if abs(h / REFERENCE_SAMPLE - round(h / REFERENCE_SAMPLE)) > 1e-9:
             raise ValueError(f"step {h} is not a multiple of the reference sampling {REFERENCE_SAMPLE} s")
     tasks = ([(r, "reference", REFERENCE_SAMPLE, algorithm) for r in runs]
              + [(r, "fmpy", h, algorithm) for r in runs for h in steps])
-    out = dict(map_tasks(_task, tasks, jobs, progress))
+    out = dict(map_tasks(_task, tasks, jobs, progress, scheduler=scheduler))
     report = {"algorithm": algorithm, "runs": {}}
     for r in runs:
         ref_cols = out[(r, "reference", REFERENCE_SAMPLE, algorithm)][0]

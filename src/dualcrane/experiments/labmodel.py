@@ -337,7 +337,7 @@ def _task(item):
     return item, reference_run(sc)
 
 
-def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference") -> dict:
+def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference", scheduler=None) -> dict:
     """Run the ten Table 6 cases (5 cases x uncontrolled / IK) at lab scale and compare.
 
     run(scenario) -> metrics dict in SI units with ``J_l_theta`` computed with
@@ -353,10 +353,10 @@ def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference") ->
     items = [(case, control) for case in CASES for control in CONTROLS]
     results = {}
     wall0 = _time.perf_counter()
-    if run is None and jobs > 1:
+    if run is None and (jobs > 1 or scheduler):
         from dualcrane.experiments.parallel import map_tasks
         results = dict(map_tasks(_task, items, jobs, progress and (
-            lambda i, n, item: progress(i, n, f"{item[0]} ({item[1]})"))))
+            lambda i, n, item: progress(i, n, f"{item[0]} ({item[1]})")), scheduler=scheduler))
     else:
         runner = run or reference_run
         for i, (case, control) in enumerate(items):

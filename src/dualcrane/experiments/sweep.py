@@ -35,10 +35,14 @@ def grid(overrides: list[str]) -> list[list[str]]:
 def run_case(case: RunRequest) -> dict:
     """Run one case; never raises: errors land in the row."""
     from dualcrane.experiments.runner import run_one
-    row = {"label": case.label, "error": ""}
+    row = {"label": case.label, "completed": False, "stopped_at": "", "error": ""}
     try:
         res, metrics = run_one(case)
+        t = res.columns.get("time")
+        end = float(t[-1]) if t is not None and len(t) else 0.0
+        row["completed"] = res.error is None
         if res.error is not None:
+            row["stopped_at"] = end
             row["error"] = str(res.error).replace("\n", " ")
         for k in SUMMARY_KEYS:
             row[k] = metrics.get(k, "")
@@ -50,12 +54,21 @@ def run_case(case: RunRequest) -> dict:
     return row
 
 
-def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None) -> list[dict]:
-    rows = map_tasks(run_case, cases, jobs, progress)
-    keys = ["label", "error", *SUMMARY_KEYS] + [f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)]
+SWEEP_KEYS = ["label", "completed", "stopped_at", "error", *SUMMARY_KEYS] + [
+    f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)]
+
+
+def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None, scheduler=None) -> list[dict]:
+    """Run ``cases`` on ``scheduler`` (default: ``jobs`` local processes), appending each
+    finished case's row to ``out_csv`` as it ends (so a sweep that dies keeps what it did);
+    returns the rows in case order."""
     with open(out_csv, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
+        w = csv.DictWriter(f, fieldnames=SWEEP_KEYS)
         w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in keys})
-    return rows
+        f.flush()
+
+        def arrived(i, case, row):
+            w.writerow({k: row.get(k, "") for k in SWEEP_KEYS})
+            f.flush()
+
+        return map_tasks(run_case, cases, jobs, progress, scheduler=scheduler, on_result=arrived)

@@ -1,0 +1,257 @@
+"""`dualcrane operability`: a study over a wave scatter diagram (see
+`dualcrane.experiments.operability`), its progress line, its report and heat maps."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_SCENARIO = "Sea_JONSWAP_Hs2_Tp10"
+
+def _epilog() -> str:
+    from dualcrane.experiments.operability import CRITERIA
+    return """\
+examples:
+  dualcrane operability --hs 1,2,3 --tp 8,10,12 --seeds 3 --duration 600 \\
+      --criterion excursion_max<=0.05 --criterion tension_min>=1e4 --out study
+  dualcrane operability --scatter site.csv --statistic quantile:0.9 --scheduler local:2 --out study
+  dualcrane operability ... --out study --resume          # go on where a study stopped
+
+criteria (SI units; a maximum is met when <= the limit, a minimum when >=):
+""" + "\n".join(f"  {name:14s} {c.unit:4s} {c.sense}: {c.description}" for name, c in CRITERIA.items())
+
+
+def add_parser(sub, common_scheduler) -> None:
+    import argparse
+    p = sub.add_parser(
+        "operability", help="operability over a grid of sea states (Hs x Tp), per controller, with seeds",
+        description="Run seeded irregular seas over a grid of sea states for each controller, judge each cell "
+                    "against the limiting criteria and write a summary table, heat maps and (with a scatter "
+                    "diagram) the workable probability.",
+        epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO,
+                   help=f"the base case: a shipped sea-state scenario (default {DEFAULT_SCENARIO}: the Run37 rig, "
+                        "JONSWAP through the box-barge RAOs)")
+    p.add_argument("--controllers", default="on,off",
+                   help="comma list: 'on' (the scenario's controller), 'off' (cranes held still), or system folders "
+                        "(a controller variant; with the scenario's parameter set); default on,off")
+    p.add_argument("--hs", help="significant wave heights, m: 'a,b,c' or 'start:stop:step' (default: the scatter's)")
+    p.add_argument("--tp", help="peak periods, s: 'a,b,c' or 'start:stop:step' (default: the scatter's)")
+    p.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap")
+    p.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement (default 3.3)")
+    p.add_argument("--heading", type=float, default=None,
+                   help="wave heading, deg (only for RAO tables with several headings; the shipped one has one)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per cell: 1..N (default 3)")
+    p.add_argument("--duration", type=float, default=600.0, help="length of each run, s (default 600)")
+    p.add_argument("--criterion", action="append", default=[], metavar="NAME<=LIMIT",
+                   help="a limiting criterion (repeatable; see the list below); default excursion_max<=0.1")
+    p.add_argument("--statistic", default="mean", help="per cell over the seeds: 'mean' (default) or 'quantile:Q'")
+    p.add_argument("--scatter", help="scatter diagram CSV: Hs, Tp, probability (or occurrence)")
+    p.add_argument("--engine", choices=("fmpy", "reference"), default="fmpy")
+    p.add_argument("--step", type=float, default=None, help="communication step, s (default: the scenario's)")
+    p.add_argument("--out", default="results/operability", help="output folder (default results/operability)")
+    p.add_argument("--no-case-csv", action="store_true", help="do not write each case's time series")
+    p.add_argument("--resume", action="store_true", help="skip the cases already in OUT/cases.csv")
+    common_scheduler(p)
+    p.set_defaults(func=cmd_operability)
+
+
+def _values(text: str, what: str) -> list[float]:
+    text = text.strip()
+    try:
+        if ":" in text:
+            a, b, s = (float(v) for v in text.split(":"))
+            if s <= 0 or b < a:
+                raise ValueError
+            n = int(math.floor((b - a) / s + 1e-9)) + 1
+            vals = [round(a + k * s, 12) for k in range(n)]
+        else:
+            vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SystemExit(f"dualcrane operability: {what} {text!r}: expected 'a,b,c' or 'start:stop:step' "
+                         "(numbers, stop >= start, step > 0)") from None
+    if not vals or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise SystemExit(f"dualcrane operability: {what} {text!r}: every value must be finite and > 0")
+    return vals
+
+
+class StudyProgress:
+    """cases done / running / failed of the total and an ETA, on one stderr line."""
+
+    def __init__(self, total_label: str):
+        self.label = total_label
+        self.t0 = time.perf_counter()
+        self.failed = 0
+        self.tty = sys.stderr.isatty()
+        self.last = 0.0
+
+    def case(self, row):
+        if not row["completed"]:
+            self.failed += 1
+            sys.stderr.write(f"\n  {row['label']}: {row['error']}\n" if self.tty else f"  {row['label']}: {row['error']}\n")
+
+    def __call__(self, done, running, total):
+        now = time.perf_counter()
+        if done < total and now - self.last < (0.5 if self.tty else 30.0):
+            return
+        self.last = now
+        el = now - self.t0
+        eta = el * (total - done) / done if done else float("nan")
+        line = (f"{self.label}: {done}/{total} done, {running} running, {self.failed} failed, "
+                f"{el:.0f} s elapsed, eta {eta:.0f} s")
+        sys.stderr.write(("\r" + line) if self.tty else line + "\n")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.tty:
+            sys.stderr.write("\n")
+
+
+def cmd_operability(args) -> int:
+    from dualcrane.experiments import operability as op
+    from dualcrane.experiments.runner import RunError, build_own_fmus, resolve
+    from dualcrane.experiments.scheduler import SchedulerError, parse_scheduler
+
+    def fail(msg):
+        raise SystemExit(f"dualcrane operability: {msg}")
+
+    if args.heading is not None:
+        fail("--heading: the RAO tables dualcrane reads have one wave heading (the head-sea table of "
+             "dualcrane.core.motion.seaway); give a table for the heading you need as ship.rao_file instead")
+    if args.seeds < 1:
+        fail(f"--seeds {args.seeds}: at least 1")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        fail(f"--duration {args.duration}: must be finite and > 0 s")
+    try:
+        criteria = [op.parse_criterion(c) for c in (args.criterion or ["excursion_max<=0.1"])]
+        statistic = op.parse_statistic(args.statistic)
+        scheduler = parse_scheduler(args.scheduler, args.jobs)
+        scatter = op.read_scatter(args.scatter) if args.scatter else None
+    except (ValueError, SchedulerError, OSError) as exc:
+        fail(exc)
+    if scatter is None and (args.hs is None or args.tp is None):
+        fail("give --hs and --tp, or a --scatter diagram whose cells make the grid")
+    hs = _values(args.hs, "--hs") if args.hs else sorted({k[0] for k, v in scatter.items() if v > 0})
+    tp = _values(args.tp, "--tp") if args.tp else sorted({k[1] for k, v in scatter.items() if v > 0})
+    if scatter is not None:
+        outside = [k for k, v in scatter.items() if v > 0 and (k[0] not in hs or k[1] not in tp)]
+        if outside:
+            fail(f"{args.scatter}: {len(outside)} cells with a probability are outside the grid, e.g. "
+                 f"Hs {outside[0][0]:g} m, Tp {outside[0][1]:g} s (widen --hs/--tp or leave them out)")
+    controllers = {}
+    try:
+        for c in [c.strip() for c in args.controllers.split(",") if c.strip()]:
+            if c in ("on", "off"):
+                system, params = resolve(args.scenario, c)
+                controllers[c] = (system, params)
+            else:
+                path = Path(c)
+                if not (path / "SystemStructure.ssd").is_file():
+                    fail(f"--controllers {c!r}: not 'on', 'off' or a system folder with SystemStructure.ssd")
+                _, params = resolve(args.scenario, "on")
+                controllers[path.name] = (path, params)
+    except RunError as exc:
+        fail(exc)
+    study = op.Study(hs=hs, tp=tp, seeds=list(range(1, args.seeds + 1)), duration=args.duration,
+                     controllers=controllers, criteria=criteria, statistic=statistic, spectrum=args.spectrum,
+                     gamma=args.gamma, engine=args.engine, step=args.step, scatter=scatter)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "study.json").write_text(json.dumps(op.study_parameters(study), indent=1, default=str) + "\n")
+    except OSError as exc:
+        fail(f"cannot write to {out}: {exc}")
+    from dualcrane.cosim.master import default_fmu_dir
+    fmu_dir = default_fmu_dir()
+    if not any(fmu_dir.glob("*.fmu")):
+        print(f"building the FMUs into {fmu_dir}")
+        build_own_fmus(fmu_dir)
+    n = len(study.cases())
+    print(f"operability: {len(hs)} Hs x {len(tp)} Tp x {args.seeds} seeds x {len(controllers)} controllers = {n} runs "
+          f"of {args.duration:g} s on {scheduler} ({args.engine} engine) -> {out}")
+    prog = StudyProgress("operability")
+    try:
+        summary = op.run_study(study, out, scheduler=scheduler, fmu_dir=fmu_dir, resume=args.resume,
+                               write_case_csv=not args.no_case_csv, on_progress=prog, on_case=prog.case)
+    finally:
+        prog.close()
+    pngs = plot_heatmaps(summary, out)
+    _report(summary)
+    print(f"wrote {out / 'summary.csv'}, {out / 'summary.json'}, {out / 'cases.csv'} and {len(pngs)} heat maps")
+    return 0
+
+
+def _report(summary: dict) -> None:
+    for name, est in summary["estimators"].items():
+        print(f"  {name}: {est}")
+    ctrls = list(summary["controllers"])
+    for ctrl in ctrls:
+        cells = [c for c in summary["cells"] if c["controller"] == ctrl]
+        ok = sum(1 for c in cells if c["workable"])
+        line = f"  {ctrl}: {ok} of {len(cells)} cells workable"
+        if "operability" in summary:
+            line += f", operability {100 * summary['operability'][ctrl]:.1f} % of the scatter diagram"
+        print(line)
+    if summary["failed_cases"]:
+        print(f"  {len(summary['failed_cases'])} runs stopped early (their cells are not workable):")
+        for f in summary["failed_cases"][:20]:
+            print(f"    {f['label']}: {f['error']}")
+
+
+def plot_heatmaps(summary: dict, out_dir) -> list[Path]:
+    """One PNG per controller and criterion: the statistic over Tp (x) and Hs (y) on one
+    colour scale for all controllers, the limit contour, and each cell's value with 'ok' or
+    'no' for that criterion (a run that stopped early makes its cell 'no')."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from dualcrane.experiments.operability import CRITERIA, parse_criterion
+
+    hs, tp = summary["grid"]["Hs_m"], summary["grid"]["Tp_s"]
+    paths = []
+    for text in summary["criteria"]:
+        name, limit = text.split()[0], float(text.split()[2])
+        crit = parse_criterion(f"{name}{'<=' if CRITERIA[name].sense == 'max' else '>='}{limit!r}")
+        values = [[c[name] for c in summary["cells"] if c["controller"] == ctrl] for ctrl in summary["controllers"]]
+        finite = [v for vs in values for v in vs if math.isfinite(v)]
+        vmin, vmax = (min(finite), max(finite)) if finite else (0.0, 1.0)
+        for ctrl, vals in zip(summary["controllers"], values):
+            cells = [c for c in summary["cells"] if c["controller"] == ctrl]
+            Z = np.full((len(hs), len(tp)), np.nan)
+            bad = np.zeros_like(Z, dtype=bool)
+            for c in cells:
+                i, j = hs.index(c["Hs"]), tp.index(c["Tp"])
+                Z[i, j] = c[name]
+                bad[i, j] = not c[f"{name}_ok"]
+            fig, ax = plt.subplots(figsize=(6.4, 4.8))
+            im = ax.pcolormesh(_edges(tp), _edges(hs), Z, cmap="viridis", vmin=vmin, vmax=vmax, shading="flat")
+            fig.colorbar(im, ax=ax, label=f"{name} ({CRITERIA[name].unit})")
+            if len(hs) > 1 and len(tp) > 1 and np.isfinite(Z).any() and np.nanmin(Z) < limit < np.nanmax(Z):
+                cs = ax.contour(tp, hs, Z, levels=[limit], colors="white", linewidths=2)
+                ax.clabel(cs, fmt=f"limit {limit:g}")
+            for i in range(len(hs)):
+                for j in range(len(tp)):
+                    ax.text(tp[j], hs[i], f"{Z[i, j]:.3g}\n{'no' if bad[i, j] else 'ok'}", ha="center", va="center",
+                            color="red" if bad[i, j] else "white", fontsize=9, fontweight="bold")
+            ax.set_xlabel("Tp (s)")
+            ax.set_ylabel("Hs (m)")
+            ax.set_title(f"{ctrl}: {summary['estimators'][name]}\n{crit}", fontsize=9)
+            path = Path(out_dir) / f"heatmap_{ctrl}_{name}.png"
+            fig.tight_layout()
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            paths.append(path)
+    return paths
+
+
+def _edges(v):
+    import numpy as np
+    v = np.asarray(v, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] * 0.9, v[0] * 1.1])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])

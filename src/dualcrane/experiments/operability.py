@@ -1,0 +1,436 @@
+"""Operability over a wave scatter diagram: in which sea states (Hs x Tp) a lift stays
+within its limits, per controller, and how sure we are given random seas.
+
+A study is a grid of cells (Hs, Tp), N seeds per cell and a set of controllers.  Every
+(cell, seed, controller) is one seeded irregular-sea run of a base case (a shipped
+scenario, by default the sea-state example's rig, or a system with its parameter set)
+with ``ship.Hs``, ``ship.Tp``, ``ship.seed``, ``ship.spectrum`` and ``ship.gamma`` set.
+Each run gives one value per criterion (`CRITERIA`: a maximum or a minimum over the run,
+or a metric); over a cell's N seeds these values give the cell's statistic, the mean or
+a quantile (`Statistic`), and the cell is workable for a criterion when the statistic
+meets the criterion's limit, for the controller when it meets every criterion.  A run
+that stops early (a slack cable, a motion-base limit, ...) makes its cell non-workable
+and is listed.  With a scatter diagram (probability of occurrence per cell), the
+operability of a controller is the summed probability of its workable cells.
+
+Everything a run needs travels with its task (a self-contained .ssp archive for the FMU
+engine and the reference engine alike), so the study runs on any `scheduler` unchanged;
+every finished case is appended to ``cases.csv`` at once, and ``resume`` skips the cases
+already there.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dualcrane.core.datafile import DataFileError, read_table
+
+# --------------------------------------------------------------------------------------
+# Criteria: one value per run from its columns ('instance.variable' headers) and metrics
+# --------------------------------------------------------------------------------------
+
+
+def _payload_excursion(cols, Lp):
+    x = cols["plant.payload_x"] - cols["plant.payload_x"][0]
+    z = cols["plant.payload_z"] - cols["plant.payload_z"][0]
+    th = Lp * (cols["plant.payload_theta"] - cols["plant.payload_theta"][0])
+    return float(np.max(np.sqrt(x * x + z * z + th * th)))
+
+
+def _rate_max(cols, Lb1, Lb2):
+    return float(max(np.max(np.abs(Lb1 * cols["luff1.rate"])), np.max(np.abs(Lb2 * cols["luff2.rate"])),
+                     np.max(np.abs(cols["hoist1.rate"])), np.max(np.abs(cols["hoist2.rate"]))))
+
+
+def _stroke_max(cols):
+    legs = [k for k in cols if k.startswith("ship.leg_stroke_")]
+    if not legs:
+        raise KeyError("ship.leg_stroke_* (set ship.hexapod=true)")
+    return float(max(np.max(np.abs(cols[k])) for k in legs))
+
+
+@dataclass(frozen=True)
+class CriterionKind:
+    name: str
+    unit: str
+    sense: str  # "max": workable when value <= limit; "min": when value >= limit
+    description: str
+
+
+#: name -> what it measures over one run
+CRITERIA = {c.name: c for c in (
+    CriterionKind("excursion_max", "m", "max",
+                  "largest inertial payload excursion sqrt(x~^2 + z~^2 + (L_p theta~)^2) over the run (the J_L+theta integrand)"),
+    CriterionKind("J_l_theta", "m", "max", "J_L+theta of the run (Chapter III)"),
+    CriterionKind("tension_min", "N", "min", "smallest cable tension min(F1, F2) over the run (no slack, with a margin)"),
+    CriterionKind("rate_max", "m/s", "max",
+                  "largest actuator rate over the run: |Lb beta'| of either jib tip or |L_h'| of either hoist"),
+    CriterionKind("power_max", "W", "max", "peak |power| of the two jib drives (Eq. V.3)"),
+    CriterionKind("stroke_max", "m", "max", "largest motion-base leg stroke (needs ship.hexapod = true)"),
+)}
+
+
+def criterion_values(cols: dict, metrics: dict, geometry: tuple) -> dict:
+    """{criterion name: value} of one run; a criterion whose signals the run lacks is NaN."""
+    Lb1, Lb2, Lp = geometry
+    fns = {
+        "excursion_max": lambda: _payload_excursion(cols, Lp),
+        "J_l_theta": lambda: float(metrics["J_l_theta"]),
+        "tension_min": lambda: float(min(np.min(cols["plant.F1"]), np.min(cols["plant.F2"]))),
+        "rate_max": lambda: _rate_max(cols, Lb1, Lb2),
+        "power_max": lambda: float(metrics["power_max"]),
+        "stroke_max": lambda: _stroke_max(cols),
+    }
+    out = {}
+    for name, fn in fns.items():
+        try:
+            out[name] = fn()
+        except (KeyError, ValueError):
+            out[name] = math.nan
+    return out
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """A limit on one criterion: ``name`` (a key of `CRITERIA`) and ``limit`` (SI)."""
+
+    name: str
+    limit: float
+
+    @property
+    def kind(self) -> CriterionKind:
+        return CRITERIA[self.name]
+
+    def met(self, value: float) -> bool:
+        if not math.isfinite(value):
+            return False
+        return value <= self.limit if self.kind.sense == "max" else value >= self.limit
+
+    def __str__(self) -> str:
+        return f"{self.name} {'<=' if self.kind.sense == 'max' else '>='} {self.limit:g} {self.kind.unit}"
+
+
+def parse_criterion(text: str) -> Criterion:
+    """'excursion_max<=0.5', 'tension_min>=2e4', or 'NAME=LIMIT' (the criterion's own sense)."""
+    for op in ("<=", ">=", "="):
+        name, sep, value = text.partition(op)
+        if sep:
+            break
+    else:
+        raise ValueError(f"--criterion {text!r}: expected NAME<=LIMIT or NAME>=LIMIT "
+                         f"(names: {', '.join(CRITERIA)})")
+    name = name.strip()
+    if name not in CRITERIA:
+        raise ValueError(f"--criterion {text!r}: unknown criterion {name!r} (known: {', '.join(CRITERIA)})")
+    sense = CRITERIA[name].sense
+    if (op == "<=" and sense == "min") or (op == ">=" and sense == "max"):
+        raise ValueError(f"--criterion {text!r}: {name} is a {sense}imum; use "
+                         f"{name}{'<=' if sense == 'max' else '>='}LIMIT")
+    try:
+        limit = float(value)
+    except ValueError:
+        limit = math.nan
+    if not math.isfinite(limit):
+        raise ValueError(f"--criterion {text!r}: the limit {value.strip()!r} is not a finite number (SI units)")
+    return Criterion(name, limit)
+
+
+@dataclass(frozen=True)
+class Statistic:
+    """How a cell's N per-seed values become one number: ``mean`` or the ``quantile`` q
+    (linear interpolation between order statistics).  For a minimum criterion the
+    conservative side is the low one, so ``quantile`` q uses the (1 - q) quantile there."""
+
+    kind: str = "mean"
+    q: float | None = None
+
+    def of(self, values, sense: str) -> float:
+        v = np.asarray(values, dtype=float)
+        if v.size == 0 or not np.all(np.isfinite(v)):
+            return math.nan
+        if self.kind == "mean":
+            return float(np.mean(v))
+        return float(np.quantile(v, self.q if sense == "max" else 1.0 - self.q))
+
+    def describe(self, sense: str, n: int) -> str:
+        what = "maxima" if sense == "max" else "minima"
+        if self.kind == "mean":
+            return f"mean of the {n} seeds' {what}"
+        q = self.q if sense == "max" else 1.0 - self.q
+        return f"{q:g}-quantile (linear) of the {n} seeds' {what}"
+
+    def __str__(self) -> str:
+        return "mean" if self.kind == "mean" else f"quantile:{self.q:g}"
+
+
+def parse_statistic(text: str | None) -> Statistic:
+    text = (text or "mean").strip()
+    if text == "mean":
+        return Statistic()
+    kind, _, q = text.partition(":")
+    try:
+        qv = float(q)
+    except ValueError:
+        qv = math.nan
+    if kind != "quantile" or not 0.0 < qv < 1.0:
+        raise ValueError(f"--statistic {text!r}: expected 'mean' or 'quantile:Q' with 0 < Q < 1")
+    return Statistic("quantile", qv)
+
+
+# --------------------------------------------------------------------------------------
+# The study
+# --------------------------------------------------------------------------------------
+@dataclass
+class Study:
+    """hs, tp: the grid (m, s); seeds: the seeds of every cell; duration (s) of each run;
+    spectrum ('jonswap' | 'pierson-moskowitz') and gamma; controllers: {label: (system
+    folder, parameter set folder)}; criteria and statistic; engine ('fmpy' | 'reference');
+    step (s, None: the set's own); scatter: {(Hs, Tp): probability} or None."""
+
+    hs: list
+    tp: list
+    seeds: list
+    duration: float
+    controllers: dict
+    criteria: list
+    statistic: Statistic = field(default_factory=Statistic)
+    spectrum: str = "jonswap"
+    gamma: float = 3.3
+    engine: str = "fmpy"
+    step: float | None = None
+    scatter: dict | None = None
+
+    def cases(self) -> list[dict]:
+        out = []
+        for ctrl in self.controllers:
+            for hs in self.hs:
+                for tp in self.tp:
+                    for seed in self.seeds:
+                        out.append({"label": case_label(ctrl, hs, tp, seed), "controller": ctrl,
+                                    "Hs": float(hs), "Tp": float(tp), "seed": int(seed)})
+        return out
+
+
+def case_label(ctrl: str, hs: float, tp: float, seed: int) -> str:
+    return f"{ctrl}_Hs{hs:g}_Tp{tp:g}_s{seed}"
+
+
+CASE_FIELDS = ["label", "controller", "Hs", "Tp", "seed", "completed", "stopped_at", "error", *CRITERIA]
+
+
+def _archive_task_data(study: Study, fmu_dir) -> dict:
+    """{controller: (archive bytes, sha256)}: one self-contained .ssp per controller."""
+    from dualcrane.cosim.ssp_package import package_ssp
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="dualcrane-study-") as tmp:
+        for label, (system, params) in study.controllers.items():
+            path = package_ssp(Path(system), fmu_dir, Path(tmp) / f"{label}.ssp",
+                               parameters=str(params) if params else None)
+            data = path.read_bytes()
+            out[label] = (data, hashlib.sha256(data).hexdigest())
+    return out
+
+
+def run_case_task(task: dict) -> dict:
+    """Run one study case (on any worker; never raises): the archive travels in the task
+    and is unpacked once per worker process into its temp folder."""
+    from dualcrane.experiments.request import RunRequest
+    from dualcrane.experiments.runner import run_one
+    row = {k: task[k] for k in ("label", "controller", "Hs", "Tp", "seed")}
+    row.update(completed=False, stopped_at="", error="")
+    archive = Path(tempfile.gettempdir()) / f"dualcrane-case-{task['sha256'][:16]}.ssp"
+    try:
+        if not archive.is_file():
+            part = archive.with_suffix(f".{os.getpid()}.part")
+            part.write_bytes(task["archive"])
+            os.replace(part, archive)
+        req = RunRequest(task["label"], system=str(archive), engine=task["engine"], stop_time=task["duration"],
+                         step=task["step"], overrides=list(task["overrides"]))
+        res, metrics = run_one(req)
+        cols = res.columns
+        t = cols.get("time")
+        end = float(t[-1]) if t is not None and len(t) else 0.0
+        row["completed"] = res.error is None and end >= task["duration"] - 1e-9 * max(1.0, task["duration"])
+        if not row["completed"]:
+            row["stopped_at"] = end
+            row["error"] = str(res.error or f"stopped at t = {end:g} s").replace("\n", " ")
+        geom = (task["Lb1"], task["Lb2"], task["Lp"])
+        values = criterion_values(cols, metrics, geom) if t is not None and len(t) > 1 else {}
+        row.update({k: values.get(k, math.nan) for k in CRITERIA})
+        row["columns"] = cols
+    except Exception as exc:  # noqa: BLE001 - one failing case must not stop the study
+        row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        row.update({k: math.nan for k in CRITERIA})
+    return row
+
+
+def _geometry(system, params) -> tuple:
+    from dualcrane.cosim import ssp
+    from dualcrane.experiments.runner import _geometry_for_metrics, collect_values
+    values = collect_values(ssp.load_system(system), [params] if params else [])
+    return _geometry_for_metrics(values)
+
+
+def read_cases(path) -> dict:
+    """{label: row} of a study's cases.csv (numbers as floats, completed as bool)."""
+    out = {}
+    path = Path(path)
+    if not path.is_file():
+        return out
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            r = dict(row)
+            for k in ("Hs", "Tp", *CRITERIA):
+                r[k] = float(r[k]) if r.get(k) not in (None, "") else math.nan
+            r["seed"] = int(r["seed"])
+            r["completed"] = r.get("completed") == "True"
+            out[r["label"]] = r
+    return out
+
+
+def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = False,
+              write_case_csv: bool = True, on_progress=None, on_case=None) -> dict:
+    """Run every case not yet in ``out_dir/cases.csv`` (all of them unless ``resume``),
+    appending each to it as it finishes (and its time series to ``out_dir/cases/<label>.csv``),
+    then write the summary (`summarize`).  Returns the summary dict."""
+    from dualcrane.core.results import write_csv
+    out_dir = Path(out_dir)
+    (out_dir / "cases").mkdir(parents=True, exist_ok=True)
+    cases_csv = out_dir / "cases.csv"
+    if not resume and cases_csv.exists():
+        cases_csv.unlink()
+    done = read_cases(cases_csv)
+    todo = [c for c in study.cases() if c["label"] not in done]
+    archives = _archive_task_data(study, fmu_dir) if todo else {}
+    geoms = {label: _geometry(system, params) for label, (system, params) in study.controllers.items()}
+    tasks = []
+    for c in todo:
+        data, sha = archives[c["controller"]]
+        overrides = [f"ship.Hs={c['Hs']!r}", f"ship.Tp={c['Tp']!r}", f"ship.seed={c['seed']}",
+                     f"ship.spectrum={study.spectrum}", f"ship.gamma={study.gamma!r}"]
+        Lb1, Lb2, Lp = geoms[c["controller"]]
+        tasks.append({**c, "archive": data, "sha256": sha, "engine": study.engine, "duration": float(study.duration),
+                      "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
+    new = not cases_csv.exists()
+    with open(cases_csv, "a", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=CASE_FIELDS, extrasaction="ignore")
+        if new:
+            writer.writeheader()
+            f.flush()
+
+        def arrived(i, task, row):
+            cols = row.pop("columns", None)
+            if write_case_csv and cols:
+                write_csv(out_dir / "cases" / f"{row['label']}.csv", cols)
+            writer.writerow(row)
+            f.flush()
+            if on_case:
+                on_case(row)
+
+        scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress)
+    return summarize(study, read_cases(cases_csv), out_dir)
+
+
+def summarize(study: Study, rows: dict, out_dir) -> dict:
+    """The summary of a study from its case rows: per controller and cell, every
+    criterion's statistic and whether it is met, the cell's workability, the failed cases,
+    and with a scatter diagram the workable probability; written as ``summary.csv`` and
+    ``summary.json`` in ``out_dir``."""
+    out_dir = Path(out_dir)
+    n = len(study.seeds)
+    cells = []
+    failed = []
+    for ctrl in study.controllers:
+        for hs in study.hs:
+            for tp in study.tp:
+                labels = [case_label(ctrl, hs, tp, s) for s in study.seeds]
+                got = [rows[lb] for lb in labels if lb in rows]
+                missing = len(got) < len(labels)
+                stopped = [r for r in got if not r["completed"]]
+                failed += [{"label": r["label"], "stopped_at": r["stopped_at"], "error": r["error"]} for r in stopped]
+                cell = {"controller": ctrl, "Hs": float(hs), "Tp": float(tp), "seeds": len(got),
+                        "failed_cases": len(stopped) + (len(labels) - len(got))}
+                workable = not missing and not stopped
+                for c in study.criteria:
+                    stat = study.statistic.of([r[c.name] for r in got], c.kind.sense) if got else math.nan
+                    ok = (not missing) and (not stopped) and c.met(stat)
+                    cell[c.name] = stat
+                    cell[f"{c.name}_ok"] = ok
+                    workable = workable and ok
+                cell["workable"] = workable
+                if study.scatter is not None:
+                    cell["probability"] = study.scatter.get((float(hs), float(tp)), 0.0)
+                cells.append(cell)
+    summary = {
+        "estimators": {c.name: study.statistic.describe(c.kind.sense, n) for c in study.criteria},
+        "criteria": [str(c) for c in study.criteria],
+        "statistic": str(study.statistic),
+        "grid": {"Hs_m": list(map(float, study.hs)), "Tp_s": list(map(float, study.tp)),
+                 "seeds": list(map(int, study.seeds))},
+        "duration_s": float(study.duration), "spectrum": study.spectrum, "gamma": float(study.gamma),
+        "engine": study.engine,
+        "controllers": {k: [str(v[0]), str(v[1]) if v[1] else None] for k, v in study.controllers.items()},
+        "cells": cells,
+        "failed_cases": failed,
+    }
+    if study.scatter is not None:
+        total = float(sum(study.scatter.values()))
+        summary["operability"] = {
+            ctrl: sum(c["probability"] for c in cells if c["controller"] == ctrl and c["workable"]) / total
+            for ctrl in study.controllers}
+    keys = ["controller", "Hs", "Tp", "seeds", "failed_cases"]
+    for c in study.criteria:
+        keys += [c.name, f"{c.name}_ok"]
+    keys += ["workable"] + (["probability"] if study.scatter is not None else [])
+    with open(out_dir / "summary.csv", "w", newline="", encoding="utf-8") as f:
+        f.write(f"# statistic: {'; '.join(f'{k}: {v}' for k, v in summary['estimators'].items())}\n")
+        f.write(f"# criteria: {'; '.join(summary['criteria'])}\n")
+        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for cell in cells:
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in cell.items()})
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n", encoding="utf-8")
+    return summary
+
+
+def read_scatter(path) -> dict:
+    """A scatter diagram CSV with columns Hs (m), Tp (s) and probability (or occurrence:
+    counts, normalized by their sum): {(Hs, Tp): probability}.  Errors name file and line."""
+    table = read_table(path, "scatter diagram")
+    cols = {c.lower(): c for c in table.columns}
+    weight = cols.get("probability") or cols.get("occurrence")
+    if "hs" not in cols or "tp" not in cols or weight is None:
+        raise DataFileError(path, f"needs the columns Hs, Tp and probability (or occurrence); found {table.columns}",
+                            table.header_line)
+    out = {}
+    for i in range(table.data.shape[0]):
+        hs, tp, p = (float(table.data[i, table.columns.index(c)]) for c in (cols["hs"], cols["tp"], weight))
+        if p < 0.0:
+            raise DataFileError(path, f"{weight} {p!r} is negative", table.line_of(i), weight)
+        if (hs, tp) in out:
+            raise DataFileError(path, f"the cell Hs {hs:g} m, Tp {tp:g} s appears twice", table.line_of(i))
+        out[(hs, tp)] = p
+    total = sum(out.values())
+    if total <= 0.0:
+        raise DataFileError(path, f"the {weight} column sums to {total!r}; nothing to weigh")
+    return {k: v / total for k, v in out.items()}
+
+
+def study_parameters(study: Study) -> dict:
+    """What made a study's results, for the record beside them."""
+    d = asdict(study)
+    d["statistic"] = str(study.statistic)
+    d["criteria"] = [str(c) for c in study.criteria]
+    d["controllers"] = {k: [str(v[0]), str(v[1]) if v[1] else None] for k, v in study.controllers.items()}
+    if study.scatter is not None:
+        d["scatter"] = [[k[0], k[1], v] for k, v in study.scatter.items()]
+    return d

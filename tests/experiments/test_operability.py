@@ -1,0 +1,169 @@
+"""Operability studies (issue #14): statistics and criteria against hand values, the
+workable probability against a hand sum, a boundary in Hs from the linearity of the
+uncontrolled response, and the same summary on local processes and on a Dask
+LocalCluster."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from dualcrane.experiments import operability as op
+from dualcrane.experiments.runner import resolve
+from dualcrane.experiments.scheduler import SchedulerError, parse_scheduler
+
+SEA = "Sea_JONSWAP_Hs2_Tp10"
+
+
+def test_statistics_against_hand_values():
+    v = [3.0, 1.0, 2.0, 4.0]
+    assert op.Statistic().of(v, "max") == 2.5
+    # numpy's default (linear) quantile: position q (n - 1) = 2.7 -> 3 + 0.7 (4 - 3)
+    assert op.parse_statistic("quantile:0.9").of(v, "max") == pytest.approx(3.7, abs=1e-12)
+    # for a minimum the conservative side is the low one: the 0.1 quantile, 1 + 0.3 (2 - 1)
+    assert op.parse_statistic("quantile:0.9").of(v, "min") == pytest.approx(1.3, abs=1e-12)
+    assert math.isnan(op.Statistic().of([1.0, math.nan], "max"))  # a stopped seed has no value
+    assert op.parse_statistic("quantile:0.9").describe("min", 4) == "0.1-quantile (linear) of the 4 seeds' minima"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("excursion_max>=1", "is a maximum"), ("tension_min<=1", "is a minimum"), ("bogus<=1", "unknown criterion"),
+    ("excursion_max<=nan", "not a finite number"), ("excursion_max", "expected NAME"),
+])
+def test_bad_criteria_are_refused_by_name(text, message):
+    with pytest.raises(ValueError, match=message):
+        op.parse_criterion(text)
+
+
+def test_criterion_senses():
+    assert op.parse_criterion("excursion_max<=0.5").met(0.5) and not op.parse_criterion("excursion_max<=0.5").met(0.51)
+    assert op.parse_criterion("tension_min>=1e4").met(1e4) and not op.parse_criterion("tension_min=1e4").met(9999.0)
+    assert not op.parse_criterion("excursion_max<=0.5").met(math.nan)
+
+
+@pytest.mark.parametrize("text, kind, workers", [
+    ("processes", "processes", 2), ("processes:3", "processes", 3), ("local:2", "local", 2),
+    ("tcp://10.1.2.3:8786", "address", None)])
+def test_scheduler_names(text, kind, workers):
+    s = parse_scheduler(text, jobs=2)
+    assert (s.kind, s.workers) == (kind, workers)
+
+
+@pytest.mark.parametrize("text", ["local:0", "local:x", "mpi:2", "processes:1.5"])
+def test_bad_schedulers_are_refused(text):
+    with pytest.raises(SchedulerError, match="--scheduler"):
+        parse_scheduler(text)
+
+
+def _study(tmp_path, **kw):
+    system, params = resolve(SEA, "on")
+    args = dict(hs=[1.0, 2.0], tp=[8.0, 10.0], seeds=[1, 2], duration=10.0, controllers={"on": (system, params)},
+                criteria=[op.parse_criterion("excursion_max<=0.05")])
+    args.update(kw)
+    return op.Study(**args)
+
+
+def test_workable_probability_against_a_hand_sum(tmp_path):
+    """A 2 x 2 scatter diagram (occurrences 40, 30, 20, 10) and hand-made case rows: the
+    cells (1, 8) and (2, 10) are workable, so the operability is (40 + 10) / 100."""
+    f = tmp_path / "scatter.csv"
+    f.write_text("# site X\nHs,Tp,occurrence\n1,8,40\n1,10,30\n2,8,20\n2,10,10\n")
+    scatter = op.read_scatter(f)
+    assert scatter == {(1.0, 8.0): 0.4, (1.0, 10.0): 0.3, (2.0, 8.0): 0.2, (2.0, 10.0): 0.1}
+    study = _study(tmp_path, scatter=scatter)
+    value = {(1.0, 8.0): 0.01, (1.0, 10.0): 0.06, (2.0, 8.0): 0.04, (2.0, 10.0): 0.02}
+    rows = {}
+    for c in study.cases():
+        r = {**c, "completed": True, "stopped_at": "", "error": "", **{k: math.nan for k in op.CRITERIA}}
+        r["excursion_max"] = value[(c["Hs"], c["Tp"])]
+        rows[c["label"]] = r
+    # the (2, 8) cell has a seed whose run stopped: not workable although its mean meets the limit
+    stopped = op.case_label("on", 2.0, 8.0, 2)
+    rows[stopped].update(completed=False, stopped_at=3.2, error="cable 1 went slack")
+    s = op.summarize(study, rows, tmp_path)
+    work = {(c["Hs"], c["Tp"]): c["workable"] for c in s["cells"]}
+    assert work == {(1.0, 8.0): True, (1.0, 10.0): False, (2.0, 8.0): False, (2.0, 10.0): True}
+    assert s["operability"]["on"] == pytest.approx(0.4 + 0.1, abs=1e-15)
+    assert s["failed_cases"] == [{"label": stopped, "stopped_at": 3.2, "error": "cable 1 went slack"}]
+    assert s["estimators"] == {"excursion_max": "mean of the 2 seeds' maxima"}
+    text = (tmp_path / "summary.csv").read_text()
+    assert text.startswith("# statistic: excursion_max: mean of the 2 seeds' maxima\n")
+
+
+def test_scatter_file_errors_name_file_and_line(tmp_path):
+    f = tmp_path / "s.csv"
+    f.write_text("Hs,Tp,probability\n1,8,0.5\n1,8,0.5\n")
+    with pytest.raises(op.DataFileError, match=r"s\.csv, line 3: the cell Hs 1 m, Tp 8 s appears twice"):
+        op.read_scatter(f)
+
+
+#: linearity of the uncontrolled response in Hs at fixed seed and Tp (every wave
+#: amplitude scales with Hs, the phases do not): measured ratios 4.00 and 4.00 of the
+#: Hs 4 m to the Hs 1 m excursion over 10 s; the payload swing is small enough (< 1 m on a
+#: 24 m cable) for the pendulum to stay linear to 1 %.
+LINEARITY_TOL = 0.02
+
+
+def test_cells_above_a_chosen_hs_fail(fmu_dir, tmp_path):
+    """Uncontrolled (cranes held still), one seed: the excursion grows linearly with Hs, so
+    a limit between the Hs 1 m values of every Tp and the Hs 4 m values makes exactly the
+    Hs 4 m row fail; the table shows that boundary."""
+    system, params = resolve(SEA, "off")
+    study = _study(tmp_path, hs=[1.0, 4.0], seeds=[1], controllers={"off": (system, params)})
+    s = op.run_study(study, tmp_path / "a", scheduler=parse_scheduler("processes:2"), fmu_dir=fmu_dir)
+    stat = {(c["Hs"], c["Tp"]): c["excursion_max"] for c in s["cells"]}
+    for tp in study.tp:
+        assert stat[(4.0, tp)] / stat[(1.0, tp)] == pytest.approx(4.0, rel=LINEARITY_TOL)
+    lo, hi = max(stat[(1.0, tp)] for tp in study.tp), min(stat[(4.0, tp)] for tp in study.tp)
+    assert lo < hi  # the boundary exists for one limit across the Tp columns
+    rows = op.read_cases(tmp_path / "a" / "cases.csv")
+    study.criteria = [op.Criterion("excursion_max", math.sqrt(lo * hi))]
+    s2 = op.summarize(study, rows, tmp_path / "a")
+    assert {(c["Hs"], c["Tp"]): c["workable"] for c in s2["cells"]} == {
+        (1.0, 8.0): True, (1.0, 10.0): True, (4.0, 8.0): False, (4.0, 10.0): False}
+
+
+def _sorted_cases(path):
+    with open(path, newline="") as f:
+        return sorted(csv.DictReader(f), key=lambda r: r["label"])
+
+
+@pytest.mark.slow
+def test_processes_and_local_cluster_give_identical_summaries(fmu_dir, tmp_path):
+    """The study of issue #14: 2 Hs x 2 Tp x 2 seeds x 60 s at the sea-state example's rig,
+    on two local processes and on a Dask LocalCluster of two workers: the same numbers, bit
+    for bit, and a heat map."""
+    from dualcrane.cli.operability import plot_heatmaps
+    study = _study(tmp_path, duration=60.0)
+    a = op.run_study(study, tmp_path / "p", scheduler=parse_scheduler("processes:2"), fmu_dir=fmu_dir)
+    b = op.run_study(study, tmp_path / "d", scheduler=parse_scheduler("local:2"), fmu_dir=fmu_dir)
+    assert a == b
+    assert (tmp_path / "p" / "summary.csv").read_bytes() == (tmp_path / "d" / "summary.csv").read_bytes()
+    assert _sorted_cases(tmp_path / "p" / "cases.csv") == _sorted_cases(tmp_path / "d" / "cases.csv")
+    pngs = plot_heatmaps(a, tmp_path / "p")
+    assert pngs and all(p.stat().st_size > 10_000 for p in pngs)
+
+
+def test_local_cluster_equals_processes_on_a_small_study(fmu_dir, tmp_path):
+    """The default run's version of the test above: 2 Hs x 1 Tp x 1 seed x 10 s."""
+    study = _study(tmp_path, tp=[10.0], seeds=[1])
+    a = op.run_study(study, tmp_path / "p", scheduler=parse_scheduler("processes:2"), fmu_dir=fmu_dir)
+    b = op.run_study(study, tmp_path / "d", scheduler=parse_scheduler("local:2"), fmu_dir=fmu_dir)
+    assert a == b
+    assert _sorted_cases(tmp_path / "p" / "cases.csv") == _sorted_cases(tmp_path / "d" / "cases.csv")
+    # every case wrote its time series, and the summary kept the exact floats
+    assert len(list((tmp_path / "p" / "cases").glob("*.csv"))) == 2
+    assert all(np.isfinite(c["excursion_max"]) for c in a["cells"])
+
+
+def test_resume_skips_finished_cases(fmu_dir, tmp_path):
+    study = _study(tmp_path, hs=[1.0], tp=[10.0], seeds=[1, 2])
+    out = tmp_path / "r"
+    op.run_study(study, out, scheduler=parse_scheduler("processes:1"), fmu_dir=fmu_dir)
+    before = (out / "cases.csv").read_text()
+    ran = []
+    s = op.run_study(study, out, scheduler=parse_scheduler("processes:1"), fmu_dir=fmu_dir, resume=True,
+                     on_case=ran.append)
+    assert ran == [] and (out / "cases.csv").read_text() == before
+    assert s["cells"][0]["seeds"] == 2
