@@ -140,7 +140,7 @@ def sea_scenarios() -> list:
     for hs, tp in ((2.0, 10.0),):
         ship = motion.motion_from_parameters({"motion_source": "seaway", "spectrum": "jonswap", "Hs": hs, "Tp": tp,
                                               "gamma": 3.3, "seed": 1, "n_components": 200, "ramp_time": 5.0})
-        out.append(paper.run_scenario(DEFAULT_RUN).with_(
+        out.append(paper.run_scenario(DEFAULT_RUN, ship_translation_frame="inertial").with_(
             name=f"Sea_JONSWAP_Hs{hs:g}_Tp{tp:g}", ship=ship, ik_row3="derived",
             description=f"Run37 rig and W in a JONSWAP sea, Hs {hs:g} m, Tp {tp:g} s, gamma 3.3, seed 1, "
                         "box-barge example RAOs"))
@@ -172,9 +172,17 @@ def actuator_parameters(sc, position0):
 
 def plant_parameters(sc):
     c, p = sc.configuration(), sc.plant
-    return (_geometry(sc) + [(n, float(getattr(p, n))) for n in ("c_x", "c_z", "c_theta", "Ib1", "Ib2")]
-            + [("payload_x0", float(c.x8)), ("payload_z0", float(c.z8)), ("payload_theta0", float(c.theta_p)),
-               ("start_in_equilibrium", True)])
+    out = (_geometry(sc) + [(n, float(getattr(p, n))) for n in ("c_x", "c_z", "c_theta", "Ib1", "Ib2")]
+           + [("payload_x0", float(c.x8)), ("payload_z0", float(c.z8)), ("payload_theta0", float(c.theta_p)),
+              ("start_in_equilibrium", True)])
+    # Bound only where it is not the FMU's default "inertial": the Table 4 sets whose run
+    # has pitch together with surge or heave (paper.run_scenario), because the dissertation's
+    # J_L+theta of those runs reproduces only under its own convention, "ship" (ERRATA.md,
+    # issue #16).  Every other set -- Table 2, the single-axis runs, Run37 (the default
+    # `dualcrane run`), the sea state, the lab model -- stays physically consistent.
+    if p.ship_translation_frame != "inertial":
+        out.append(("ship_translation_frame", p.ship_translation_frame))
+    return out
 
 
 def ik_parameters(sc):

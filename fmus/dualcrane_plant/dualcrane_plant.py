@@ -9,6 +9,9 @@ Thin adapter (see README.md for the equations and the I/O table):
   guess) or the given pose -- and ``plant.project`` onto the cable constraints;
 * ``doStep(t, h)``: ``PlantSimulator.step(t, h, ship(t), crane(t))`` with the input
   values as set before the call (the values at t);
+* ``ship_translation_frame`` (String parameter, "inertial" | "ship"): the protocol option
+  of ``PlantParams`` -- with "ship" the payload responds to the ship acceleration rotated
+  by the pitch, as in the dissertation (see README.md);
 * outputs: the payload state (no direct feedthrough) and ``plant.outputs`` of that
   state and the inputs *at the current communication point* (direct feedthrough): an
   input set after the last ``doStep`` is used as set; an input not set since then is
@@ -105,6 +108,14 @@ FEEDTHROUGH_OUTPUTS = (  # name, unit, description, inputs it depends on directl
 )
 
 
+#: The protocol option of PlantParams (dualcrane.core.plant), in the modelDescription.
+SHIP_TRANSLATION_FRAME_DESCRIPTION = (
+    "protocol option: 'inertial' (default, physically consistent): x_s, z_s are the inertial position of the "
+    "ship origin; 'ship' (the dissertation's convention, reproduces its Tables 4/5): x_s, z_s are taken along "
+    "the pitching ship's axes, so the payload responds to the ship acceleration rotated by theta_s while the jib "
+    "tips (and the IK) use the inertial one; identical results without pitch or without surge/heave")
+
+
 def _unpack(u):
     """(ShipState, crane tuple) from the 21 input values in INPUTS order."""
     return ShipState(*u[:9]), tuple(u[9:])
@@ -145,6 +156,8 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                          "true: start at rest in the static equilibrium for the crane and ship inputs at "
                          "initialization (statics.equilibrium_pose); false: start at payload_x0/z0/theta0, "
                          "which must fit the cables within 1e-6 m", True, kind="Boolean")
+        fmuvars.register(self, "ship_translation_frame", "parameter", "fixed", None,
+                         SHIP_TRANSLATION_FRAME_DESCRIPTION, core_plant.SHIP_TRANSLATION_FRAMES[0], kind="String")
         fmuvars.register(self, "extrapolation", "parameter", "fixed", None,
                          "inputs inside a step: 'taylor' (second order from value, rate, acceleration) or "
                          "'hold' (constant)", "taylor", kind="String")
@@ -186,7 +199,8 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
     # --- parameters and initial state ----------------------------------------------------
     def _params(self):
         geom = CraneGeometry(**{n: float(getattr(self, n)) for n, *_ in GEOMETRY})
-        return core_plant.PlantParams(geom, **{n: float(getattr(self, n)) for n, *_ in PLANT})
+        return core_plant.PlantParams(geom, **{n: float(getattr(self, n)) for n, *_ in PLANT},
+                                      ship_translation_frame=str(self.ship_translation_frame))
 
     def _geometry_text(self):
         return ", ".join(f"{n}={getattr(self, n)!r}" for n, *_ in GEOMETRY[:6])
@@ -212,7 +226,7 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
 
     def _lazy_initial_state(self):
         """Initialization mode: the initial state for the current parameters and inputs."""
-        key = (tuple(getattr(self, n) for n, *_ in GEOMETRY + PLANT),
+        key = (tuple(getattr(self, n) for n, *_ in GEOMETRY + PLANT), self.ship_translation_frame,
                self.payload_x0, self.payload_z0, self.payload_theta0, self.start_in_equilibrium,
                self._actual_inputs())
         if self._init_cache[0] != key:
@@ -269,6 +283,8 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
             fmuvars.check_parameter(self, name, fmuvars.is_positive_finite, "finite and > 0", time=t)
         fmuvars.check_parameter(self, "extrapolation", lambda v: v in ("taylor", "hold"),
                                 "'taylor' or 'hold'", time=t)
+        fmuvars.check_parameter(self, "ship_translation_frame", lambda v: v in core_plant.SHIP_TRANSLATION_FRAMES,
+                                " or ".join(repr(f) for f in core_plant.SHIP_TRANSLATION_FRAMES), time=t)
         u = self._actual_inputs()
         bad = [f"{n}={v!r}" for n, v in zip(INPUTS, u) if not math.isfinite(v)]
         if bad:

@@ -3,6 +3,10 @@
 
 All inputs and outputs in SI units (m, rad, m/s, rad/s, N, N m, W); displacements are
 taken relative to the first sample, x~ = x - x(0), in the inertial frame (ERRATA.md).
+
+With the protocol option ship_translation_frame = "ship" (the dissertation's convention,
+`dualcrane.core.plant.PlantParams`) the payload displacement is that of the
+dissertation's inertial position R(theta_s) (P1 + P8/1) (`dissertation_position`).
 """
 
 from __future__ import annotations
@@ -59,14 +63,43 @@ def crane_maxima(series: dict) -> dict:
     }
 
 
-def all_metrics(series: dict, Lb1: float, Lb2: float, payload_length: float) -> dict:
+def dissertation_position(x8, z8, x_s, z_s, theta_s):
+    """The dissertation's "inertial" payload position R(theta_s) (P1 + P8/1) (ERRATA.md)
+    from the plant's payload position (x8, z8) = P1 + R(theta_s) P8/1 and the ship states
+    P1 = (x_s, z_s): (x8, z8) + (R(theta_s) - I) (x_s, z_s), R the ship-to-inertial
+    rotation (c x + s z, -s x + c z).  Arrays or floats, m; identical to (x8, z8) where
+    theta_s = 0 or x_s = z_s = 0."""
+    th = np.asarray(theta_s, dtype=float)
+    c, s = np.cos(th), np.sin(th)
+    xs, zs = np.asarray(x_s, dtype=float), np.asarray(z_s, dtype=float)
+    return (np.asarray(x8, dtype=float) + ((c - 1.0) * xs + s * zs),
+            np.asarray(z8, dtype=float) + ((c - 1.0) * zs - s * xs))
+
+
+def payload_position(series: dict, ship_translation_frame: str = "inertial"):
+    """(x, z) of the payload that the displacement metrics use: the plant's inertial
+    position, or with ship_translation_frame = "ship" the dissertation's
+    (`dissertation_position`, which needs the x_s, z_s, theta_s columns)."""
+    if ship_translation_frame == "inertial":
+        return series["payload_x"], series["payload_z"]
+    if ship_translation_frame != "ship":
+        raise ValueError(f"ship_translation_frame={ship_translation_frame!r} is not 'inertial' or 'ship'")
+    return dissertation_position(series["payload_x"], series["payload_z"], series["x_s"], series["z_s"],
+                                 series["theta_s"])
+
+
+def all_metrics(series: dict, Lb1: float, Lb2: float, payload_length: float,
+                ship_translation_frame: str = "inertial") -> dict:
     """Every metric of Tables 2-5 from a result's columns (SI units).
 
     series needs time, payload_x, payload_z, payload_theta and, for the actuator metrics,
-    beta1_dot ... Lh2_dot, F1, F2, tau1, tau2, power.
+    beta1_dot ... Lh2_dot, F1, F2, tau1, tau2, power; with ship_translation_frame =
+    "ship" also x_s, z_s, theta_s (the displacements are then the dissertation's,
+    `payload_position`).
     """
     t = series["time"]
-    out = displacement_metrics(t, series["payload_x"], series["payload_z"], series["payload_theta"], payload_length)
+    x, z = payload_position(series, ship_translation_frame)
+    out = displacement_metrics(t, x, z, series["payload_theta"], payload_length)
     if "beta1_dot" in series:
         out["J_rate"] = rate_metric(t, series["beta1_dot"], series["beta2_dot"], series["Lh1_dot"],
                                     series["Lh2_dot"], Lb1, Lb2)

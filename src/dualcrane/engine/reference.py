@@ -5,6 +5,10 @@ co-simulation is measured against, so it favours accuracy over speed.
 
 State: payload (x8, z8, theta_p, x8', z8', theta_p') inertial, then for the closed loop
 the four actuators (beta1, beta2, Lh1, Lh2), each (position, rate, acceleration).
+
+The plant's protocol option ``sc.plant.ship_translation_frame`` ("inertial" | "ship", see
+`dualcrane.core.plant.PlantParams`) acts inside ``plant.derivatives``; the result records
+it in ``info["ship_translation_frame"]`` and ``Result.metrics`` follows it.
 """
 
 from __future__ import annotations
@@ -201,7 +205,8 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
     if sc.control != "ik":
         for name in CMD_COLUMNS:
             cols.pop(name)
-    info = {"steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config}
+    info = {"steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config,
+            "ship_translation_frame": sc.plant.ship_translation_frame}
     return Result(sc, cols, error, info)
 
 

@@ -32,6 +32,8 @@ class Scenario:
     ik_row3: "derived" (the true derivative of Eq. IV.1) or "listing" (J55/J56 of Appendix D).
     initial_crane: optional (beta1, beta2, Lh1, Lh2) to start from instead of the
     configurator's; the payload then starts in the static equilibrium under them.
+    The protocol option ship_translation_frame ("inertial" | "ship") is a plant
+    parameter (`PlantParams`); `metrics` follows it (`ship_translation_frame`).
     """
 
     name: str = "custom"
@@ -68,6 +70,12 @@ class Scenario:
     @property
     def geom(self) -> CraneGeometry:
         return self.plant.geom
+
+    @property
+    def ship_translation_frame(self) -> str:
+        """The plant's protocol option: "inertial" (physically consistent, default) or
+        "ship" (the dissertation's convention, see `dualcrane.core.plant.PlantParams`)."""
+        return self.plant.ship_translation_frame
 
     def configuration(self) -> Configuration:
         if self.initial_crane is None:
@@ -123,9 +131,12 @@ class Result:
         return self.columns[key]
 
     def metrics(self) -> dict:
+        """All metrics (`dualcrane.core.metrics.all_metrics`) under the scenario's
+        ship_translation_frame (with "ship", the displacements are the dissertation's)."""
         from dualcrane.core.metrics import all_metrics
         g = self.scenario.geom
-        return all_metrics(self.columns, g.Lb1, g.Lb2, g.payload_length)
+        return all_metrics(self.columns, g.Lb1, g.Lb2, g.payload_length,
+                           ship_translation_frame=self.scenario.ship_translation_frame)
 
     def to_csv(self, path, prefix: dict | None = None) -> None:
         """Write every column; ``prefix`` maps column -> 'instance.variable' header."""

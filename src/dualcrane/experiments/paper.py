@@ -3,7 +3,13 @@ comparison with Tables 2, 4 and 5.
 
 This module is the single table of scenario definitions: the `paper` command, the tests
 and the generated parameter sets all build their runs from `table2_scenario` and
-`run_scenario`.
+`run_scenario`; `paper_scenario` is a run under the reproduction's protocol.
+
+Protocol: the combined-motion runs (pitch together with surge or heave) are reproduced
+under the dissertation's ship-translation convention, ship_translation_frame = "ship"
+(`dualcrane.core.plant.PlantParams`, ERRATA.md); every other run is identical under both
+conventions and keeps "inertial".  `dualcrane paper` also runs the combined runs under
+"inertial", and the report shows both side by side.
 """
 
 from __future__ import annotations
@@ -36,8 +42,39 @@ _W_BY_LABEL = {
 _TRUE_IDENTITY = {"Run06", "Run07"}
 
 
-def paper_plant() -> PlantParams:
-    return PlantParams(CraneGeometry())
+#: Table 5 rows whose printed J_L+theta is most likely a copy of another row's (ERRATA.md):
+#: row -> the row copied from.
+JLT_COPIED_FROM = pd.TABLE5_JLT_COPIED_FROM
+#: The issue's J_L+theta target for the combined runs under the dissertation's convention.
+COMBINED_TARGET_RUNS = ("Run28J", "Run30J", "Run33", "Run34", "Run35", "Run36", "Run37")
+COMBINED_TARGET = 0.10
+#: The shipped parameter set of Run37 keeps the consistent convention although Run37 is a
+#: combined run: it is also the default `dualcrane run` (no arguments) and the default set
+#: of systems/ik_compensation, which stay physically consistent (issue #16).  `dualcrane
+#: paper` runs Run37 under the dissertation's convention all the same (`paper_scenario`).
+CONSISTENT_SHIPPED_RUNS = ("Run37",)
+
+
+def paper_plant(ship_translation_frame: str = "inertial") -> PlantParams:
+    return PlantParams(CraneGeometry(), ship_translation_frame=ship_translation_frame)
+
+
+def is_combined(name: str) -> bool:
+    """A Table 4 run with more than one excitation (surge, heave, pitch together)."""
+    return len(pd.TABLE4[name][3]) > 1
+
+
+def frame_matters(name: str) -> bool:
+    """True where the two ship-translation conventions differ: pitch together with surge or
+    heave (elsewhere they are identical bit for bit)."""
+    dofs = {d for d, _, _ in pd.TABLE4[name][3]}
+    return "pitch" in dofs and bool(dofs & {"surge", "heave"})
+
+
+def dissertation_frame(name: str) -> str:
+    """The ship_translation_frame under which `dualcrane paper` reproduces a Table 4 run:
+    the dissertation's "ship" where it matters (ERRATA.md), else "inertial"."""
+    return "ship" if frame_matters(name) else "inertial"
 
 
 def table2_scenario(T_F: float, rho_deg: float, duration: float = OPEN_LOOP_DURATION) -> Scenario:
@@ -64,15 +101,26 @@ def run_weighting(name: str) -> str:
     return _W_BY_LABEL[label]
 
 
-def run_scenario(name: str, control: str = "ik", duration: float = CLOSED_LOOP_DURATION) -> Scenario:
-    """Closed-loop run of Table 4 (control='off' gives the same run with the cranes held)."""
+def run_scenario(name: str, control: str = "ik", duration: float = CLOSED_LOOP_DURATION,
+                 ship_translation_frame: str | None = None) -> Scenario:
+    """Closed-loop run of Table 4 (control='off' gives the same run with the cranes held),
+    as its shipped parameter set has it.
+
+    ship_translation_frame: None = the shipped set's: the dissertation's convention
+    (`dissertation_frame`) -- those sets reproduce Tables 4/5, and the two conventions
+    differ only where pitch acts together with surge or heave -- except the runs of
+    CONSISTENT_SHIPPED_RUNS (Run37, the default `dualcrane run`), which keep "inertial".
+    """
     if name not in pd.TABLE4:
         raise KeyError(f"unknown run {name!r}; known: {', '.join(pd.TABLE4)}")
+    if ship_translation_frame is None:
+        ship_translation_frame = "inertial" if name in CONSISTENT_SHIPPED_RUNS else dissertation_frame(name)
     label, rho, height, excitation, _ = pd.TABLE4[name]
     bandwidth = 10.0 if name == "Run08A" else 500.0  # ERRATA.md: Run08A is a double pole at -10 rad/s
     desc = ", ".join(f"{d} {a:g}{' deg' if d == 'pitch' else ' m'} / {p:g} s" for d, a, p in excitation)
     return Scenario(
-        name=name if control == "ik" else f"{name}_off", plant=paper_plant(), height=float(height),
+        name=name if control == "ik" else f"{name}_off", plant=paper_plant(ship_translation_frame),
+        height=float(height),
         rho_I=math.radians(rho), ship=ShipMotion(_components(excitation), CLOSED_LOOP_RAMP),
         control=control, W=run_weighting(name), actuator_bandwidth=bandwidth,
         # The tables were made with the listing's J55/J56 (see ERRATA.md): identical to the
@@ -80,6 +128,12 @@ def run_scenario(name: str, control: str = "ik", duration: float = CLOSED_LOOP_D
         ik_row3="listing",
         duration=duration, output_step=0.01,
         description=f"Table 4 {name}: W {label}, rho {rho} deg, payload {height:+g} m, {desc}")
+
+
+def paper_scenario(name: str, control: str = "ik", ship_translation_frame: str | None = None) -> Scenario:
+    """A Table 4 run as `dualcrane paper` reproduces it: under the dissertation's
+    convention where it matters (`dissertation_frame`), or under the given frame."""
+    return run_scenario(name, control, ship_translation_frame=ship_translation_frame or dissertation_frame(name))
 
 
 def table2_values(metrics: dict, scenario: Scenario) -> dict:
@@ -136,7 +190,10 @@ def _metrics(sc: Scenario, engine: str):
         return (res.metrics() if res.error is None else None), res.error, res.info["wall_time_s"]
     from dualcrane.experiments.runner import run_one
     from dualcrane.experiments.request import RunRequest
-    res, m = run_one(RunRequest(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step))
+    # a Table 4 run gets its protocol's frame explicitly: the reproduction does not depend
+    # on what the shipped set binds (Run37's keeps "inertial", CONSISTENT_SHIPPED_RUNS)
+    over = [f"plant.ship_translation_frame={sc.ship_translation_frame}"] if sc.control == "ik" else []
+    res, m = run_one(RunRequest(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step, overrides=over))
     return (m if res.error is None else None), res.error, res.info.get("wall_time_s")
 
 
@@ -154,12 +211,15 @@ def reproduce_table2_row(row, engine: str = "reference") -> dict:
     return out
 
 
-def reproduce_run(name: str, engine: str = "reference") -> dict:
-    """Run one Table 4 run (control on); our values in table units."""
-    m, err, wall = _metrics(run_scenario(name), engine)
+def reproduce_run(name: str, engine: str = "reference", ship_translation_frame: str | None = None) -> dict:
+    """Run one Table 4 run (control on) under the reproduction's protocol (`paper_scenario`),
+    or under the given ship_translation_frame; our values in table units, with the frame."""
+    sc = paper_scenario(name, ship_translation_frame=ship_translation_frame)
+    m, err, wall = _metrics(sc, engine)
     if err is not None:
-        return {"error": str(err)}
+        return {"error": str(err), "ship_translation_frame": sc.ship_translation_frame}
     out = run_values(m)
+    out["ship_translation_frame"] = sc.ship_translation_frame
     out["wall_time_s"] = wall
     return out
 
@@ -197,27 +257,40 @@ def paper_table2_row(T_F: float, rho: float) -> dict:
 
 
 def _task(task):
+    """("table2", row[, engine]), ("run", name[, engine]) (the reproduction's protocol) or
+    ("run_inertial", name[, engine]) (a run under the consistent convention)."""
     kind, key = task[:2]
     engine = task[2] if len(task) > 2 else "reference"
     if kind == "table2":
         return task, reproduce_table2_row(key, engine)
+    if kind == "run_inertial":
+        return task, reproduce_run(key, engine, ship_translation_frame="inertial")
     return task, reproduce_run(key, engine)
 
 
-def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference") -> dict:
+def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference",
+              scheduler=None) -> dict:
     """Run Table 2 and the Table 4 runs (all by default) in ``jobs`` worker processes and
-    return the report dictionary (table units, per-crane values as [crane 1, crane 2])."""
+    return the report dictionary (table units, per-crane values as [crane 1, crane 2]).
+
+    ``runs`` are reproduced under the paper's protocol (`paper_scenario`); those where the
+    ship-translation convention matters (`frame_matters`) also under "inertial"
+    (``report["runs_inertial"]``)."""
     from dualcrane.experiments.parallel import map_tasks
 
     rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]
     names = list(runs) if runs is not None else list(pd.TABLE4)
-    tasks = [("run", n, engine) for n in names] + [("table2", r, engine) for r in rows]
-    results = dict(map_tasks(_task, tasks, jobs, progress))
-    report = {"engine": engine, "table2": [], "runs": {}, "calibration": {}}
+    twins = [n for n in names if frame_matters(n)]
+    tasks = ([("run", n, engine) for n in names] + [("run_inertial", n, engine) for n in twins]
+             + [("table2", r, engine) for r in rows])
+    results = dict(map_tasks(_task, tasks, jobs, progress, scheduler=scheduler))
+    report = {"engine": engine, "table2": [], "runs": {}, "runs_inertial": {}, "calibration": {}}
     for r in rows:
         report["table2"].append(results[("table2", r, engine)])
     for n in names:
         report["runs"][n] = results[("run", n, engine)]
+    for n in twins:
+        report["runs_inertial"][n] = results[("run_inertial", n, engine)]
     report["calibration"] = calibration_values()
     return report
 
@@ -263,6 +336,10 @@ def compare_report(report: dict) -> dict:
             continue
         paper = paper_run_values(name)
         cmp["runs"][name] = {k: _compare_run_value(paper[k], ours[k]) for k in RUN_KEYS}
+    cmp["runs_inertial"] = {}
+    for name, ours in report.get("runs_inertial", {}).items():
+        cmp["runs_inertial"][name] = ({"error": ours["error"]} if "error" in ours else
+                                      {k: _compare_run_value(paper_run_values(name)[k], ours[k]) for k in RUN_KEYS})
     cal = report.get("calibration", {})
     cmp["calibration"] = {k: abs(cal[k] - v) / v for k, v in pd.CALIBRATION.items() if k in cal}
     return cmp
@@ -275,6 +352,136 @@ def _compare_run_value(paper, ours):
     return compare_value(paper, ours)
 
 
+def _signed(ours, paper):
+    return "-" if paper in (0.0, None) else f"{100 * (ours / paper - 1):+.2f} %"
+
+
+def _worst(e):
+    return max(e) if isinstance(e, list) else e
+
+
+#: Peak rate and tension columns of the "at least as close" comparison.
+PEAK_KEYS = ("hoist_rate_max", "luff_rate_max_deg_s", "tension_max_kN")
+#: Two relative errors count as the same when they print alike (0.01 % steps).
+SAME_ERROR = 5e-5
+#: What else was tried against the peak torque / peak power gap (report text).
+PEAK_GAP_TRIED = (
+    "a shorter ramp-in for Run29J, the largest gap (measured under `ship`, not part of this report's runs): peak "
+    "torque 24 % low with the 5 s ramp, 13 % with 3.75 s, 14 % with 2.5 s; peak power 34 %, 20 %, 11 % low; "
+    "J_power moves by up to 1.7 % -- so the start-up explains part of Run29J's gap, not all of it, while the "
+    "heave calibration value (L1486) is reproduced only with the 5 s ramp; for Run28J the 3.75 s ramp moves the peaks by "
+    "less than 0.5 points. In ERRATA.md's independent re-implementation: the ramp-in (a 3.75 s smoothstep fixes "
+    "the surge-only peaks, not the pitch ones), the jib inertia Ib, the sign of its inertia term, the "
+    "integrator, the output sampling, the torque lever, the jib weight and the drum inertia.")
+
+
+def combined_section(report: dict, cmp: dict) -> list:
+    """report.md lines: the combined-motion runs under both ship-translation conventions
+    (J_L+theta with the copy-error rows, peak rates and tensions, peak torque and power)."""
+    import statistics
+
+    import numpy as np
+    runs, inertial = report["runs"], report.get("runs_inertial", {})
+    names = [n for n in runs if is_combined(n) and "error" not in runs[n]]
+    if not names:
+        return []
+    L = ["", "## Combined-motion runs: the two ship-translation conventions", "",
+         "The plant option `ship_translation_frame` (`dualcrane.core.plant.PlantParams`, ERRATA.md): `inertial` "
+         "(physically consistent) takes the ship's surge/heave states as the inertial position of the ship origin; "
+         "`ship` (the dissertation's convention, inferred) takes them as components along the pitching ship's axes: "
+         "the payload responds to the ship acceleration R(theta_s) a1 while the jib tips and the IK use the inertial "
+         "a1, so the IK compensates a ship velocity that differs from the payload's by about theta_s x v, and "
+         "J_L+theta is taken of the dissertation's inertial position R(theta_s) (P1 + P8/1). The two differ only "
+         "where pitch acts together with surge or heave; every other run (all single-axis runs, Run26J, Run31) is "
+         "identical under both, bit for bit (tests/core/test_ship_translation_frame.py). `dualcrane paper` "
+         "reproduces Tables 4/5 under `ship` where it matters; the shipped parameter sets of those runs bind it, "
+         "except Run37's, which is also the default `dualcrane run` and keeps `inertial` (the reproduction sets "
+         "the frame explicitly). Sea-state and lab-model sets, the accuracy study and every non-paper run keep "
+         "`inertial`.", "",
+         f"### J_L+theta (m); target: within {100 * COMBINED_TARGET:.0f} % under `ship` for "
+         + ", ".join(COMBINED_TARGET_RUNS), "",
+         "| run | excitation | paper | ours, `ship` | ours, `inertial` | target | note |",
+         "|---|---|---|---|---|---|---|"]
+    for n in names:
+        p = paper_run_values(n)["J_L_theta"]
+        ours = runs[n]["J_L_theta"]
+        exc = "+".join(d for d, _, _ in pd.TABLE4[n][3])
+        frame = runs[n].get("ship_translation_frame", "inertial")
+        src = JLT_COPIED_FROM.get(n)
+        # a copied value is not this run's: no error against it
+        err = (lambda v: "") if src else (lambda v: f" ({_signed(v, p)})")
+        cell_s = f"{ours:.4f}{err(ours)}"
+        if not frame_matters(n):
+            cell_i = "identical (no pitch)"
+        elif n in inertial and "error" not in inertial[n]:
+            oi = inertial[n]["J_L_theta"]
+            cell_i = f"{oi:.4f}{err(oi)}"
+        else:
+            cell_i = "-"
+        if frame_matters(n) and frame != "ship":
+            cell_s += f" [ran under {frame}]"
+        target, note = "-", ""
+        if n in COMBINED_TARGET_RUNS:
+            e = abs(ours / p - 1)
+            target = "met" if e <= COMBINED_TARGET else f"**not met** ({100 * e:.1f} %)"
+        if n in pd.TABLE4_NOT_REPRODUCIBLE:
+            note = "does not reproduce with the payload 5 m above deck (ERRATA.md; see its other columns above)"
+        if n == "Run32":
+            note = "pitch period 12 s (ERRATA.md); not among the issue's targets"
+        if src is not None:
+            note = (f"**copy error**: the table prints {src}'s J_L+theta ({paper_run_values(src)['J_L_theta']:.4f}) "
+                    f"while every other column differs, so ours is not compared with it")
+            if src in runs and "error" not in runs[src]:
+                o2 = runs[src]["J_L_theta"]
+                note += f"; ours for {src} (the row copied from): {o2:.4f} ({_signed(o2, p)} against the printed value)"
+            if not frame_matters(n):
+                note += "; no pitch, so no frame convention can change this row"
+        L.append(f"| {n} | {exc} | {p:.4f} | {cell_s} | {cell_i} | {target} | {note} |")
+    # peak rates and tensions
+    pairs = [n for n in names if n in inertial and "error" not in inertial[n]]
+    if pairs:
+        L += ["", "### Peak rates and tensions: relative error against the table, `ship` / `inertial`", "",
+              "Per crane where the table gives both, else the larger of our two cranes.", "",
+              "| run | " + " | ".join(PEAK_KEYS) + " |", "|---|" + "---|" * len(PEAK_KEYS)]
+        es, ei, worse = [], [], []
+        for n in pairs:
+            cells = []
+            for k in PEAK_KEYS:
+                a, b = cmp["runs"][n][k], cmp["runs_inertial"][n][k]
+                a_l, b_l = (a, b) if isinstance(a, list) else ([a], [b])
+                es += a_l
+                ei += b_l
+                for i, (x, y) in enumerate(zip(a_l, b_l)):
+                    if x > y + SAME_ERROR:
+                        worse.append(f"{n} {k}{'' if len(a_l) == 1 else f'[crane {i + 1}]'}: "
+                                     f"{100 * y:.2f} % -> {100 * x:.2f} %")
+                cells.append(f"{_err(a)} / {_err(b)}")
+            L.append(f"| {n} | " + " | ".join(cells) + " |")
+        L += ["", f"Over these {len(es)} values: median {100 * statistics.median(es):.2f} % under `ship`, "
+              f"{100 * statistics.median(ei):.2f} % under `inertial`; maximum {100 * max(es):.2f} % / "
+              f"{100 * max(ei):.2f} %. "
+              + ("Every value is at least as close under `ship`." if not worse else
+                 f"Farther under `ship` ({len(worse)} of {len(es)}): " + "; ".join(worse) + ".")]
+        L += ["", "### Peak torque and peak power: `ship` / `inertial` (relative error against the table)", "",
+              "| run | torque_max_kNm | power_max_kW | J_power_kW |", "|---|---|---|---|"]
+        for n in pairs:
+            L.append(f"| {n} | " + " | ".join(f"{_err(cmp['runs'][n][k])} / {_err(cmp['runs_inertial'][n][k])}"
+                                               for k in ("torque_max_kNm", "power_max_kW", "J_power_kW")) + " |")
+        kept = [n for n in names if n not in pd.TABLE4_NOT_REPRODUCIBLE]
+        gap_keys = ("torque_max_kNm", "power_max_kW", "J_power_kW")
+        worst = {k: max(_worst(cmp["runs"][n][k]) for n in kept) for k in gap_keys}
+        moved = max(abs(a - b) for n in pairs if n not in pd.TABLE4_NOT_REPRODUCIBLE for k in gap_keys[:2]
+                    for a, b in zip(np.atleast_1d(cmp["runs"][n][k]), np.atleast_1d(cmp["runs_inertial"][n][k])))
+        L += ["", f"The peak torque / peak power gap (up to {100 * worst['torque_max_kNm']:.0f} % / "
+              f"{100 * worst['power_max_kW']:.0f} % in the combined runs other than "
+              f"{', '.join(sorted(pd.TABLE4_NOT_REPRODUCIBLE))}, while J_power, the time average of the same power, "
+              f"agrees within {100 * worst['J_power_kW']:.1f} %) is **unexplained**. Tried here: the frame "
+              f"convention (the table above: it changes these errors by at most {100 * moved:.1f} percentage "
+              "points, either way); "
+              + PEAK_GAP_TRIED]
+    return L
+
+
 def write_report(report: dict, out_dir) -> tuple:
     """Write report.json (our values) and report.md (paper, ours, relative error)."""
     import json
@@ -284,6 +491,8 @@ def write_report(report: dict, out_dir) -> tuple:
     cmp = compare_report(report)
     clean = {"table2": [{k: v for k, v in r.items() if k != "wall_time_s"} for r in report["table2"]],
              "runs": {n: {k: v for k, v in r.items() if k != "wall_time_s"} for n, r in report["runs"].items()},
+             "runs_inertial": {n: {k: v for k, v in r.items() if k != "wall_time_s"}
+                               for n, r in report.get("runs_inertial", {}).items()},
              "calibration": report.get("calibration", {})}
     (out / "report.json").write_text(json.dumps(clean, indent=1, sort_keys=False) + "\n")
     engine = report.get("engine", "reference")
@@ -294,7 +503,8 @@ def write_report(report: dict, out_dir) -> tuple:
          "payload at rest in static equilibrium, quintic ramp-in of the ship motion over 3 s open loop / 5 s "
          "closed loop, no damping, 1000 s open-loop and 100 s closed-loop runs, metrics as Euler sums over "
          "0.01 s samples, x~ = x - x(0), jib inertia 5e6 kg m^2, the listing's constant power weights for the "
-         "runs labelled Identity from Run07J on). Each cell: paper / ours / relative error.", ""]
+         "runs labelled Identity from Run07J on, the dissertation's ship-translation convention for the runs "
+         "where pitch acts together with surge or heave). Each cell: paper / ours / relative error.", ""]
     L += ["## Table 2 (open loop, 0.1 m surge)", "",
           "| T_F (s) | rho (deg) | " + " | ".join(TABLE2_KEYS) + " |",
           "|---|---|" + "---|" * len(TABLE2_KEYS)]
@@ -314,16 +524,20 @@ def write_report(report: dict, out_dir) -> tuple:
           "| max | " + " | ".join(_err(mx[k]) if mx[k] is not None else "-" for k in TABLE2_KEYS) + " |", ""]
     L += ["## Tables 4 and 5 (closed loop, IK control on)", "",
           "Per-crane values are [crane 1, crane 2]; where the table prints one value it is compared with the "
-          "larger of our two cranes (ERRATA.md).", "",
-          "| run | W | " + " | ".join(RUN_KEYS) + " |", "|---|---|" + "---|" * len(RUN_KEYS)]
+          "larger of our two cranes (ERRATA.md). Column *frame*: the plant's ship_translation_frame; the runs "
+          "where pitch acts together with surge or heave are reproduced under the dissertation's convention "
+          "(`ship`), see the next section.", "",
+          "| run | W | frame | " + " | ".join(RUN_KEYS) + " |", "|---|---|---|" + "---|" * len(RUN_KEYS)]
     for name, ours in report["runs"].items():
         if "error" in ours:
-            L.append(f"| {name} | | error: {ours['error']} |")
+            L.append(f"| {name} | | | error: {ours['error']} |")
             continue
         paper = paper_run_values(name)
         c = cmp["runs"][name]
         cells = [f"{_fmt(paper[k])} / {_fmt(ours[k])} / {_err(c[k])}" for k in RUN_KEYS]
-        L.append(f"| {name} | {run_weighting(name)} | " + " | ".join(cells) + " |")
+        L.append(f"| {name} | {run_weighting(name)} | {ours.get('ship_translation_frame', 'inertial')} | "
+                 + " | ".join(cells) + " |")
+    L += combined_section(report, cmp)
     cal = report.get("calibration", {})
     L += ["", "## Input calibration values (L1486)", "", "| input | paper | ours | rel. error |", "|---|---|---|---|"]
     for k, v in pd.CALIBRATION.items():

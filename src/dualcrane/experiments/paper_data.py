@@ -124,6 +124,8 @@ TABLE5 = {
     "Run23J": (4.0459, 2.5668, 3.974, 9.1535, 2.711, 3.4909, 0.0302),
     "Run24J": (2.9436, 3.106, 5.1799, 18.865, 3.423, 5.621, 0.0205),
     "Run25J": (3.9231, 3.6257, 6.4734, 36.66, 4.1725, 11.317, 0.0199),
+    # Run26J, Run27J, Run29J: J_L+theta as printed, most likely copied from Run36/37/38
+    # (TABLE5_JLT_COPIED_FROM)
     "Run26J": (2.6429, 1.1946, 2.5012, 9.0305, 1.2429, 3.306, 0.0709),
     "Run27J": (3.5466, 4.0103, 7.3853, 35.878, 3.7013, 9.7744, 0.0790),
     "Run28J": (4.24, 4.5996, 8.8878, 53.81, 4.459, 15.061, 0.0871),
@@ -139,6 +141,14 @@ TABLE5 = {
     "Run37": (3.627, 4.2092, 7.6314, 37.599, 3.7576, 10.015, 0.0790),
     "Run38": (4.1588, 4.1689, 9.4508, 50.542, 4.6846, 16.83, 0.0987),
 }
+#: ERRATA.md: Table 5 prints for Run26J/27J/29J exactly the J_L+theta of Run36/37/38 while
+#: every other column differs -- most likely a copy error (Run26J has no pitch, so no frame
+#: convention can change it); row -> the row its J_L+theta was copied from.  The report
+#: flags these rows and compares the printed value with ours for the row copied from.
+TABLE5_JLT_COPIED_FROM = {"Run26J": "Run36", "Run27J": "Run37", "Run29J": "Run38"}
+#: ERRATA.md: Run38 does not reproduce with the payload 5 m above deck (ours: peak hoist
+#: rate 15 %, J_power 29 % off); left out of the report's summary statements.
+TABLE4_NOT_REPRODUCIBLE = {"Run38"}
 TABLE5_FIELDS = ("torque_max_1e5Nm", "hoist_rate_max", "luff_rate_max_deg_s", "power_max_kW",
                  "J_rate", "J_power_kW", "J_L_theta")
 
