@@ -32,7 +32,8 @@ SYSTEMS = ROOT / "systems"
 TARGET = paper.COMBINED_TARGET
 #: what we measure under "ship" on the reference core (relative to Table 5): Run28J -2.5 %,
 #: Run30J -1.2 %, Run33 +0.7 %, Run34 +3.2 %, Run35 -4.3 %, Run36 -0.4 %, Run37 +0.6 %;
-#: through the FMUs within 0.1 % of these.  The tolerance sits just above the largest.
+#: through the FMUs within 0.25 % of these (Run33 +0.21 %).  The tolerance sits just above
+#: the largest.
 JLT_TOL = 0.05
 #: J_L+theta of the same runs under "inertial" (today's physics): 46-91 % low; the
 #: subset's: Run30J 0.0085 m (-91 %), Run37 0.0440 m (-44 %).  A test of the subset
