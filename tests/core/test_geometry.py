@@ -24,7 +24,8 @@ def test_hoist_length_matches_table2(T_F, rho, L_h):
 
 
 def test_rho_zero_is_the_19_m_pendulum_at_45_deg():
-    # L956: 33.94 m jibs at 45 deg over a 24 m payload between hinges 72 m apart
+    # Section IV.C: 33.94 m jibs at 45 deg over a 24 m payload between hinges 72 m apart
+    # (docs/errata.md#e1)
     c = configure(CraneGeometry(), 5.0, 0.0, 0.0)
     assert c.Lh1 == pytest.approx(19.0, abs=1e-12)
     assert math.degrees(c.beta1) == pytest.approx(45.0, abs=1e-12)

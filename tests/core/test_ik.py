@@ -79,7 +79,7 @@ def test_jacobian_spans_the_finite_difference_jacobian(geom, rho, theta_p, paylo
 
 
 def test_listing_row3_only_holds_for_symmetric_states():
-    # ERRATA.md: J55/J56 of Appendix D are not the derivative of Eq. IV.1 ...
+    # docs/errata.md#e13: J55/J56 of Appendix D are not the derivative of Eq. IV.1 ...
     s, c, pose, sp, sr = _state(ASYMMETRIC, 12.0, theta_p=0.04)
     J, yfd = _fd_rows(ASYMMETRIC, s, sp, pose, sr)
     A, y = ik.jacobian(ASYMMETRIC, s, row3="listing")

@@ -171,7 +171,7 @@ def test_table6_bookkeeping_and_report(tmp_path):
 #: model and keep the documented gaps honest, they do not claim agreement with Table 6.
 #: uncontrolled surge/pitch/combined depend on the model's unknown dimensions (Table 6 lies
 #: between our 1/32 rig and a 37 m / 32 jib); the controlled residuals are 1.2-5 x lower (as
-#: ERRATA.md reports for the full-scale combined runs); heave is exact (input) and pure
+#: for the full-scale combined runs, docs/errata.md#e24, #e25); heave is exact (input) and pure
 #: actuator lag (the printed 0.2 means 0.15-0.25 mm).
 KNOWN_RATIO = {
     ("Lab_surge", "uncontrolled"): (0.88, 1.0),

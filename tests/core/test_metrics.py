@@ -2,7 +2,8 @@
 
 Every expected value is computed here independently of `dualcrane.core.metrics`: closed-form
 means of |sin| over whole periods, an adaptive quadrature (scipy.integrate.quad) of the
-ship's pitch written out from its definition, or the dissertation's own numbers (L1486).
+ship's pitch written out from its definition, or the dissertation's own numbers (the input
+calibration values of Section VI.A).
 No expected value is a previous output of ours.
 
 Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
@@ -14,9 +15,9 @@ Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
   10 ms samples) against the quadrature of its integral with the Euler-Maclaurin end
   correction -dt/2 (f(T) - f(0)); measured 2.3e-6, the O(dt^2) error of the kinks of |theta|
   (4.4x).
-* ``PAPER_DIGITS = 5e-5`` (m): the half unit in the last digit of L1486's 0.6207 m (heave);
-  measured 2.2e-6 m.
-* ``COMBINED_TOL = 5e-3`` (relative): L1486's combined value 0.9412 m; measured -0.23 %,
+* ``PAPER_DIGITS = 5e-5`` (m): the half unit in the last digit of Section VI.A's 0.6207 m
+  (heave); measured 2.2e-6 m.
+* ``COMBINED_TOL = 5e-3`` (relative): Section VI.A's combined value 0.9412 m; measured -0.23 %,
   the linear part of the motion only, as the validation report explains (2.2x).
 """
 
@@ -56,8 +57,9 @@ def test_displacement_metrics_are_relative_to_the_first_sample():
 
 def test_j_l_theta_adds_the_rotation_in_quadrature():
     # x = A sin and L theta = A sin: sqrt(x^2 + (L theta)^2) = sqrt(2) A |sin|, whose mean over
-    # whole periods is sqrt(2) 2A/pi (the "+" that L642 misses; without it the product term
-    # z^2 (L theta)^2 would vanish here, since z = 0)
+    # whole periods is sqrt(2) 2A/pi (the "+" that the printed J_l+theta misses,
+    # docs/errata.md#e16; without it the product term z^2 (L theta)^2 would vanish here,
+    # since z = 0)
     A = 0.3
     m = metrics.displacement_metrics(T, A * S, np.zeros_like(T), A / 24.0 * S, 24.0)
     assert m["J_l_theta"] == pytest.approx(math.sqrt(2) * A * MEAN_ABS_SIN, rel=EULER_TOL)
@@ -98,9 +100,10 @@ def _ramp(u):
 
 
 def test_input_calibration_of_a_pitch_against_its_integral():
-    # the third L1486 input, 5 deg at 12 s after a 5 s ramp (100 s, 10 ms samples): the text's
-    # value is a double degree-to-radian conversion (ERRATA.md), so the reference is the
-    # integral (1/100) int_0^100 L_p |r(t/5) 5 deg sin(2 pi t / 12)| dt, split at its kinks
+    # the third input of Section VI.A, 5 deg at 12 s after a 5 s ramp (100 s, 10 ms
+    # samples): the text's value is a double degree-to-radian conversion
+    # (docs/errata.md#e22), so the reference is the integral
+    # (1/100) int_0^100 L_p |r(t/5) 5 deg sin(2 pi t / 12)| dt, split at its kinks
     L = CraneGeometry().payload_length
     amp = math.radians(5.0)
 

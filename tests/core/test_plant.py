@@ -56,7 +56,8 @@ def test_static_tension_symmetric(rho_deg):
 
 
 def test_gravity_is_in_the_force_balance():
-    # ERRATA.md: Eq. II.28 omits gravity; with it the table's static 9.81 kN per cable follows
+    # Eq. II.28 omits gravity (docs/errata.md#e6); with it the table's static 9.81 kN per
+    # cable follows
     c = configure(GEOM, 5.0, 0.0, 0.0)
     F1 = plant.solve(PlantParams(GEOM), (c.x8, c.z8, 0, 0, 0, 0), STILL, _crane(c))[3]
     assert F1 / 1e3 == pytest.approx(9.81, rel=STATIC_REL)

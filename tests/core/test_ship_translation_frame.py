@@ -1,6 +1,6 @@
 """The plant's protocol option ship_translation_frame = "inertial" | "ship" (issue #16).
 
-"ship" is the dissertation's convention (ERRATA.md): the payload responds to the ship
+"ship" is the dissertation's convention (docs/errata.md#e24): the payload responds to the ship
 acceleration R(theta_s) a1 instead of a1, while the jib tips move with the inertial a1, and
 the metric takes the dissertation's position R(theta_s) (P1 + P8/1).  Checked here:
 

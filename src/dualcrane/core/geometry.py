@@ -1,7 +1,7 @@
 """Geometry of the planar dual-crane system (Chapter II, Appendix D): the rig and its
 kinematic chain (the configurator of Eq. III.2-III.5 is `dualcrane.core.configurator`).
 
-Conventions (those of the Appendix D listing, see ERRATA.md):
+Conventions (those of the Appendix D listing, see docs/errata.md#e3):
 
 * Every frame is right-handed with the x axis towards crane 1 (the bow in Figure 27),
   the **z axis pointing down** and angles positive about +y, so a positive angle turns
@@ -28,7 +28,7 @@ from dualcrane.core.errors import check_positive
 
 #: Gravitational acceleration used by the dissertation, m/s^2.
 G_STANDARD = 9.81
-#: Jib length that reproduces the tables (L956 and ERRATA.md), m.
+#: Jib length that reproduces the tables (Section IV.C's 33.94 m; docs/errata.md#e1), m.
 LB_PAPER = 24.0 * math.sqrt(2.0)
 
 
@@ -40,7 +40,7 @@ def rotate(theta: float, x: float, z: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class CraneGeometry:
-    """Fixed parameters of the rig (Eq. III.1 with the errata).
+    """Fixed parameters of the rig (Eq. III.1 with docs/errata.md#e1, #e2).
 
     Lengths in m, mass in kg, inertia in kg m^2, g in m/s^2.  ``Jp=None`` means the
     uniform-bar value of Eq. III.1, mp/12 (3 + (dp1 + dp2)^2).

@@ -6,12 +6,12 @@ the sensed ship motion.  Three linear equations A x = y (Eq. IV.8) constrain the
 
 * rows 1 and 2: the z components of the two kinematic loops (Eq. IV.5, eq. 2 and 4) with
   rho_I' eliminated through the x components (Eq. IV.7); these are the Appendix D rows
-  Jac11..Jac24 and rhs1, rhs2 (with x8', z8' of Eq. IV.10 and the L923 cos(rho_I2) fix),
-  generalized to two jib lengths Lb1, Lb2;
+  Jac11..Jac24 and rhs1, rhs2 (with x8', z8' of Eq. IV.10 and cos(rho_I2) in y(2)),
+  generalized to two jib lengths Lb1, Lb2 (docs/errata.md#e12);
 * row 3: the time derivative of the horizontal force balance h(theta_p, rho_I1, rho_I2) =
   F1 sin rho_I1 - F2 sin rho_I2 = 0 of Eq. IV.1, with F1, F2 from the vertical force and
   moment balance, i.e. J1 rho_I1' + J2 rho_I2' (+ J_theta theta_p') = 0 (Eq. IV.2-IV.3).
-  The listing's J55/J56 are not this derivative (ERRATA.md): they coincide with it only
+  The listing's J55/J56 are not this derivative (docs/errata.md#e13): they coincide with it only
   for symmetric rigs and motions.  `force_balance_jacobian` is the true one;
   ``row3="listing"`` reproduces the listing for comparison.
 
@@ -38,7 +38,7 @@ COND_LIMIT = 1e12
 
 def listing_J55_J56(geom: CraneGeometry, theta_p: float, rI1: float, rI2: float):
     """J55, J56 transcribed from the Appendix D listing (with its cos(tp + rI2)); kept to
-    show where the listing departs from Eq. IV.1 (ERRATA.md)."""
+    show where the listing departs from Eq. IV.1 (docs/errata.md#e13)."""
     dp1, dp2, mg, tp = geom.dp1, geom.dp2, geom.mp * geom.g, theta_p
     t1 = mg * dp1
     t3, t4 = math.sin(tp + rI1), math.cos(tp + rI1)
@@ -125,7 +125,7 @@ def _jacobian_rows(geom, ts, xsd, zsd, tsd, b1, b2, L1, L2, r1, r2, tp, x8d, z8d
 
 #: Constant power weights active in the Appendix D listing ("power weighting scheme #3").
 LISTING_POWER_WEIGHTS = ((2.8056e5) ** 2, (2.2112e5) ** 2, (9.8112e3) ** 2, (9.8113e3) ** 2)
-#: Symmetric variant that reproduces Runs 03-05 (ERRATA.md).
+#: Symmetric variant that reproduces Runs 03-05 (docs/errata.md#e15).
 SYMMETRIC_POWER_WEIGHTS = ((2.8056e5) ** 2, (2.8056e5) ** 2, (9.8112e3) ** 2, (9.8112e3) ** 2)
 
 SCHEMES = {

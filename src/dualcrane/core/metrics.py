@@ -2,7 +2,7 @@
 (the dissertation: "the continuous integrals are approximated by Euler integration").
 
 All inputs and outputs in SI units (m, rad, m/s, rad/s, N, N m, W); displacements are
-taken relative to the first sample, x~ = x - x(0), in the inertial frame (ERRATA.md).
+taken relative to the first sample, x~ = x - x(0), in the inertial frame (docs/errata.md#e16).
 
 With the protocol option ship_translation_frame = "ship" (the dissertation's convention,
 `dualcrane.core.plant.PlantParams`) the payload displacement is that of the
@@ -26,7 +26,8 @@ def _euler_mean(t, f):
 
 
 def displacement_metrics(t, x, z, theta, payload_length: float):
-    """J_l, J_theta, J_l+theta (m) of Chapter III (with the "+" that L642 misses)."""
+    """J_l, J_theta, J_l+theta (m) of Chapter III (with the "+" that the printed J_l+theta
+    misses, docs/errata.md#e16)."""
     xt = np.asarray(x) - x[0]
     zt = np.asarray(z) - z[0]
     tht = payload_length * (np.asarray(theta) - theta[0])
@@ -64,7 +65,7 @@ def crane_maxima(series: dict) -> dict:
 
 
 def dissertation_position(x8, z8, x_s, z_s, theta_s):
-    """The dissertation's "inertial" payload position R(theta_s) (P1 + P8/1) (ERRATA.md)
+    """The dissertation's "inertial" payload position R(theta_s) (P1 + P8/1) (docs/errata.md#e24)
     from the plant's payload position (x8, z8) = P1 + R(theta_s) P8/1 and the ship states
     P1 = (x_s, z_s): (x8, z8) + (R(theta_s) - I) (x_s, z_s), R the ship-to-inertial
     rotation (c x + s z, -s x + c z).  Arrays or floats, m; identical to (x8, z8) where
@@ -111,6 +112,6 @@ def all_metrics(series: dict, Lb1: float, Lb2: float, payload_length: float,
 
 def input_calibration(t, x_s, z_s, theta_s, payload_length: float, include_pitch: bool = True) -> float:
     """J_l+theta of the ship motion itself, as if the payload followed it exactly (the
-    "input calibration" of Chapter VI, L1486)."""
+    "input calibration" values of Section VI.A, docs/errata.md#e22)."""
     th = theta_s if include_pitch else np.zeros_like(np.asarray(theta_s, dtype=float))
     return displacement_metrics(t, x_s, z_s, th, payload_length)["J_l_theta"]

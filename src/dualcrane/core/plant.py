@@ -7,7 +7,7 @@ frame and adds the second derivatives of the cable constraints ||P4/6||^2 = Lh1^
 II.25-II.28 for V = (accelerations, F1, F2).  We write the same five equations with the
 payload pose in the inertial frame, q = (x8, z8, theta_p), which removes the Coriolis
 and transport terms of Eq. II.5 (they are then inside the jib-tip accelerations, which
-are known analytically) and restores the gravity that Eq. II.28 omits (ERRATA.md):
+are known analytically) and restores the gravity that Eq. II.28 omits (docs/errata.md#e6):
 
     M q''     = f + lambda_1 k_1 + lambda_2 k_2          (II.8, II.9)
     k_i . q'' = r_i . (a_tip,i - c_i) + |r_i'|^2 - Lh_i'^2 - Lh_i Lh_i''   (II.23, II.24)
@@ -34,7 +34,7 @@ from dualcrane.core.errors import (NonFiniteInputError, ParameterError, Simulati
 from dualcrane.core.geometry import CraneGeometry
 from dualcrane.core.motion.sinusoids import ShipState
 
-#: Jib inertia about its hinge that reproduces J_power (ERRATA.md), kg m^2.
+#: Jib inertia about its hinge that reproduces J_power (docs/errata.md#e9), kg m^2.
 IB_PAPER = 5.0e6
 #: Values of ``PlantParams.ship_translation_frame``; the first is the default.
 SHIP_TRANSLATION_FRAMES = ("inertial", "ship")
@@ -54,7 +54,7 @@ class PlantParams:
     * "inertial" (physically consistent): the ship states (x_s, z_s) and their derivatives
       are the inertial position of the ship-frame origin (point 1); the jib tips and the
       payload both feel the ship's true acceleration.
-    * "ship" (the dissertation's convention, inferred in ERRATA.md; it reproduces the
+    * "ship" (the dissertation's convention, inferred in docs/errata.md#e24; it reproduces the
       J_L+theta of Tables 4/5 for the combined-motion runs): the dissertation writes
       Newton's law in the ship frame with a1 = (x_s'', z_s'') unrotated (Eq. II.25), i.e.
       it takes the surge/heave states as components along the *pitching* ship's axes,
@@ -243,7 +243,7 @@ def outputs(params: PlantParams, y, ship, crane):
     """Derived quantities at one instant: a dict of SI values.
 
     F1, F2 (N); rho_I1, rho_I2 (rad); tau1, tau2 jib torques (N m, Eq. V.2 with the sign
-    and inertia term of ERRATA.md: Ib1 (beta1'' - theta_s''), Ib2 (beta2'' + theta_s''),
+    and inertia term of docs/errata.md#e9: Ib1 (beta1'' - theta_s''), Ib2 (beta2'' + theta_s''),
     crane 2 mirrored so both hold the jib up when positive); power (W, Eq. V.3);
     residual1, residual2 = |P4/6| - Lh1, |P5/7| - Lh2 (m); accelerations.
     """
