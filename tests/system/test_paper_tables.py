@@ -1,5 +1,5 @@
 """The dissertation's tables, reproduced by the monolithic reference with the settings of
-ERRATA.md.  Tolerances are the acceptance criteria of the project issue."""
+docs/errata.md.  Tolerances are the acceptance criteria of the project issue."""
 
 import statistics
 

@@ -1,15 +1,15 @@
 """Acceptance data: Tables 2, 4 and 5 of the dissertation, as printed (units of the tables),
-with the corrections of ERRATA.md marked where applied.
+with the corrections of docs/errata.md marked where applied.
 
 Table 2 columns: T_F (s), rho (deg), L_h (m), X_max (m), Z_max (m), theta_p,max (deg),
-J_l, J_theta, J_l+theta (m).  T_beat and both T_n columns are omitted (ERRATA.md: the
-T_n column is not the natural period).
+J_l, J_theta, J_l+theta (m).  T_beat and both T_n columns are omitted (docs/errata.md#e18:
+the T_n column is not the natural period).
 
 Tables 4/5 per run: W scheme label, rho (deg), payload height above the hinges (m),
-excitation, max cable tension (kN; "MT" in the table is kN), jib torque max (1e5 N m),
-hoist rate max (m/s), luff rate max (deg/s), power max (kW), J_rate (m/s),
-J_power (kW), J_L+theta (m).  Runs 31-34 print one row per crane; the others one value
-(ERRATA.md: the larger of the two cranes).
+excitation, max cable tension (kN; "MT" in the table is kN, docs/errata.md#e4), jib
+torque max (1e5 N m), hoist rate max (m/s), luff rate max (deg/s), power max (kW),
+J_rate (m/s), J_power (kW), J_L+theta (m).  Runs 31-34 print one row per crane; the
+others one value (docs/errata.md#e5: the larger of the two cranes).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ TABLE2 = [
     (8.75, 0.0, 19.0000, 9.9762, 2.8919, 0.0, 3.3036, 0.0, 3.3036),
     (8.75, 5.0, 20.7613, 2.5425, 0.1710, 1.1145, 0.9726, 0.1779, 0.9891),
     (8.75, 10.0, 22.7291, 1.5465, 0.0632, 1.3915, 0.5854, 0.2215, 0.6270),
-    # L762 prints L_h = 24.0000; the geometry gives 24.8961 (ERRATA.md)
+    # Table 2 prints L_h = 24.0000 here; the geometry gives 24.8961 (docs/errata.md#e18)
     (8.75, 15.0, 24.8961, 1.1845, 0.0381, 1.6473, 0.5004, 0.2929, 0.5814),
     (8.05, -10.0, 16.0810, 6.1147, 1.2200, 5.3902, 2.6866, 0.9503, 2.8500),
     (8.05, -7.5, 16.7385, 6.1064, 1.2244, 4.1549, 2.7274, 0.7446, 2.8275),
@@ -44,8 +44,8 @@ TABLE2 = [
     (8.05, 50.0, 43.1204, 0.2376, 0.0022, 0.7834, 0.1004, 0.1462, 0.1835),
 ]
 TABLE2_FIELDS = ("T_F", "rho_deg", "L_h", "X_max", "Z_max", "theta_max_deg", "J_l", "J_theta", "J_l_theta")
-#: Rows that cannot be reproduced (ERRATA.md: a nonlinear resonance whose X_max depends on
-#: details the text does not give).
+#: Rows that cannot be reproduced (docs/errata.md#e18: a nonlinear resonance whose X_max
+#: depends on details the text does not give).
 TABLE2_NOT_REPRODUCIBLE = {(8.05, -10.0)}
 
 # Excitations of Table 4.  S: surge 1 m / 8.75 s, H: heave 1 m / 10 s, P: pitch 5 deg / 7 s.
@@ -85,7 +85,7 @@ TABLE4 = {
     "Run29J": ("Identity", 20, -10, [H, P], 10.583),
     "Run30J": ("Identity", 0, -10, [S, H, P], 9.8924),
     "Run31": ("Jib1-off", 10, 5, [S], [10.046, 10.049]),
-    # ERRATA.md: Run32 reproduces with a 12 s pitch period, not 7 s
+    # Run32 reproduces with a 12 s pitch period, not 7 s (docs/errata.md#e19)
     "Run32": ("Jib1-off", 10, 5, [S, H, ("pitch", 5.0, 12.0)], [10.483, 10.487]),
     "Run33": ("Hoist2-off", 10, 5, [S, H, P], [10.662, 10.641]),
     "Run34": ("Jib2-slo", 10, 5, [S, H, P], [10.293, 10.282]),
@@ -135,24 +135,26 @@ TABLE5 = {
     "Run32": ([3.042, 4.5936], [1.2182, 4.8177], [0.0082, 10.5221], 98.093, 3.4892, 29.61, 0.1313),
     "Run33": ([11.725, 7.328], [8.1575, 0.0], [18.1554, 3.8158], 300.07, 6.6789, 92.809, 0.2009),
     "Run34": ([5.3324, 3.9379], [5.5521, 2.8336], [11.2214, 5.0522], 95.658, 4.7478, 27.486, 0.0952),
-    # L1605 prints 7.3244 kW; the text (L1406) says about 73 kW (ERRATA.md)
+    # Table 5 prints 7.3244 kW; Section V.B.1 says 73.2 kW (docs/errata.md#e20)
     "Run35": (4.8591, 4.9578, 10.5699, 73.244, 4.6566, 20.784, 0.1117),
     "Run36": (4.3839, 3.7393, 6.3655, 29.313, 3.0854, 7.0242, 0.0709),
     "Run37": (3.627, 4.2092, 7.6314, 37.599, 3.7576, 10.015, 0.0790),
     "Run38": (4.1588, 4.1689, 9.4508, 50.542, 4.6846, 16.83, 0.0987),
 }
-#: ERRATA.md: Table 5 prints for Run26J/27J/29J exactly the J_L+theta of Run36/37/38 while
-#: every other column differs -- most likely a copy error (Run26J has no pitch, so no frame
-#: convention can change it); row -> the row its J_L+theta was copied from.  The report
-#: flags these rows and compares the printed value with ours for the row copied from.
+#: Table 5 prints for Run26J/27J/29J exactly the J_L+theta of Run36/37/38 while every
+#: other column differs -- most likely a copy error (Run26J has no pitch, so no frame
+#: convention can change it; docs/errata.md#e21); row -> the row its J_L+theta was copied
+#: from.  The report flags these rows and compares the printed value with ours for the row
+#: copied from.
 TABLE5_JLT_COPIED_FROM = {"Run26J": "Run36", "Run27J": "Run37", "Run29J": "Run38"}
-#: ERRATA.md: Run38 does not reproduce with the payload 5 m above deck (ours: peak hoist
-#: rate 15 %, J_power 29 % off); left out of the report's summary statements.
+#: Run38 does not reproduce with the payload 5 m above deck (ours: peak hoist rate 15 %,
+#: J_power 29 % off; docs/errata.md#e19); left out of the report's summary statements.
 TABLE4_NOT_REPRODUCIBLE = {"Run38"}
 TABLE5_FIELDS = ("torque_max_1e5Nm", "hoist_rate_max", "luff_rate_max_deg_s", "power_max_kW",
                  "J_rate", "J_power_kW", "J_L_theta")
 
-#: Input "calibration" values of L1486 (J_L+theta of the ship motion itself), m.
+#: Input "calibration" values of Section VI.A (J_L+theta of the ship motion itself), m;
+#: the pitch value 0.0227 m is left out (docs/errata.md#e22).
 CALIBRATION = {"heave": 0.6207, "combined": 0.9412}
 
 #: Runs whose Table 5 values the default test run asserts (see the issue).
