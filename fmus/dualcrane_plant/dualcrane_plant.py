@@ -51,7 +51,7 @@ PLANT = (
     ("c_x", "N.s/m", "viscous damping of the inertial payload velocity x8' (end of Chapter II; 0 = none)", 0.0),
     ("c_z", "N.s/m", "viscous damping of the inertial payload velocity z8'", 0.0),
     ("c_theta", "N.m.s/rad", "viscous damping of the payload rotation rate theta_p'", 0.0),
-    ("Ib1", "kg.m2", "jib 1 inertia about its hinge in the torque tau1 (Eq. V.2; ERRATA: 5e6)", _PLANT.Ib1),
+    ("Ib1", "kg.m2", "jib 1 inertia about its hinge in the torque tau1 (Eq. V.2; docs/errata.md#e9)", _PLANT.Ib1),
     ("Ib2", "kg.m2", "jib 2 inertia about its hinge in the torque tau2 (Eq. V.2)", _PLANT.Ib2),
 )
 SHIP_INPUTS = (  # name, ShipState field, unit, description
@@ -99,7 +99,7 @@ FEEDTHROUGH_OUTPUTS = (  # name, unit, description, inputs it depends on directl
      _POSE + ("beta1",)),
     ("rho_I2", "rad", "inertial hoist-fall angle of cable 2 (positive: jib tip outboard of end 7)",
      _POSE + ("beta2",)),
-    ("tau1", "N.m", "luff torque at the jib 1 hinge (Eq. V.2 with the ERRATA sign and inertia term)", INPUTS),
+    ("tau1", "N.m", "luff torque at the jib 1 hinge (Eq. V.2 with the sign and inertia term of docs/errata.md#e9)", INPUTS),
     ("tau2", "N.m", "luff torque at the jib 2 hinge (mirrored: positive holds the jib up)", INPUTS),
     ("power", "W", "power absorbed by both cranes, tau1 beta1' + F1 Lh1' + tau2 beta2' + F2 Lh2' (Eq. V.3)",
      INPUTS),

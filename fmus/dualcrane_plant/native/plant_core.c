@@ -68,7 +68,7 @@ int pc_ship_frame_from_name(const char *name)
  *
  * inertial (0): (x_s, z_s) is the inertial position of the ship-frame origin; eff = in,
  *   fict = 0 -- dualcrane/plant.py as it was.
- * ship (1), the dissertation's convention (ERRATA.md): the dissertation writes Newton's law in
+ * ship (1), the dissertation's convention (docs/errata.md#e24): the dissertation writes Newton's law in
  *   the ship frame with a1 = (x_s'', z_s'') unrotated, i.e. it takes the surge/heave states as
  *   components along the pitching ship's axes.  The jib tips still move with the inertial
  *   (x_s, z_s) (eff = in), but the payload responds to R(theta_s) a1 instead of a1: an extra

@@ -20,7 +20,7 @@
  * project(); the Python twin is python_twins/plant_rk4.py.
  *
  * ship_translation_frame (pc_params.ship_frame): 0 = "inertial" (default); 1 = "ship" (the
- * dissertation's convention, ERRATA.md; dualcrane.core.plant.ship_frame_acceleration): the
+ * dissertation's convention, docs/errata.md#e24; dualcrane.core.plant.ship_frame_acceleration): the
  * payload responds to R(theta_s) a1 instead of a1 = (x_s'', z_s''), the jib tips to a1.
  * Everything about it is in ONE function, pc_ship_frame() in plant_core.c.
  *
