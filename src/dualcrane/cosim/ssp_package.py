@@ -23,13 +23,86 @@ from xml.etree import ElementTree as ET
 
 from dualcrane.cosim.ssp import NS
 
-__all__ = ["package_ssp", "parameter_set_info", "NAMESPACES"]
+__all__ = ["package_ssp", "parameter_set_info", "render_ssv", "pose_parameters", "NAMESPACES", "POSE_UNITS"]
 
 #: The SSP namespace table (one, in `dualcrane.cosim.ssp`).
 NAMESPACES = NS
 SSD_NAME = "SystemStructure.ssd"
 #: a fixed timestamp: the same inputs give a byte-identical archive
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+#: the pose a `pose.ssv` gives (RIG_SPEC): name -> SI unit; rho_I2 and x8 are optional
+POSE_UNITS = {"height": "m", "theta_p": "rad", "rho_I1": "rad", "rho_I2": "rad", "x8": "m"}
+#: SI base units in the order of an ssc:BaseUnit's attributes
+_BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _xml_value(v) -> str:
+    import math
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"non-finite parameter value {v!r}")
+        return repr(v)  # float(text) gives back the double exactly
+    return str(v)
+
+
+def render_ssv(set_name: str, params, description: str = "", scenario: dict | None = None,
+               generation_tool: str = "dualcrane") -> str:
+    """The text of an SSP 1.0 .ssv: one ParameterSet ``set_name`` with ``params``
+    [(name, type, value, unit)] in the given order (Real values as ``repr``, unit always
+    given and defined in ssv:Units), and, with ``scenario`` (name, component, control,
+    startTime, stopTime, stepSize), the ``dualcrane.scenario`` annotation.  Literal
+    prefixes ssv:/ssc:/dc: and no comments (libcosim and Ecos match element names as
+    strings and iterate all children)."""
+    from xml.sax.saxutils import quoteattr
+
+    from dualcrane.core.units import UNITS
+    units = set()
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssv:ParameterSet xmlns:ssv="{NAMESPACES["ssv"]}" xmlns:ssc="{NAMESPACES["ssc"]}" version="1.0" '
+             f'name={quoteattr(set_name)}',
+             f'    description={quoteattr(description)} generationTool={quoteattr(generation_tool)}>',
+             "  <ssv:Parameters>"]
+    for name, typ, value, unit in params:
+        attrs = f"value={quoteattr(_xml_value(value))}"
+        if typ == "Real" and unit:
+            units.add(unit)
+            attrs += f" unit={quoteattr(unit)}"
+        lines.append(f"    <ssv:Parameter name={quoteattr(name)}><ssv:{typ} {attrs}/></ssv:Parameter>")
+    lines.append("  </ssv:Parameters>")
+    if units:
+        lines.append("  <ssv:Units>")
+        for u in sorted(units):
+            base = UNITS[u].base
+            attrs = "".join(f' {k}="{base[k]}"' for k in _BASE_ORDER if base.get(k))
+            factor = "" if UNITS[u].factor == 1.0 else f' factor="{UNITS[u].factor!r}"'
+            lines.append(f"    <ssc:Unit name={quoteattr(u)}><ssc:BaseUnit{attrs}{factor}/></ssc:Unit>")
+        lines.append("  </ssv:Units>")
+    if scenario:
+        attrs = " ".join(f"{k}={quoteattr(_xml_value(v))}" for k, v in scenario.items())
+        lines += ["  <ssv:Annotations>",
+                  '    <ssc:Annotation type="dualcrane.scenario">',
+                  f'      <dc:Scenario xmlns:dc="{NAMESPACES["dc"]}" {attrs}/>',
+                  "    </ssc:Annotation>",
+                  "  </ssv:Annotations>"]
+    lines += ["</ssv:ParameterSet>", ""]
+    return "\n".join(lines)
+
+
+def pose_parameters(height: float, theta_p: float, rho_I1: float, rho_I2: float | None = None,
+                    x8: float | None = None) -> list:
+    """The parameters of a ``pose.ssv`` [(name, type, value, unit)] (SI): rho_I2 left out
+    means the static equilibrium (Eq. IV.1) on whatever rig the run resolves, x8 left out 0."""
+    out = [("height", "Real", float(height), "m"), ("theta_p", "Real", float(theta_p), "rad"),
+           ("rho_I1", "Real", float(rho_I1), "rad")]
+    if rho_I2 is not None:
+        out.append(("rho_I2", "Real", float(rho_I2), "rad"))
+    if x8 is not None:
+        out.append(("x8", "Real", float(x8), "m"))
+    return out
 
 
 def _q(prefix: str, tag: str) -> str:
