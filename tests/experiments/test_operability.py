@@ -80,12 +80,20 @@ def test_workable_probability_against_a_hand_sum(tmp_path):
         rows[c["label"]] = r
     # the (2, 8) cell has a seed whose run stopped: not workable although its mean meets the limit
     stopped = op.case_label("on", 2.0, 8.0, 2)
-    rows[stopped].update(completed=False, stopped_at=3.2, error="cable 1 went slack")
+    rows[stopped].update(completed=False, stopped_at=3.2, reason="cable 1 slack", error="cable 1 went slack")
     s = op.summarize(study, rows, tmp_path)
     work = {(c["Hs"], c["Tp"]): c["workable"] for c in s["cells"]}
     assert work == {(1.0, 8.0): True, (1.0, 10.0): False, (2.0, 8.0): False, (2.0, 10.0): True}
     assert s["operability"]["on"] == pytest.approx(0.4 + 0.1, abs=1e-15)
-    assert s["failed_cases"] == [{"label": stopped, "stopped_at": 3.2, "error": "cable 1 went slack"}]
+    assert s["failed_cases"] == [{"label": stopped, "stopped_at": 3.2, "reason": "cable 1 slack",
+                                  "error": "cable 1 went slack"}]
+    # the summary says how many seeds of each cell completed and which stopped, where and why (#17)
+    cell = {(c["Hs"], c["Tp"]): c for c in s["cells"]}
+    assert (cell[(2.0, 8.0)]["completed"], cell[(1.0, 8.0)]["completed"]) == (1, 2)
+    assert cell[(2.0, 8.0)]["stopped"] == f"{stopped} stopped at t = 3.2 s (cable 1 slack)"
+    assert cell[(1.0, 8.0)]["stopped"] == ""
+    summary_rows = list(csv.DictReader(line for line in (tmp_path / "summary.csv").open() if not line.startswith("#")))
+    assert [r["stopped"] for r in summary_rows].count(f"{stopped} stopped at t = 3.2 s (cable 1 slack)") == 1
     assert s["estimators"] == {"excursion_max": "mean of the 2 seeds' maxima"}
     text = (tmp_path / "summary.csv").read_text()
     assert text.startswith("# statistic: excursion_max: mean of the 2 seeds' maxima\n")

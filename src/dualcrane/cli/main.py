@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -151,6 +152,16 @@ def _read_numeric_columns(csv_path, info) -> dict:
     return {FROM_CSV.get(names[j], names[j]): data[:, i] for i, j in enumerate(use)}
 
 
+_PRE_RUN = re.compile(r"^(\S+) s simulated, step ")
+
+
+def _run_log(msg: str) -> None:
+    """The runner's messages, indented.  Before a run the runner says what it will do;
+    "100 s simulated" is said after it, only of a run that got there (#17)."""
+    msg = _PRE_RUN.sub(r"to t = \1 s, step ", msg)
+    print(f"  {msg}", flush=True)
+
+
 def cmd_run(args) -> int:
     from dualcrane.cosim import interrupt, tempfiles
     before = tempfiles.registered()
@@ -166,6 +177,7 @@ def _run(args) -> int:
     from dualcrane.core.results import FROM_CSV, TO_CSV
     from dualcrane.cosim import interrupt
     from dualcrane.cosim.output import check_output_folder, check_output_path
+    from dualcrane.experiments.record import Completion, build_record, record_path, write_record
     from dualcrane.experiments.runner import run_one
     cases = _cases(args)
     # every output path is checked before anything is loaded or run
@@ -184,7 +196,7 @@ def _run(args) -> int:
         check_output_folder(plots_dir, "--plots folder", create=False)
     keep = [TO_CSV[k] for k in METRIC_SIGNALS]
     status = 0
-    results, metrics = {}, {}
+    results, metrics, stopped, meta = {}, {}, {}, {}
     for case in cases:
         if interrupt.requested():
             break
@@ -198,7 +210,7 @@ def _run(args) -> int:
             options = dict(output=csv, keep=keep, max_steps=None if args.force else MAX_STEPS, end="partial")
         try:
             res, m = run_one(case, progress=prog if case.engine == "fmpy" else _stop_on(prog),
-                             log=lambda msg: print(f"  {msg}", flush=True), **options)
+                             log=_run_log, **options)
         except interrupt.Interrupted as exc:
             prog.close()
             print(f"dualcrane run: {case.label}: interrupted at t = 0 s (the reference engine keeps no partial "
@@ -211,8 +223,12 @@ def _run(args) -> int:
             except OSError as exc:
                 raise UsageError(f"cannot write {csv}: {exc.strerror or exc}") from None
         n = res.info.get("rows", len(res.columns.get("time", [])))
+        done = None
         if case.engine != "fmpy" or res.info.get("csv"):
-            print(f"  wrote {csv} ({n} rows)")
+            rec = build_record(case, res, csv=csv)
+            write_record(csv, rec)
+            done = Completion.from_record(rec)
+            print(f"  {done.describe()}; wrote {csv} ({n} rows) and {record_path(csv).name}")
         if res.error is not None:
             code = getattr(res.error, "exit_code", 1)
             if isinstance(res.error, interrupt.Interrupted):
@@ -230,21 +246,33 @@ def _run(args) -> int:
         if m:
             key = case.control if case.scenario else case.label
             metrics[key] = m
+            if done is not None and not done.completed:
+                stopped[key] = done
             if plots_dir is not None:
                 results[key] = (_read_numeric_columns(csv, res.info) if case.engine == "fmpy" else
                                 {FROM_CSV.get(k, k): v for k, v in res.columns.items()})
+                if done is not None:
+                    r = rec["rig"]
+                    meta[key] = {"rig": (r["Lb1"], r["Lb2"], r["dp1"] + r["dp2"]),
+                                 "frame": rec["ship_translation_frame"],
+                                 "stopped": None if done.completed else done.describe()}
     for k, m in metrics.items():
         extra = f", J_rate {m['J_rate']:.4f} m/s, J_power {m['J_power'] / 1e3:.4f} kW" if "J_rate" in m else ""
-        print(f"  {('control ' + k) if k in ('on', 'off') else k:11s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
+        name = ('control ' + k) if k in ('on', 'off') else k
+        if k in stopped:  # the metrics of a cut-off run are not the run's: say so on the same line
+            name += f" [{stopped[k].describe()}, metrics up to there]"
+        print(f"  {name:11s}: J_L+theta {m['J_l_theta']:.4f} m, X_max {m['X_max']:.4f} m, "
               f"Z_max {m['Z_max']:.4f} m, theta_max {math.degrees(m['theta_max']):.4f} deg{extra}")
-    if "on" in metrics and "off" in metrics:
+    if stopped and "on" in metrics and "off" in metrics:
+        print("motion reduction: not computed, " + "; ".join(f"control {k} {d.describe()}" for k, d in stopped.items()))
+    elif "on" in metrics and "off" in metrics:
         on, off = metrics["on"]["J_l_theta"], metrics["off"]["J_l_theta"]
         print(f"motion reduction: J_L+theta {off:.4f} m -> {on:.4f} m, {100 * (1 - on / off):.1f} % less payload motion")
     if plots_dir is not None and results and not interrupt.requested():
         check_output_folder(plots_dir, "--plots folder")
         labels = {k: (f"control {k}" if k in ("on", "off") else k) for k in results}
         paths = plot_runs({labels[k]: v for k, v in results.items()}, plots_dir,
-                          title=cases[0].scenario or cases[0].label)
+                          title=cases[0].scenario or cases[0].label, meta={labels[k]: v for k, v in meta.items()})
         print(f"  wrote {len(paths)} plots to {paths[0].parent}")
     if interrupt.requested():
         print("dualcrane run: interrupted between runs; the next run was not started", file=sys.stderr)
@@ -325,22 +353,46 @@ def cmd_lab(args) -> int:
     return status
 
 
+def _rig_and_frame(args, csv_path, what: str):
+    """(Lb1, Lb2, payload length, frame, record or None) of a result CSV: the run record
+    beside it (`dualcrane.experiments.record`), else the dissertation's rig; the --Lb1 ...
+    --frame flags override either."""
+    from dualcrane.core.geometry import CraneGeometry
+    from dualcrane.experiments.record import read_record
+    rec = read_record(csv_path)
+    rig = dict((rec or {}).get("rig") or {})
+    for k in ("Lb1", "Lb2", "dp1", "dp2"):
+        if getattr(args, k, None) is not None:
+            rig[k] = getattr(args, k)
+    g = CraneGeometry(**{k: float(rig[k]) for k in ("Lb1", "Lb2", "dp1", "dp2") if k in rig})
+    frame = getattr(args, "frame", None) or (rec or {}).get("ship_translation_frame") or "inertial"
+    if rec is None and not all(getattr(args, k, None) is not None for k in ("Lb1", "Lb2", "dp1", "dp2")):
+        print(f"dualcrane {what}: {csv_path}: no run record beside it; the dissertation's rig (Lb {g.Lb1:.4f} m, "
+              f"dp {g.dp1:g} m) and the inertial frame unless given by flags", file=sys.stderr)
+    return g.Lb1, g.Lb2, g.payload_length, frame, rec
+
+
 def cmd_metrics(args) -> int:
     from dualcrane.core.results import read_csv
-    from dualcrane.core.geometry import CraneGeometry
     from dualcrane.core.metrics import all_metrics
+    from dualcrane.experiments.record import ends_early
     try:
         cols = read_csv(args.csv)
     except (OSError, ValueError) as exc:
         raise SystemExit(f"dualcrane metrics: {exc}")
-    g = CraneGeometry(Lb1=args.Lb1, Lb2=args.Lb2, dp1=args.dp1, dp2=args.dp2)
+    Lb1, Lb2, Lp, frame, rec = _rig_and_frame(args, args.csv, "metrics")
     missing = [k for k in ("payload_x", "payload_z", "payload_theta") if k not in cols]
     if missing:
         raise SystemExit(f"dualcrane metrics: {args.csv} lacks the columns {missing} (plant.payload_*)")
-    m = all_metrics(cols, g.Lb1, g.Lb2, g.payload_length)
+    m = all_metrics(cols, Lb1, Lb2, Lp, ship_translation_frame=frame)
+    short = ends_early(rec, cols["time"]) if rec is not None else None
+    if short:
+        print(f"dualcrane metrics: warning: {args.csv}: {short}; these metrics cover only the rows up to there",
+              file=sys.stderr)
+    status = 1 if short and args.strict else 0
     if args.json:
         print(json.dumps(m, indent=1))
-        return 0
+        return status
     rows = [("J_l", "m"), ("J_theta", "m"), ("J_l_theta", "m"), ("X_max", "m"), ("Z_max", "m"), ("theta_max", "rad"),
             ("J_rate", "m/s"), ("J_power", "W"), ("tension_max", "N"), ("torque_max", "N m"),
             ("hoist_rate_max", "m/s"), ("luff_rate_max", "rad/s"), ("power_max", "W")]
@@ -350,19 +402,30 @@ def cmd_metrics(args) -> int:
             v = m[k]
             s = "[" + ", ".join(f"{x:.6g}" for x in v) + "]" if isinstance(v, list) else f"{v:.6g}"
             print(f"{k:16s} {s:>28s}  {u}")
-    return 0
+    if short:
+        print(f"(not the whole run: {short})")
+    return status
 
 
 def cmd_plot(args) -> int:
     from dualcrane.core.results import read_csv
     from dualcrane.cli.plots import plot_runs
-    runs = {}
+    from dualcrane.experiments.record import Completion, ends_early
+    runs, meta = {}, {}
     for p in args.csv:
         try:
-            runs[Path(p).stem] = read_csv(p)
+            cols = read_csv(p)
         except (OSError, ValueError) as exc:
             raise SystemExit(f"dualcrane plot: {exc}")
-    paths = plot_runs(runs, args.out, title=", ".join(runs))
+        Lb1, Lb2, Lp, frame, rec = _rig_and_frame(args, p, "plot")
+        label = Path(p).stem
+        runs[label] = cols
+        stopped = None
+        if rec is not None and ends_early(rec, cols.get("time", [])):
+            stopped = Completion.from_record(rec).describe() if not rec.get("completed", True) else \
+                f"CSV ends at t = {float(cols['time'][-1]):.6g} s"
+        meta[label] = {"rig": (Lb1, Lb2, Lp), "frame": frame, "stopped": stopped}
+    paths = plot_runs(runs, args.out, title=", ".join(runs), meta=meta)
     for p in paths:
         print(p)
     return 0
@@ -424,10 +487,12 @@ def cmd_sweep(args) -> int:
     finally:
         tempfiles.remove_since(before)
     prog.close()
-    failed = [r for r in rows if r.get("error")]
+    failed = [r for r in rows if not r.get("completed")]
     for r in failed:
-        print(f"  {r['label']}: {r['error']}", file=sys.stderr)
-    print(f"wrote {args.output}: {len(rows) - len(failed)} cases ok, {len(failed)} failed")
+        print(f"  {r['label']}: {r.get('status')}: {r['error']}", file=sys.stderr)
+    n_stopped = sum(1 for r in failed if str(r.get("status", "")).startswith("stopped"))
+    print(f"wrote {args.output}: {len(rows) - len(failed)} cases completed, {n_stopped} stopped before their stop time "
+          f"(metrics up to there; column status), {len(failed) - n_stopped} failed")
     return 1 if failed else 0
 
 
@@ -608,6 +673,17 @@ def _scheduler(args):
         raise SystemExit(f"dualcrane {args.command}: {exc}")
 
 
+def _rig_options(p) -> None:
+    """--Lb1 ... --frame of the commands that read a result CSV: the run record's values
+    (<name>.run.json beside the CSV) unless given; without a record the dissertation's rig."""
+    for name, default in (("Lb1", 24 * math.sqrt(2)), ("Lb2", 24 * math.sqrt(2)), ("dp1", 12.0), ("dp2", 12.0)):
+        p.add_argument(f"--{name}", type=float, default=None,
+                       help=f"{name} in m for J_rate / J_theta (default: the run record's, else {default:.4f})")
+    p.add_argument("--frame", choices=("inertial", "ship"), default=None,
+                   help="ship_translation_frame of the payload displacements (default: the run record's, else "
+                        "inertial)")
+
+
 def _quiet_option(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
 
@@ -688,13 +764,16 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("metrics", help="metrics of a result CSV (J_l, J_theta, J_l+theta, J_rate, J_power, maxima)")
     m.add_argument("csv")
     m.add_argument("--json", action="store_true", help="one JSON object in SI units")
-    for name, default in (("Lb1", 24 * math.sqrt(2)), ("Lb2", 24 * math.sqrt(2)), ("dp1", 12.0), ("dp2", 12.0)):
-        m.add_argument(f"--{name}", type=float, default=default, help=f"{name} in m for J_rate / J_theta (default {default:.4f})")
+    _rig_options(m)
+    m.add_argument("--strict", action="store_true",
+                   help="exit 1 when the CSV does not hold the whole run (its run record says it stopped, or the CSV "
+                        "ends before the stop time)")
     m.set_defaults(func=cmd_metrics)
 
     pl = sub.add_parser("plot", help="draw the dissertation's figure set for result CSVs as PNG files")
     pl.add_argument("csv", nargs="+")
     pl.add_argument("--out", default="plots", help="output folder (default plots/)")
+    _rig_options(pl)
     pl.set_defaults(func=cmd_plot)
 
     sw = sub.add_parser("sweep", help="run many cases in parallel and write one summary CSV",

@@ -197,8 +197,9 @@ def _report(summary: dict) -> None:
         print(line)
     if summary["failed_cases"]:
         print(f"  {len(summary['failed_cases'])} runs stopped early (their cells are not workable):")
+        from dualcrane.experiments.operability import stopped_text
         for f in summary["failed_cases"][:20]:
-            print(f"    {f['label']}: {f['error']}")
+            print(f"    {stopped_text(f)}: {f['error']}")
 
 
 def plot_heatmaps(summary: dict, out_dir) -> list[Path]:

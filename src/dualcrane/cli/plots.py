@@ -6,6 +6,9 @@ cable tensions (Figure 67); jib torques; power (Figure 68); with a motion base, 
 strokes, rates and accelerations against the Appendix F limits; in a sea, the wave elevation.  Several runs (for example
 control on and off) are overlaid, labelled by name.  Inputs are column dicts with the
 core's signal names (see `dualcrane.core.results`), SI units; plots use deg, kN, kW.
+With the runs' records (`dualcrane.experiments.record`: rig, frame, completion) each
+legend carries the run's J_L+theta on its own rig and frame, and a run that did not
+finish is marked "[stopped at t = ... s (reason)]" with a dotted line at its last time.
 """
 
 from __future__ import annotations
@@ -27,15 +30,53 @@ def _has(cols, *keys):
     return all(k in cols for k in keys)
 
 
-def plot_runs(runs: dict, out_dir, title: str = "") -> list[Path]:
-    """runs: {label: columns}; writes PNGs into out_dir and returns their paths."""
+def run_labels(runs: dict, meta: dict | None) -> dict:
+    """{label: legend label}: with a run's metadata (``meta[label]``: ``rig`` = (Lb1, Lb2,
+    payload length), ``frame``, ``stopped`` = "stopped at t = ... s (reason)" or None), the
+    legend carries the run's J_L+theta on its own rig and frame (as `dualcrane metrics`
+    computes it) and marks a run that did not finish."""
+    from dualcrane.core.metrics import all_metrics
+    out = {}
+    for label, c in runs.items():
+        m = (meta or {}).get(label) or {}
+        text = label
+        if m.get("rig") and _has(c, "payload_x", "payload_z", "payload_theta") and len(c["time"]) > 1:
+            try:
+                j = all_metrics(c, *m["rig"], ship_translation_frame=m.get("frame") or "inertial")["J_l_theta"]
+                text += f", J_L+theta {j:.4g} m"
+            except (KeyError, ValueError):
+                pass
+        if m.get("stopped"):
+            text += f" [{m['stopped']}]"
+        out[label] = text
+    return out
+
+
+def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) -> list[Path]:
+    """runs: {label: columns}; writes PNGs into out_dir and returns their paths.  meta:
+    {label: {"rig": (Lb1, Lb2, Lp), "frame": ..., "stopped": text or None}} (`run_labels`);
+    a stopped run's last time is marked with a dotted line in every plot; with frame
+    "ship" the payload displacements are the dissertation's (`core.metrics.payload_position`),
+    the ones its metrics use."""
+    from dualcrane.core.metrics import payload_position
     plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     first = next(iter(runs.values()))
+    names = run_labels(runs, meta)
+    runs = {names[k]: v for k, v in runs.items()}
+    frames = {names[k]: ((meta or {}).get(k) or {}).get("frame") or "inertial" for k in names}
+    stops = [(names[k], float(runs[names[k]]["time"][-1])) for k in names
+             if ((meta or {}).get(k) or {}).get("stopped") and len(runs[names[k]]["time"])]
+
+    def mark_stops(fig):
+        for a in fig.axes:
+            for _, t in stops:
+                a.axvline(t, color="k", ls=":", lw=0.8)
 
     def save(fig, name):
+        mark_stops(fig)
         fig.suptitle(f"{title} - {name.replace('_', ' ')}" if title else name.replace("_", " "))
         fig.tight_layout()
         p = out / f"{name}.png"
@@ -52,8 +93,12 @@ def plot_runs(runs: dict, out_dir, title: str = "") -> list[Path]:
     for label, c in runs.items():
         if not _has(c, "payload_x"):
             continue
-        ax[0].plot(c["time"], c["payload_x"] - c["payload_x"][0], lw=1.0, label=f"payload x ({label})")
-        ax[1].plot(c["time"], c["payload_z"] - c["payload_z"][0], lw=1.0, label=f"payload z ({label})")
+        try:
+            px, pz = payload_position(c, frames.get(label, "inertial"))
+        except (KeyError, ValueError):
+            px, pz = c["payload_x"], c["payload_z"]
+        ax[0].plot(c["time"], px - px[0], lw=1.0, label=f"payload x ({label})")
+        ax[1].plot(c["time"], pz - pz[0], lw=1.0, label=f"payload z ({label})")
         ax[2].plot(c["time"], np.degrees(c["payload_theta"] - c["payload_theta"][0]), lw=1.0,
                    label=f"payload theta ({label})")
     for a, yl in zip(ax, ("x - x(0) (m)", "z - z(0) (m, down)", "angle (deg)")):

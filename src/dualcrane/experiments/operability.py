@@ -224,7 +224,7 @@ def case_label(ctrl: str, hs: float, tp: float, seed: int) -> str:
     return f"{ctrl}_Hs{hs:g}_Tp{tp:g}_s{seed}"
 
 
-CASE_FIELDS = ["label", "controller", "Hs", "Tp", "seed", "completed", "stopped_at", "error", *CRITERIA]
+CASE_FIELDS = ["label", "controller", "Hs", "Tp", "seed", "completed", "stopped_at", "reason", "error", *CRITERIA]
 
 
 def _archive_task_data(study: Study, fmu_dir) -> dict:
@@ -246,7 +246,7 @@ def run_case_task(task: dict) -> dict:
     from dualcrane.experiments.request import RunRequest
     from dualcrane.experiments.runner import run_one
     row = {k: task[k] for k in ("label", "controller", "Hs", "Tp", "seed")}
-    row.update(completed=False, stopped_at="", error="")
+    row.update(completed=False, stopped_at="", reason="", error="")
     archive = Path(tempfile.gettempdir()) / f"dualcrane-case-{task['sha256'][:16]}.ssp"
     try:
         if not archive.is_file():
@@ -259,10 +259,13 @@ def run_case_task(task: dict) -> dict:
         cols = res.columns
         t = cols.get("time")
         end = float(t[-1]) if t is not None and len(t) else 0.0
-        row["completed"] = res.error is None and end >= task["duration"] - 1e-9 * max(1.0, task["duration"])
-        if not row["completed"]:
+        from dualcrane.experiments.record import completion
+        done = completion(res, task["duration"], res.info.get("step") or task["step"])
+        row["completed"] = done.completed
+        if not done.completed:
             row["stopped_at"] = end
-            row["error"] = str(res.error or f"stopped at t = {end:g} s").replace("\n", " ")
+            row["reason"] = done.reason
+            row["error"] = done.error or f"stopped at t = {end:g} s"
         geom = (task["Lb1"], task["Lb2"], task["Lp"])
         values = criterion_values(cols, metrics, geom) if t is not None and len(t) > 1 else {}
         row.update({k: values.get(k, math.nan) for k in CRITERIA})
@@ -321,8 +324,12 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
         tasks.append({**c, "archive": data, "sha256": sha, "engine": study.engine, "duration": float(study.duration),
                       "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
     new = not cases_csv.exists()
+    fields = CASE_FIELDS
+    if not new:  # resuming: append in the columns the file has (an older study may lack some)
+        with open(cases_csv, newline="", encoding="utf-8") as f:
+            fields = next(csv.reader(f), None) or CASE_FIELDS
     with open(cases_csv, "a", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=CASE_FIELDS, extrasaction="ignore")
+        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         if new:
             writer.writeheader()
             f.flush()
@@ -338,6 +345,16 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
 
         scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress)
     return summarize(study, read_cases(cases_csv), out_dir)
+
+
+def stopped_text(row) -> str:
+    """'<label> stopped at t = 3.2 s (cable 1 slack)' of a case row that did not complete."""
+    at = row.get("stopped_at")
+    try:
+        at = f"{float(at):.6g}"
+    except (TypeError, ValueError):
+        return f"{row['label']} failed ({row.get('reason') or row.get('error') or 'no result'})"
+    return f"{row['label']} stopped at t = {at} s ({row.get('reason') or 'before its stop time'})"
 
 
 def summarize(study: Study, rows: dict, out_dir) -> dict:
@@ -356,9 +373,12 @@ def summarize(study: Study, rows: dict, out_dir) -> dict:
                 got = [rows[lb] for lb in labels if lb in rows]
                 missing = len(got) < len(labels)
                 stopped = [r for r in got if not r["completed"]]
-                failed += [{"label": r["label"], "stopped_at": r["stopped_at"], "error": r["error"]} for r in stopped]
+                failed += [{"label": r["label"], "stopped_at": r["stopped_at"], "reason": r.get("reason", ""),
+                            "error": r["error"]} for r in stopped]
                 cell = {"controller": ctrl, "Hs": float(hs), "Tp": float(tp), "seeds": len(got),
-                        "failed_cases": len(stopped) + (len(labels) - len(got))}
+                        "completed": len(got) - len(stopped),
+                        "failed_cases": len(stopped) + (len(labels) - len(got)),
+                        "stopped": "; ".join(stopped_text(r) for r in stopped)}
                 workable = not missing and not stopped
                 for c in study.criteria:
                     stat = study.statistic.of([r[c.name] for r in got], c.kind.sense) if got else math.nan
@@ -387,7 +407,7 @@ def summarize(study: Study, rows: dict, out_dir) -> dict:
         summary["operability"] = {
             ctrl: sum(c["probability"] for c in cells if c["controller"] == ctrl and c["workable"]) / total
             for ctrl in study.controllers}
-    keys = ["controller", "Hs", "Tp", "seeds", "failed_cases"]
+    keys = ["controller", "Hs", "Tp", "seeds", "completed", "failed_cases", "stopped"]
     for c in study.criteria:
         keys += [c.name, f"{c.name}_ok"]
     keys += ["workable"] + (["probability"] if study.scatter is not None else [])

@@ -34,16 +34,18 @@ def grid(overrides: list[str]) -> list[list[str]]:
 
 def run_case(case: RunRequest) -> dict:
     """Run one case; never raises: errors land in the row."""
+    from dualcrane.experiments.record import completion, limits
     from dualcrane.experiments.runner import run_one
-    row = {"label": case.label, "completed": False, "stopped_at": "", "error": ""}
+    row = {"label": case.label, "completed": False, "status": "failed", "stopped_at": "", "reason": "", "error": ""}
     try:
         res, metrics = run_one(case)
-        t = res.columns.get("time")
-        end = float(t[-1]) if t is not None and len(t) else 0.0
-        row["completed"] = res.error is None
-        if res.error is not None:
-            row["stopped_at"] = end
-            row["error"] = str(res.error).replace("\n", " ")
+        done = completion(res, *limits(case, res))
+        row["completed"] = done.completed
+        row["status"] = "completed" if done.completed else done.describe()
+        if not done.completed:
+            row["stopped_at"] = done.end
+            row["reason"] = done.reason
+            row["error"] = done.error
         for k in SUMMARY_KEYS:
             row[k] = metrics.get(k, "")
         for k in PER_CRANE_KEYS:
@@ -51,10 +53,14 @@ def run_case(case: RunRequest) -> dict:
             row[f"{k}_1"], row[f"{k}_2"] = v if isinstance(v, list) else ("", "")
     except Exception as exc:  # noqa: BLE001 - one bad case must not stop the sweep
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        row["status"] = "failed: " + (row["error"] if len(row["error"]) <= 80 else row["error"][:77] + "...")
     return row
 
 
-SWEEP_KEYS = ["label", "completed", "stopped_at", "error", *SUMMARY_KEYS] + [
+#: completed: True only for a run that reached its stop time; status: "completed",
+#: "stopped at t = ... s (reason)" (its metrics cover the rows up to there) or "failed: ..."
+#: (no rows: the case could not start)
+SWEEP_KEYS = ["label", "completed", "status", "stopped_at", "reason", "error", *SUMMARY_KEYS] + [
     f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)]
 
 
