@@ -78,10 +78,44 @@ def _seconds(text: str) -> float:
     return v
 
 
+#: --pose NAME=VALUE: the names and their units on the command line (an engineer's: m and
+#: deg), each to the SI value of pose.NAME (RIG_SPEC: height m, theta_p/rho_I1/rho_I2 rad, x8 m)
+POSE_NAMES = {"height": ("m", 1.0), "theta_p": ("deg", math.pi / 180.0), "rho_I1": ("deg", math.pi / 180.0),
+              "rho_I2": ("deg", math.pi / 180.0), "x8": ("m", 1.0)}
+
+
+def pose_overrides(text: str | None) -> list[str]:
+    """`--pose height=5,theta_p=0,rho_I1=10` -> ['pose.height=5.0', 'pose.theta_p=0.0',
+    'pose.rho_I1=0.174...'] (SI; the parameter reader computes the actuators' initial
+    positions from the pose, Eq. III.2-III.5, rho_I2 by default from equilibrium, Eq. IV.1)."""
+    if not text:
+        return []
+    out, seen = [], set()
+    for item in text.split(","):
+        name, sep, raw = item.strip().partition("=")
+        name = name.strip()
+        if not sep or name not in POSE_NAMES:
+            raise UsageError(f"--pose {text!r}: {item.strip()!r} is not NAME=VALUE with NAME one of "
+                             f"{', '.join(f'{n} ({u})' for n, (u, _) in POSE_NAMES.items())}")
+        if name in seen:
+            raise UsageError(f"--pose {text!r}: {name} is given twice")
+        seen.add(name)
+        try:
+            v = float(raw)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v):
+            raise UsageError(f"--pose {text!r}: {name} = {raw.strip()!r} is not a finite number of "
+                             f"{POSE_NAMES[name][0]}")
+        out.append(f"pose.{name}={v * POSE_NAMES[name][1]!r}")
+    return out
+
+
 def _cases(args):
     """The runs a `dualcrane run` invocation asks for, as sweep Cases."""
     from dualcrane.experiments.request import RunRequest
-    common = dict(parameters=list(args.parameters or []), overrides=list(args.set or []), engine=args.engine,
+    overrides = pose_overrides(getattr(args, "pose", None)) + list(args.set or [])
+    common = dict(parameters=list(args.parameters or []), overrides=overrides, engine=args.engine,
                   stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record)
     if args.system is not None:
         if args.scenario:
@@ -713,6 +747,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameter sets: .ssv files with component.variable names, or folders with one "
                         "<component>.ssv per component (replacing the system's bindings)")
     r.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE", help="override one value (repeatable)")
+    r.add_argument("--pose", metavar="height=M,theta_p=DEG,rho_I1=DEG[,rho_I2=DEG]",
+                   help="the payload's initial pose: height of its centre above the jib hinges (m), its angle theta_p "
+                        "and crane 1's fall angle rho_I1 (deg); rho_I2 by default from static equilibrium (Eq. IV.1). "
+                        "The actuators' initial positions follow (Eq. III.2-III.5; `dualcrane configure` shows "
+                        "them); the same as --set pose.NAME=SI value")
     r.add_argument("--control", choices=("on", "off", "both"),
                    help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
                         "(default: both for the default scenario, else on)")
@@ -862,6 +901,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_scenarios)
     from dualcrane.cli import operability
     operability.add_parser(sub, _scheduler_option)
+    from dualcrane.cli import configure
+    configure.add_parser(sub)
     return p
 
 
