@@ -903,6 +903,8 @@ def build_parser() -> argparse.ArgumentParser:
     operability.add_parser(sub, _scheduler_option)
     from dualcrane.cli import configure
     configure.add_parser(sub)
+    from dualcrane.cli import compare
+    compare.add_parser(sub)
     return p
 
 
