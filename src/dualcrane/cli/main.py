@@ -577,14 +577,34 @@ def cmd_accuracy(args) -> int:
     return 0
 
 
+def _ensure_fmus(system_loc, fmu_dir: Path, what: str) -> None:
+    """Find every FMU of a system as the master does (beside the system, then ``fmu_dir``:
+    `cosim.master.find_fmu`), building dualcrane's own into ``fmu_dir`` when one of them is
+    missing (as `dualcrane run` does); another missing FMU is an error naming it."""
+    from dualcrane.cosim import ssp
+    from dualcrane.cosim.master import OWN_FMUS, find_fmu
+    try:
+        system = ssp.load_system(system_loc)
+    except ssp.SystemFileError:
+        return  # package_ssp names what is wrong with the folder
+    try:
+        missing = {n: c for n, c in system.components.items() if find_fmu(c, [fmu_dir]) is None}
+    finally:
+        ssp.release(system)
+    if any(Path(c.source or "").name in OWN_FMUS for c in missing.values()):
+        from dualcrane.experiments.runner import build_own_fmus
+        print(f"building dualcrane's FMUs into {fmu_dir}")
+        build_own_fmus(fmu_dir)
+    other = [f"{n} ({c.source})" for n, c in missing.items() if Path(c.source or "").name not in OWN_FMUS]
+    if other:
+        raise UsageError(f"{system_loc}: FMUs not found beside the system nor in {fmu_dir}: {', '.join(other)}")
+
+
 def cmd_ssp(args) -> int:
     from dualcrane.cosim.master import default_fmu_dir
     from dualcrane.cosim.ssp_package import package_ssp
     fmu_dir = Path(args.fmus) if args.fmus else default_fmu_dir()
-    if not any(fmu_dir.glob("*.fmu")):
-        from dualcrane.fmu import build as fmubuild
-        print(f"building the FMUs into {fmu_dir}")
-        fmubuild.build_all(fmu_dir)
+    _ensure_fmus(args.system, fmu_dir, "ssp")
     out = Path(args.out or f"build/{Path(args.system).resolve().name}{'_' + args.parameters if args.parameters else ''}.ssp")
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
