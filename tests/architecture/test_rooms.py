@@ -33,7 +33,8 @@ ALLOWED = {
 #: third-party packages the physics core may use (everything else outside the standard library is refused)
 CORE_THIRD_PARTY = {"numpy", "scipy"}
 #: what an FMU's Python adapter may import of dualcrane: what the FMU vendors and runs
-ADAPTER_ALLOWED = ("dualcrane.core", "dualcrane.fmu.runtime", "dualcrane.fmu.interface", "dualcrane.fmu.stamp")
+ADAPTER_ALLOWED = ("dualcrane.core", "dualcrane.fmu.runtime", "dualcrane.fmu.interface", "dualcrane.fmu.stamp",
+                   "dualcrane.fmu.controller")
 
 
 def _imports(path: Path, package: str | None) -> list[tuple[int, str]]:

@@ -50,7 +50,7 @@ UNITS: dict[str, Unit] = {u.name: u for u in (
     _u("rad/s", rad=1, s=-1), _u("rad/s2", rad=1, s=-2),
     _u("N", kg=1, m=1, s=-2), _u("N.m", kg=1, m=2, s=-2), _u("W", kg=1, m=2, s=-3),
     _u("kg.m2", kg=1, m=2), _u("1/s", s=-1), _u("m2", m=2), _u("m3", m=3), _u("m3/s", m=3, s=-1),
-    _u("Pa", kg=1, m=-1, s=-2), _u("N/m", kg=1, s=-2), _u("N.s/m", kg=1, s=-1),
+    _u("Pa", kg=1, m=-1, s=-2), _u("N/m", kg=1, s=-2), _u("N.s/m", kg=1, s=-1), _u("N.s", kg=1, m=1, s=-1),
     _u("N.m/rad", kg=1, m=2, s=-2, rad=-1), _u("N.m.s/rad", kg=1, m=2, s=-1, rad=-1),
     # not SI: accepted in parameter files and shown as display units
     _u("deg", _DEG, rad=1), _u("deg/s", _DEG, rad=1, s=-1), _u("deg/s2", _DEG, rad=1, s=-2),
