@@ -1,13 +1,18 @@
 """Controller swap: HoldController.fmu in place of IKController.fmu by changing ONE
 component source in the ik_compensation system file (systems/README.md, "Swapping the
-controller")."""
+controller"), and a variant written from the `dualcrane new-controller` template (#17): the
+gain-scaled IK reproduces the IK at k = 1 and the hold controller at k = 0, bit for bit, in
+our master and in libcosim."""
 
 import re
+import shutil
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from dualcrane.cosim import libcosim_host
 
 from .conftest import SYSTEMS, copy_system, metrics_of
 
@@ -95,3 +100,146 @@ def test_ik_variant_compensates_far_better(runs):
     assert mh["J_l_theta"] > 0.1  # the ship really moves the payload when the cranes hold still
     assert mi["J_l_theta"] < IK_RESIDUAL * mh["J_l_theta"]
     assert mh["J_rate"] == 0.0 and mi["J_rate"] > 0.0
+
+
+# ======================================================================================
+# A variant from the `dualcrane new-controller` template (issue #17): the gain-scaled IK
+# ======================================================================================
+#: the template's example: every IK rate command times a tunable k (fmu/templates/from_ik.py.in)
+VARIANT, VARIANT_CLASS = "scaled_ik", "ScaledIk"
+VARIANT_STOP = 3.0
+#: the controller's own diagnostic: the variant reports the IK's condition number whatever k is
+#: (the hold reports 1), so it is the one column where k = 0 and the hold differ
+VARIANT_DIAGNOSTIC = "ik.cond"
+COMMANDS = ("ik.beta1_dot_cmd", "ik.beta2_dot_cmd", "ik.Lh1_dot_cmd", "ik.Lh2_dot_cmd")
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+
+
+def bind_gain(system: Path, k: float) -> None:
+    """Bind the variant's k = ``k`` for the ik component: its parameter files merged into one
+    (later ones win, as in our master) plus k, bound as the component's ONE ParameterBinding
+    -- libcosim applies only the first binding of a component (measured), our master all."""
+    import xml.etree.ElementTree as ET
+    ssd = system / "SystemStructure.ssd"
+    text = ssd.read_text(encoding="utf-8")
+    start = text.index('<ssd:Component name="ik"')
+    b0 = text.index("<ssd:ParameterBindings>", start)
+    b1 = text.index("</ssd:ParameterBindings>", b0)
+    params, units = {}, {}
+    for src in re.findall(r'<ssd:ParameterBinding source="([^"]+)"', text[b0:b1]):
+        root = ET.parse(system / src).getroot()
+        for p in root.iter(f"{{{SSV}}}Parameter"):
+            params[p.get("name")] = p
+        for u in root.iter(f"{{{SSC}}}Unit"):
+            units[u.get("name")] = u
+    ET.register_namespace("ssv", SSV)
+    ET.register_namespace("ssc", SSC)
+    out = ET.Element(f"{{{SSV}}}ParameterSet", version="1.0", name="ik_gain")
+    plist = ET.SubElement(out, f"{{{SSV}}}Parameters")
+    gain = ET.Element(f"{{{SSV}}}Parameter", name="k")
+    ET.SubElement(gain, f"{{{SSV}}}Real", value=repr(float(k)), unit="1")
+    for p in [*params.values(), gain]:
+        plist.append(p)
+    if units:
+        ulist = ET.SubElement(out, f"{{{SSV}}}Units")
+        for u in units.values():
+            ulist.append(u)
+    ET.ElementTree(out).write(system / "ik_gain.ssv", encoding="UTF-8", xml_declaration=True)
+    # a connector for k (the system file declares every parameter it binds)
+    at = text.index("</ssd:Connectors>", start)
+    text = (text[:at] + '  <ssd:Connector name="k" kind="parameter"><ssc:Real unit="1"/></ssd:Connector>\n        '
+            + text[at:b0] + '<ssd:ParameterBindings>\n          <ssd:ParameterBinding source="ik_gain.ssv"/>\n        '
+            + text[b1:])
+    ssd.write_text(text, encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def variant_dir(tmp_path_factory):
+    """ScaledIk.fmu, written by `new-controller scaled_ik --from ik` and built like a user's
+    (`build-fmus PATH`: ik_controller.py packed from the shipped fmus/)."""
+    from dualcrane.cli.controllers import new_controller
+    from dualcrane.fmu.build import build_paths
+    folder = new_controller(VARIANT, "ik", tmp_path_factory.mktemp("variant_src"))
+    out = tmp_path_factory.mktemp("variant_fmu")
+    (rec,) = build_paths([folder], out)
+    assert rec["fmu"].name == f"{VARIANT_CLASS}.fmu"
+    with zipfile.ZipFile(rec["fmu"]) as zf:
+        assert {"resources/scaled_ik.py", "resources/ik_controller.py"} <= set(zf.namelist())
+        assert "resources/test_scaled_ik.py" not in zf.namelist()
+    return out
+
+
+def variant_system(dest: Path, controller: str, k=None) -> Path:
+    """ik_compensation with the ik component's FMU replaced (one source attribute) and, for
+    the variant, its gain k bound with the ik component's parameters (`bind_gain`)."""
+    d = copy_system("ik_compensation", dest)
+    swap_controller(d / "SystemStructure.ssd", f'source="resources/{controller}.fmu"')
+    if k is not None:
+        bind_gain(d, k)
+    return d
+
+
+def assert_reproduces(a: dict, b: dict, what: str, *, except_diagnostic=False):
+    """Every column of b in a, bit for bit; with except_diagnostic the variant's cond may
+    differ and the rate commands need only be equal as numbers (0 x a negative IK command
+    is -0.0 where the hold writes 0.0)."""
+    names = [n for n in b if n not in ("_log",)]
+    assert names and set(names) <= set(a), what
+    for n in names:
+        x, y = np.asarray(a[n], dtype=float), np.asarray(b[n], dtype=float)
+        if except_diagnostic and n == VARIANT_DIAGNOSTIC:
+            continue
+        if except_diagnostic and n in COMMANDS:
+            assert np.array_equal(x, y) and np.all(y == 0.0), f"{what}: {n}"
+            continue
+        assert x.tobytes() == y.tobytes(), f"{what}: {n} differs (max {np.max(np.abs(x - y)):.3g})"
+
+
+@pytest.fixture(scope="module")
+def gain_runs(fmu_dir, variant_dir, tmp_path_factory):
+    from dualcrane.cosim.master import simulate_system
+    base = tmp_path_factory.mktemp("gain")
+    systems = {"ik": variant_system(base / "ik", "IKController"),
+               "hold": variant_system(base / "hold", "HoldController"),
+               "k1": variant_system(base / "k1", VARIANT_CLASS, 1.0),
+               "k0": variant_system(base / "k0", VARIANT_CLASS, 0.0)}
+    runs = {name: simulate_system(d, stop_time=VARIANT_STOP, fmu_dirs=[variant_dir, fmu_dir])
+            for name, d in systems.items()}
+    for name, res in runs.items():
+        assert res.ok, f"{name}: {res.error}"
+    return systems, runs
+
+
+def test_gain_variant_at_k1_is_the_ik_and_at_k0_the_hold_in_our_master(gain_runs):
+    _, runs = gain_runs
+    cols = {n: r.columns for n, r in runs.items()}
+    assert len(cols["ik"]["time"]) == int(round(VARIANT_STOP / 0.01)) + 1
+    assert_reproduces(cols["k1"], cols["ik"], "k = 1 vs IKController (our master)")
+    assert_reproduces(cols["k0"], cols["hold"], "k = 0 vs HoldController (our master)", except_diagnostic=True)
+    assert np.max(np.abs(cols["k1"]["ik.beta1_dot_cmd"])) > 1e-3  # the IK really commands something
+    assert not np.array_equal(cols["k1"]["plant.payload_x"], cols["k0"]["plant.payload_x"])
+
+
+@pytest.mark.prerequisite("libcosim (libcosimpy)", libcosim_host.available(), "pip install -e .[test]")
+def test_gain_variant_at_k1_is_the_ik_and_at_k0_the_hold_in_libcosim(gain_runs, fmu_dir, variant_dir,
+                                                                      tmp_path_factory):
+    systems, _ = gain_runs
+    lc = {}
+    for name, d in systems.items():  # libcosim takes the FMUs from the system's resources/
+        run_dir = tmp_path_factory.mktemp(f"lc_{name}") / name
+        shutil.copytree(d, run_dir)
+        (run_dir / "resources").mkdir(exist_ok=True)
+        for folder in (fmu_dir, variant_dir):
+            for p in Path(folder).glob("*.fmu"):
+                shutil.copy2(p, run_dir / "resources" / p.name)
+        lc[name] = {k: v for k, v in libcosim_host.run_libcosim(run_dir, stop_time=VARIANT_STOP, step=0.01).items()
+                    if k != "_log"}
+    assert len(lc["ik"]["time"]) == int(round(VARIANT_STOP / 0.01)) + 1
+    assert_reproduces(lc["k1"], lc["ik"], "k = 1 vs IKController (libcosim)")
+    # the variant predicts its diagnostics for libcosim's Jacobi steps (predict_outputs), the
+    # passive hold does not: the payload_*_ctrl and rho columns are the controllers' own
+    own = ("ik.rho_I1", "ik.rho_I2", "ik.payload_x_ctrl", "ik.payload_z_ctrl", "ik.payload_theta_ctrl")
+    assert_reproduces({k: v for k, v in lc["k0"].items() if k not in own},
+                      {k: v for k, v in lc["hold"].items() if k not in own},
+                      "k = 0 vs HoldController (libcosim)", except_diagnostic=True)

@@ -56,6 +56,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 from xml.etree import ElementTree as ET
 
+from dualcrane.core.errors import DualCraneError
 from dualcrane.fmu.stamp import (  # noqa: F401  (re-exported)
     VERSION_FILE, VERSION_RE, check_versions, read_fmu_stamp, read_fmu_version, stamp_text, vendored_name)
 
@@ -69,6 +70,11 @@ PYTHON_ENV_FILE = "python_env.txt"
 __all__ = [
     "build_fmu",
     "build_all",
+    "build_paths",
+    "adapters_of",
+    "adapter_files",
+    "imported_modules",
+    "BuildPathError",
     "discover_adapters",
     "package_version",
     "source_version",
@@ -107,7 +113,8 @@ def package_version(package_dir: Path = PACKAGE_DIR) -> str:
 #: What an FMU vendors of the package: the physics core and the FMU runtime the adapters
 #: import, nothing else (no master, CLI, plots or this build module), so that an FMU's stamp
 #: changes only when code it runs changes.
-RUNTIME_PARTS = ("__init__.py", "core", "fmu/__init__.py", "fmu/runtime.py", "fmu/interface.py", "fmu/stamp.py")
+RUNTIME_PARTS = ("__init__.py", "core", "fmu/__init__.py", "fmu/runtime.py", "fmu/controller.py", "fmu/interface.py",
+                 "fmu/stamp.py")
 
 
 def _vendorable(rel_parts: Sequence[str]) -> bool:
@@ -466,7 +473,9 @@ def _check_adapter_name(adapter: Path) -> None:
             spec = importlib.util.find_spec(stem)
         except (ImportError, ValueError):
             spec = None
-        clash = spec is not None and Path(spec.origin or "").resolve() != adapter.resolve()
+        # a namespace package (a plain folder of that name, e.g. the variant's own folder in the
+        # working directory) never shadows a module: the import system tries it last
+        clash = spec is not None and spec.origin is not None and Path(spec.origin).resolve() != adapter.resolve()
     if clash:
         raise ValueError(
             f"adapter module name {stem!r} would shadow/clash with an installed module: all FMUs "
@@ -477,7 +486,7 @@ def build_fmu(
     adapter_script: Path,
     out_dir: Path,
     *,
-    project_files: Iterable[Path] = (),
+    project_files: Iterable[Path] | None = None,
     version: str | None = None,
     package_dir: Path = PACKAGE_DIR,
     isolated: bool = True,
@@ -490,7 +499,9 @@ def build_fmu(
     Args:
         adapter_script: the pythonfmu adapter (one ``Fmi2Slave`` subclass using fmuvars).
         out_dir: destination folder (created); the FMU is ``<ClassName>.fmu``.
-        project_files: extra files/folders copied into ``resources/``.
+        project_files: extra files/folders copied into ``resources/``; None (default): the
+            adapter's own (`adapter_files`: its folder's helpers, README and data, and the
+            modules it imports from a shipped adapter folder).
         version: version stamp; default `source_version` (``__version__`` of the vendored
             package + the git commit of its checkout, ``.dirty`` if the vendored tree
             differs from it). Checks compare the vendored tree's sha256, not this string.
@@ -508,6 +519,8 @@ def build_fmu(
     out_dir = Path(out_dir).resolve()
     package_dir = Path(package_dir).resolve()
     _check_adapter_name(adapter_script)
+    if project_files is None:
+        project_files = adapter_files(adapter_script)
     project_files = [str(Path(p).resolve()) for p in project_files]
     wrap = _resolve_wrapper(wrapper, python if isolated else None, wrapper_binary)
     if not isolated:
@@ -551,7 +564,7 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
         stage = Path(tmp)
         vendored = stage / package
         _write_renamed(snapshot, vendored, package, package_dir)
-        (stage / VERSION_FILE).write_text(stamp_text(version, sha, package))
+        (stage / VERSION_FILE).write_text(stamp_text(version, sha, package, str(adapter_script.parent.resolve())))
         code = stage / "code"  # the adapter and its helper modules, renamed like the package
         code.mkdir()
         staged_adapter = code / adapter_script.name
@@ -559,8 +572,11 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
         staged_files = [_stage_project_file(Path(p), code, package) for p in project_files]
 
         # the unit/description map, from the adapter's source (the checkout's package)
-        if str(adapter_script.parent) not in sys.path:
-            sys.path.insert(0, str(adapter_script.parent))
+        # (the folders of the modules it imports from elsewhere, e.g. a shipped adapter, after its own)
+        for folder in reversed([adapter_script.parent] + [Path(p).parent for p in project_files
+                                                          if str(p).endswith(".py")]):
+            if str(folder) not in sys.path:
+                sys.path.insert(0, str(folder))
         cls = get_model_class(adapter_script)
         instance = cls(instance_name="fmubuild", resources=str(adapter_script.parent))
         meta = fmuvars.metadata(instance)
@@ -598,12 +614,88 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
     return fmu
 
 
-def _defines_fmi2slave_class(source: str) -> bool:
-    """True if the module source defines, at top level, a class with ``Fmi2Slave`` (or
-    ``<module>.Fmi2Slave``) among its *direct* bases. A mention in a docstring or comment,
-    or a mixin meant to be combined with Fmi2Slave in an adapter, does not count."""
-    import ast
+#: Direct base classes that make a class an FMU model: pythonfmu's and the controller base
+#: (dualcrane.fmu.controller.ControllerBase, itself an Fmi2Slave).
+MODEL_BASES = ("Fmi2Slave", "ControllerBase")
+#: Files of an adapter's folder that never go into its FMU: tests (the `new-controller`
+#: template writes one beside the adapter).
+_TEST_FILE = re.compile(r"(test_.*|.*_test|conftest)\.py")
 
+
+def _shipped_module_dirs() -> list[Path]:
+    """The folders of the shipped adapters (fmus/<name>/, not ``_*``): where an adapter's
+    import of a shipped adapter or helper module (``from ik_controller import
+    IKController``) is resolved when its own folder does not have the module."""
+    if not FMUS_DIR.is_dir():
+        return []
+    return sorted(p for p in FMUS_DIR.iterdir() if p.is_dir() and not p.name.startswith(("_", ".")))
+
+
+def _resolve_module(name: str, folder: Path) -> Path | None:
+    """``<name>.py`` in ``folder``, else in a shipped adapter folder; None (stdlib, a
+    package, the vendored dualcrane: not a module the FMU must ship)."""
+    if name == PACKAGE_NAME:
+        return None
+    for d in [Path(folder)] + _shipped_module_dirs():
+        p = d / f"{name}.py"
+        if p.is_file():
+            return p.resolve()
+    return None
+
+
+def _parse(path: Path):
+    try:
+        return ast.parse(Path(path).read_text(encoding="utf-8"))
+    except SyntaxError:
+        return None
+
+
+def _top_imports(tree) -> list[tuple[str, list[str]]]:
+    """(top-level module name, imported names) of every absolute import in a module."""
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name.split(".")[0], []) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out.append((node.module.split(".")[0], [a.name for a in node.names] if "." not in node.module else []))
+    return out
+
+
+def _model_class_names(path: Path, _seen=None) -> set[str]:
+    """Names of the top-level classes of ``path`` that are FMU models: derived directly from
+    one of `MODEL_BASES`, or from a model class imported from another module the FMU
+    ships (its folder or a shipped adapter folder), e.g. ``class Mine(IKController)``."""
+    path = Path(path).resolve()
+    _seen = set() if _seen is None else _seen
+    if path in _seen:
+        return set()
+    _seen.add(path)
+    tree = _parse(path)
+    if tree is None:
+        return set()
+    imported = {}
+    for module, names in _top_imports(tree):
+        for n in names:
+            imported[n] = module
+    found = set()
+    for node in tree.body:
+        if not isinstance(node, ast.ClassDef):
+            continue
+        for base in node.bases:
+            name = base.attr if isinstance(base, ast.Attribute) else getattr(base, "id", None)
+            if name in MODEL_BASES or name in found:
+                found.add(node.name)
+            elif name in imported:
+                src = _resolve_module(imported[name], path.parent)
+                if src is not None and name in _model_class_names(src, _seen):
+                    found.add(node.name)
+    return found
+
+
+def _defines_fmi2slave_class(source: str) -> bool:
+    """True if the module source defines, at top level, a class with one of `MODEL_BASES`
+    (or ``<module>.Fmi2Slave``) among its *direct* bases. A mention in a docstring or comment,
+    or a mixin meant to be combined with Fmi2Slave in an adapter, does not count."""
     try:
         tree = ast.parse(source)
     except SyntaxError:
@@ -612,25 +704,59 @@ def _defines_fmi2slave_class(source: str) -> bool:
         if isinstance(node, ast.ClassDef):
             for base in node.bases:
                 name = base.attr if isinstance(base, ast.Attribute) else getattr(base, "id", None)
-                if name == "Fmi2Slave":
+                if name in MODEL_BASES:
                     return True
     return False
 
 
 def _is_adapter(path: Path) -> bool:
-    """An adapter is a ``*.py`` (not ``_*``) defining a class derived directly from Fmi2Slave.
-    Other ``*.py`` files in an FMU folder are helper modules shipped in ``resources/``."""
-    return (path.suffix == ".py" and not path.name.startswith("_")
-            and _defines_fmi2slave_class(path.read_text(encoding="utf-8")))
+    """An adapter is a ``*.py`` (not ``_*``, not a test file) defining an FMU model class
+    (`_model_class_names`). Other ``*.py`` files in an FMU folder are helper modules shipped
+    in ``resources/``."""
+    path = Path(path)
+    if path.suffix != ".py" or path.name.startswith("_") or _TEST_FILE.fullmatch(path.name):
+        return False
+    if _defines_fmi2slave_class(path.read_text(encoding="utf-8")):
+        return True
+    return bool(_model_class_names(path))
 
 
 def _helper_files(adapter: Path) -> list[Path]:
     """Files next to ``adapter`` that go into its ``resources/``: everything in the folder
-    except adapters, ``_*``, ``.*``, ``__pycache__`` and ``native/`` (the C model of the
-    native flavour: not what the Python FMU runs) -- helpers, README, data."""
+    except adapters, ``_*``, ``.*``, ``__pycache__``, ``native/`` (the C model of the
+    native flavour: not what the Python FMU runs) and test files -- helpers, README, data."""
     return sorted(p for p in adapter.parent.iterdir()
                   if p != adapter and not p.name.startswith(("_", ".")) and p.name not in ("__pycache__", "native")
-                  and not (p.is_file() and _is_adapter(p)))
+                  and not _TEST_FILE.fullmatch(p.name) and not (p.is_file() and _is_adapter(p)))
+
+
+def imported_modules(adapter: Path) -> list[Path]:
+    """The ``*.py`` modules the adapter imports, directly or through one another, that
+    live in its folder or in a shipped adapter folder (`_resolve_module`): they must be in
+    its FMU's ``resources/``, adapters among them (a variant of the shipped IK imports
+    ``ik_controller``). Sorted; the adapter itself is not included."""
+    adapter = Path(adapter).resolve()
+    todo, found = [adapter], {}
+    while todo:
+        path = todo.pop()
+        tree = _parse(path)
+        if tree is None:
+            continue
+        for module, _ in _top_imports(tree):
+            src = _resolve_module(module, path.parent)
+            if src is not None and src != adapter and src not in found:
+                found[src] = True
+                todo.append(src)
+    return sorted(found)
+
+
+def adapter_files(adapter: Path) -> list[Path]:
+    """Everything an adapter's FMU packs besides the adapter: its folder's helper files
+    (`_helper_files`) and the modules it imports from elsewhere (`imported_modules`)."""
+    adapter = Path(adapter).resolve()
+    helpers = _helper_files(adapter)
+    have = {p.resolve() for p in helpers}
+    return helpers + [p for p in imported_modules(adapter) if p not in have]
 
 
 def discover_adapters(fmus_dir: Path = FMUS_DIR) -> list[Path]:
@@ -643,19 +769,31 @@ def discover_adapters(fmus_dir: Path = FMUS_DIR) -> list[Path]:
         if folder.name.startswith(("_", ".")):
             continue
         adapters += sorted(p for p in folder.glob("*.py") if _is_adapter(p))
+    return _unique_adapters(adapters)
+
+
+def _unique_adapters(adapters: list[Path]) -> list[Path]:
+    """``adapters`` without byte-identical copies (a copied shipped adapter next to a variant
+    that imports it is the same module, built once); refuses two different modules of one
+    name, and helper modules of one name with different contents."""
     stems: dict[str, Path] = {}
+    unique = []
     for a in adapters:
         if a.stem in stems:
+            if stems[a.stem].read_bytes() == a.read_bytes():
+                continue
             raise ValueError(f"duplicate adapter module name {a.stem!r}: {stems[a.stem]} and {a} "
                              "(pythonfmu imports adapters by module name into one interpreter)")
         stems[a.stem] = a
+        unique.append(a)
+    adapters = unique
     helpers: dict[str, Path] = {}
     for a in adapters:
-        for h in _helper_files(a):
+        for h in adapter_files(a):
             if h.suffix != ".py":
                 continue
             other = stems.get(h.stem) or helpers.get(h.stem)
-            if other is not None and other.resolve() != h.resolve():
+            if other is not None and other.resolve() != h.resolve() and other.read_bytes() != h.read_bytes():
                 raise ValueError(f"duplicate module name {h.stem!r}: {other} and {h} (helper modules of "
                                  "different FMUs share one sys.modules)")
             helpers[h.stem] = h
@@ -687,7 +825,7 @@ def build_all(
     wrapper = wrap["kind"]
     out = []
     for adapter in discover_adapters(fmus_dir):
-        extras = _helper_files(adapter) + common
+        extras = adapter_files(adapter) + common
         for h in extras:
             if h.suffix == ".py":
                 _check_adapter_name(h)
@@ -697,6 +835,64 @@ def build_all(
     names = [p.name for p in out]
     if len(set(names)) != len(names):
         raise ValueError(f"two adapters produced the same FMU (model class) name: {names}")
+    return out
+
+
+class BuildPathError(DualCraneError, ValueError):
+    """A path given to `build_paths` that holds no adapter (a user's mistake: the CLI
+    prints the message, no traceback)."""
+
+
+def adapters_of(path: Path) -> list[Path]:
+    """The adapters a user path stands for: an adapter file itself; a folder's own
+    adapters (a variant folder of ``dualcrane new-controller``); or, for a folder without
+    any, those of its subfolders (a folder laid out like fmus/: `discover_adapters`).
+    Raises BuildPathError naming the path when there is none."""
+    path = Path(path)
+    if not path.exists():
+        raise BuildPathError(f"{path}: no such file or folder")
+    if path.is_file():
+        if not _is_adapter(path):
+            raise BuildPathError(f"{path}: not an FMU adapter (no class derived from "
+                                 f"{' or '.join(MODEL_BASES)} or from a shipped controller such as IKController)")
+        return [path.resolve()]
+    own = sorted(p.resolve() for p in path.glob("*.py") if _is_adapter(p))
+    found = own or [p.resolve() for p in discover_adapters(path)]
+    if not found:
+        raise BuildPathError(f"{path}: no FMU adapter in this folder or its subfolders (an adapter is a *.py "
+                             f"defining a class derived from {' or '.join(MODEL_BASES)}; `dualcrane new-controller "
+                             "NAME` writes one)")
+    return found
+
+
+def build_paths(paths: Iterable[Path], out_dir: Path, *, version: str | None = None,
+                package_dir: Path = PACKAGE_DIR, python: str | None = None,
+                wrapper: str | None = None) -> list[dict]:
+    """Build the FMUs of user paths (`adapters_of`: adapter files, variant folders, folders
+    laid out like fmus/) into ``out_dir``: each with its helper files and the modules it
+    imports from a shipped adapter folder (`adapter_files`), on the core and FMU runtime
+    of ``package_dir``. Never builds anything the paths do not name.
+
+    Returns one record per FMU: ``fmu`` (its path), ``adapter``, ``packed`` (the files put
+    into resources/ besides the adapter), ``sources`` (the folders the adapter and its
+    modules came from), ``core`` (the package folder vendored)."""
+    adapters = _unique_adapters([a for p in paths for a in adapters_of(p)])
+    wrap = _resolve_wrapper(wrapper, python, None)
+    binary = Path(wrap["binary"]) if wrap["kind"] == "own" else None
+    out = []
+    for adapter in adapters:
+        extras = adapter_files(adapter)
+        for h in extras:
+            if h.suffix == ".py":
+                _check_adapter_name(h)
+        fmu = build_fmu(adapter, out_dir, project_files=extras, version=version, package_dir=package_dir,
+                        python=python, wrapper=wrap["kind"], wrapper_binary=binary)
+        folders = [adapter.parent] + [h.parent for h in extras if h.suffix == ".py"]
+        out.append({"fmu": fmu, "adapter": adapter, "packed": extras,
+                    "sources": list(dict.fromkeys(f.resolve() for f in folders)), "core": Path(package_dir).resolve()})
+    names = [r["fmu"].name for r in out]
+    if len(set(names)) != len(names):
+        raise BuildPathError(f"two adapters produced the same FMU (model class) name: {names}")
     return out
 
 

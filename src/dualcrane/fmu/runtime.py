@@ -29,6 +29,9 @@ imports ``dualcrane_<hash>.fmu.runtime`` of its own FMU. The host process's ``du
 (a master, the tests) is never imported or changed by an FMU, and FMUs of different
 builds run side by side in one process, each on its own code.
 
+A crane controller is not written from scratch but on :mod:`dualcrane.fmu.controller`
+(``ControllerBase``: override ``commands(u)``; fmus/README.md, "Controller variants").
+
 Minimal adapter (see ``fmus/_toy/toy.py`` for a complete one)::
 
     import math
@@ -578,7 +581,7 @@ def bootstrap(adapter_file: str) -> str:
         raise ImportError(
             f"{adapter_file}: the adapter runs {_PACKAGE}.fmu.runtime from {here}, not the code its FMU ships: "
             f"{what}; rebuild the FMU: `dualcrane build-fmus` for the shipped FMUs, "
-            "`dualcrane build-fmus PATH/adapter.py` for a user's FMU")
+            "`dualcrane build-fmus PATH/adapter.py` (or the adapter's folder) for a user's FMU")
     use_vendored(resources)
     return str(sys.modules[_PACKAGE].__path__[0])
 

@@ -1,0 +1,200 @@
+"""dualcrane.fmu.controller.ControllerBase (issue #17): what the base guarantees a variant
+that overrides only ``commands`` and declares its parameters.
+
+A test variant (written here, built like a user's with ``build_paths``) reads a rate input,
+ship velocities, a ship position, a tunable and a String parameter:
+
+    beta1_dot_cmd = s c beta1_dot      (s = -1 for mode = 'neg', else 1)
+    beta2_dot_cmd = z_s_dot
+    Lh1_dot_cmd   = payload_theta_dot
+    Lh2_dot_cmd   = c x_s
+
+References: the formulas themselves (exact), and for the command derivatives the chain
+rule along the inputs' rates: d/dt(c x_s) = c x_s_dot, d/dt(z_s_dot) = z_s_ddot; a command
+of rates alone has derivative 0 (the rates are held along the probes).  The base's central
+difference of a function linear in the probe time is exact up to round-off of the inputs
+over 2 eps: |x| 2^-52 / 1e-4 ~ 2e-12 for |x| ~ 1, hence DERIVATIVE_ROUNDOFF.
+"""
+
+import math
+
+import pytest
+from fmpy import read_model_description
+
+from fmu_helpers import DISCARD, ERROR, OK, Instance
+
+#: the base's central difference (eps = 1e-4 s) of a linear function: round-off of
+#: O(1) inputs over 2 eps (measured below 5e-13 here); 4x that bound
+DERIVATIVE_ROUNDOFF = 1e-11
+
+VARIANT = '''
+"""A test variant of the controller base: reads a rate input and a tunable parameter."""
+from dualcrane.fmu import runtime as fmuvars
+
+fmuvars.bootstrap(__file__)
+
+from dualcrane.fmu.controller import ControllerBase, parameter  # noqa: E402
+
+
+class RateReader(ControllerBase):
+    """Commands from a rate input, ship velocities, a ship position and two parameters."""
+
+    description = "test variant of ControllerBase"
+    PARAMETERS = (
+        parameter("c", 2.0, "1", "gain (tunable)", tunable=True),
+        parameter("mode", "plain", None, "'plain' or 'neg' (sign of beta1_dot_cmd)",
+                  check=lambda s: s in ("plain", "neg"), requirement="'plain' or 'neg'"),
+    )
+
+    def commands(self, u):
+        s = -1.0 if self.mode == "neg" else 1.0
+        return s * self.c * u.beta1_dot, u.z_s_dot, u.payload_theta_dot, self.c * u.x_s
+'''
+CMD = ("beta1_dot_cmd", "beta2_dot_cmd", "Lh1_dot_cmd", "Lh2_dot_cmd")
+DCMD = ("beta1_ddot_cmd", "beta2_ddot_cmd", "Lh1_ddot_cmd", "Lh2_ddot_cmd")
+
+
+@pytest.fixture(scope="module")
+def variant_fmu(tmp_path_factory):
+    from dualcrane.fmu.build import build_paths
+    src = tmp_path_factory.mktemp("variant") / "cb_rate_reader"
+    src.mkdir()
+    (src / "cb_rate_reader.py").write_text(VARIANT, encoding="utf-8")
+    (rec,) = build_paths([src], tmp_path_factory.mktemp("variant_fmu"))
+    return rec["fmu"]
+
+
+@pytest.fixture(scope="module")
+def shipped_controllers(tmp_path_factory):
+    """IKController.fmu and HoldController.fmu of this checkout (built alone: the test
+    needs no other FMU)."""
+    from dualcrane.fmu.build import FMUS_DIR, build_paths
+    recs = build_paths([FMUS_DIR / "ik_controller", FMUS_DIR / "hold_controller"], tmp_path_factory.mktemp("ctl"))
+    return {r["fmu"].stem: r["fmu"] for r in recs}
+
+
+@pytest.fixture
+def inst(variant_fmu):
+    i = Instance(variant_fmu, name="rr")
+    yield i
+    i.free()
+
+
+def test_a_rate_input_changed_alone_between_steps_changes_the_output(inst):
+    """The old IK cache keyed on the first 15 inputs: a variant reading a rate input saw
+    the value of its first read until one of those changed."""
+    inst.init()
+    assert inst.get("beta1_dot_cmd") == 0.0
+    t = 0.0
+    for value in (0.3, 0.5, -0.25):
+        inst.set("beta1_dot", value)  # nothing else changes
+        assert inst.get("beta1_dot_cmd") == 2.0 * value
+        inst.step(t, 0.01)
+        t += 0.01
+        assert inst.get("beta1_dot_cmd") == 2.0 * value
+    inst.set("payload_theta_dot", 0.125)
+    inst.step(t, 0.01)
+    assert inst.get("Lh1_dot_cmd") == 0.125
+
+
+def test_a_parameter_changed_alone_changes_the_output(inst):
+    inst.init(beta1_dot=0.5)
+    assert inst.get("beta1_dot_cmd") == 1.0
+    inst.step(0.0, 0.01)
+    inst.set("c", 3.0)  # tunable, between steps
+    assert inst.get("beta1_dot_cmd") == 1.5
+    assert inst.get("Lh2_dot_cmd") == 0.0  # c x_s, x_s = 0
+
+
+def test_a_string_parameter_is_in_the_cache_key(variant_fmu):
+    for mode, sign in (("plain", 1.0), ("neg", -1.0)):
+        i = Instance(variant_fmu, name=f"rr_{mode}")
+        try:
+            i.setup(beta1_dot=0.5)
+            assert i.get("beta1_dot_cmd") == 1.0  # read in initialization mode, before the mode is set
+            i.set("mode", mode)
+            assert i.get("beta1_dot_cmd") == sign * 1.0
+            i.fmu.exitInitializationMode()
+            assert i.get("beta1_dot_cmd") == sign * 1.0
+        finally:
+            i.free()
+
+
+def test_the_base_differentiates_the_commands_along_the_rates(inst):
+    inst.init(x_s=1.0, x_s_dot=0.25, z_s_dot=0.7, z_s_ddot=-0.4, beta1_dot=0.3, payload_theta_dot=0.2)
+    d = dict(zip(DCMD, inst.get_many(DCMD)))
+    assert d["beta1_ddot_cmd"] == 0.0 and d["Lh1_ddot_cmd"] == 0.0  # functions of rates only: held
+    assert abs(d["beta2_ddot_cmd"] - (-0.4)) < DERIVATIVE_ROUNDOFF
+    assert abs(d["Lh2_ddot_cmd"] - 2.0 * 0.25) < DERIVATIVE_ROUNDOFF
+    inst.set("x_s_dot", -0.5)  # a rate input alone: the derivative follows
+    assert abs(inst.get("Lh2_ddot_cmd") - 2.0 * -0.5) < DERIVATIVE_ROUNDOFF
+
+
+def test_predict_outputs_extrapolates_what_was_not_set_again(inst):
+    inst.init(predict_outputs=True, x_s=1.0, x_s_dot=0.25, x_s_ddot=0.5)
+    inst.step(0.0, 0.1)
+    # x_s read as x_s + h x_s_dot + h^2/2 x_s_ddot (the same doubles as the base's PREDICTION)
+    assert inst.get("Lh2_dot_cmd") == 2.0 * (1.0 + 0.25 * 0.1 + 0.5 * 0.1 ** 2 * 0.5)
+    inst.set("x_s", 2.0)  # set again: used as set
+    assert inst.get("Lh2_dot_cmd") == 4.0
+
+
+def test_parameters_are_checked_and_named(variant_fmu):
+    i = Instance(variant_fmu, name="rr_bad")
+    try:
+        i.setup(mode="sideways")
+        with pytest.raises(Exception):
+            i.fmu.exitInitializationMode()
+        assert any("parameter 'mode' = 'sideways' is invalid: must be 'plain' or 'neg'" in m
+                   for m in i.messages(ERROR))
+    finally:
+        i.free()
+    i = Instance(variant_fmu, name="rr_nan")
+    try:
+        i.init()
+        i.set("c", math.nan)  # a tunable parameter gone bad: the master may repair and retry
+        assert i.try_step(0.0, 0.01) == DISCARD
+        assert any("tunable parameter 'c' = nan is invalid: must be finite" in m for m in i.messages(DISCARD))
+        i.set("c", 1.0)
+        assert i.try_step(0.0, 0.01) == OK
+        i.set("x_s_dot", math.nan)
+        assert i.try_step(0.01, 0.01) == ERROR
+        assert any("input(s) not finite: x_s_dot=nan" in m for m in i.messages(ERROR))
+    finally:
+        i.free()
+
+
+def test_fmu_state_restores_the_outputs(inst):
+    inst.init(beta1_dot=0.5)
+    state = inst.fmu.getFMUstate()
+    inst.set("beta1_dot", 0.75)
+    assert inst.get("beta1_dot_cmd") == 1.5
+    inst.fmu.setFMUstate(state)
+    assert inst.get("beta1_dot_cmd") == 1.0
+    inst.fmu.freeFMUstate(state)
+
+
+def test_model_structure_and_value_references(variant_fmu, shipped_controllers):
+    """The variant has the IK's variables with the IK's value references, its own
+    parameters after them; its commands depend on every input (it may read any), the IK's
+    on the 15 of the map, the hold's on none."""
+    def outputs(path):
+        md = read_model_description(str(path))
+        return md, {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
+
+    mv, ov = outputs(variant_fmu)
+    mi, oi = outputs(shipped_controllers["IKController"])
+    _, oh = outputs(shipped_controllers["HoldController"])
+    key = [(v.name, v.valueReference, v.causality, v.variability, v.type) for v in mi.modelVariables]
+    mine = [(v.name, v.valueReference, v.causality, v.variability, v.type) for v in mv.modelVariables]
+    assert mine[:len(key)] == key
+    assert [v[0] for v in mine[len(key):]] == ["c", "mode"]
+    inputs = sorted(v.name for v in mi.modelVariables if v.causality == "input")
+    assert len(inputs) == 25
+    from dualcrane.fmu.controller import INPUTS
+    for c in CMD + DCMD:
+        assert ov[c] == inputs, c
+        assert oh[c] == [], c
+        assert oi[c] == (inputs if c in DCMD else sorted(INPUTS)), c
+    assert all(v.description for v in mv.modelVariables)
+    assert {v.name: v.unit or (v.declaredType and v.declaredType.unit) for v in mv.modelVariables}["c"] == "1"
