@@ -16,3 +16,4 @@ class HoistActuator(ActuatorChannel, fmuvars.FmuStateMixin, Fmi2Slave):
     author = "dualcrane"
     QUANTITY = "hoist cable length Lh"
     UNIT, RATE_UNIT, ACC_UNIT = "m", "m/s", "m/s2"
+    POSITION_RANGE = (0.0, 100.0)

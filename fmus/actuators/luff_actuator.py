@@ -1,5 +1,7 @@
 """FMU adapter: luff drive (jib angle beta, rad) of Eq. IV.12. See README.md."""
 
+import math
+
 from pythonfmu import Fmi2Slave
 
 from dualcrane.fmu import runtime as fmuvars
@@ -16,3 +18,4 @@ class LuffActuator(ActuatorChannel, fmuvars.FmuStateMixin, Fmi2Slave):
     author = "dualcrane"
     QUANTITY = "luff angle beta (jib above the deck)"
     UNIT, RATE_UNIT, ACC_UNIT = "rad", "rad/s", "rad/s2"
+    POSITION_RANGE = (0.0, math.pi / 2)  # jib from the deck to vertical

@@ -62,6 +62,12 @@ SOURCE_PARAMETERS = (
     ("record_interpolation", "String", None, _D["record_interpolation"],
      "recorded: 'quintic' (continuous jerk) or 'cubic' spline through the samples"),
 )
+#: parameters added after every earlier variable (value references of the others unchanged)
+LATER_PARAMETERS = (
+    ("ramp_shape", "String", None, _D["ramp_shape"],
+     "shape of the ramp-in over ramp_time, u = t / ramp_time: 'quintic' r = 10u^3 - 15u^4 + 6u^5 (C2, any source) "
+     "or 'cubic' r = 3u^2 - 2u^3 (C1: the acceleration jumps at 0 and ramp_time; motion_source 'sinusoids' only)"),
+)
 _G, _L = core_hexapod.HexapodGeometry(), core_hexapod.HexapodLimits()
 #: motion-base parameters: name, kind, unit, start, description
 HEXAPOD_PARAMETERS = (
@@ -140,7 +146,7 @@ class ShipMotion(fmuvars.FmuStateMixin, Fmi2Slave):
                 fmuvars.register(self, f"{dof}_phase_{k}", "parameter", "fixed", "rad",
                                  f"phase of sinusoid {k} of the {dof}: A sin(2 pi t / T + phase)", 0.0)
         fmuvars.register(self, "ramp_time", "parameter", "fixed", "s",
-                         "duration of the C2 quintic ramp-in of the motion, any source (0 = no ramp; full scale)",
+                         "duration of the ramp-in of the motion (shape: ramp_shape), any source (0 = no ramp; full scale)",
                          5.0)
         for name, unit, desc in OUTPUTS:
             fmuvars.register(self, name, "output", "continuous", unit, desc,
@@ -150,12 +156,14 @@ class ShipMotion(fmuvars.FmuStateMixin, Fmi2Slave):
         for name, unit, desc in EXTRA_OUTPUTS:
             fmuvars.register(self, name, "output", "continuous", unit, desc,
                              getter=lambda n=name: self._extra(n), depends_on=())
+        for name, kind, unit, start, desc in LATER_PARAMETERS:
+            fmuvars.register(self, name, "parameter", "fixed", unit, desc, start, kind=kind)
 
     # ---------------------------------------------------------------------------------
     def _values(self):
         names = [f"{d}_{q}_{k}" for d, _, _ in DOFS for q in ("amplitude", "period", "phase")
                  for k in range(1, N_COMPONENTS + 1)]
-        names += ["ramp_time"] + [p[0] for p in SOURCE_PARAMETERS]
+        names += ["ramp_time"] + [p[0] for p in SOURCE_PARAMETERS + LATER_PARAMETERS]
         return {n: getattr(self, n) for n in names}
 
     def _build(self):

@@ -29,7 +29,7 @@ typedef struct {
     /* parameters */
     double amp[3][SHIP_N_SLOTS], period[3][SHIP_N_SLOTS], phase[3][SHIP_N_SLOTS];
     double ramp_time, froude_scale, hs, tp, gamma;
-    char *motion_source, *spectrum, *rao_file, *record_file, *record_interpolation, *hexapod_limits;
+    char *motion_source, *spectrum, *rao_file, *record_file, *record_interpolation, *hexapod_limits, *ramp_shape;
     int seed, n_components, hexapod;
     double hex_base_radius, hex_platform_radius, hex_neutral_height, hex_reference_offset;
     double hex_base_angle[6], hex_platform_angle[6], hex_limit[9];
@@ -109,6 +109,7 @@ const ModelBinding MODEL_BINDINGS[MODEL_N_VR] = {
     BIND_CUSTOM(leg_acceleration_3, MODEL_REAL), BIND_CUSTOM(leg_acceleration_4, MODEL_REAL),
     BIND_CUSTOM(leg_acceleration_5, MODEL_REAL), BIND_CUSTOM(leg_acceleration_6, MODEL_REAL),
     BIND_CUSTOM(hexapod_limit_exceeded, MODEL_REAL),
+    BIND_STRING(ramp_shape, ramp_shape),
 };
 
 /* ---- logging at an explicit time (t + h in doStep; NAN = "at initialization") -------- */
@@ -133,6 +134,7 @@ static void motion_params(const Ship *m, ShipParams *p) {
             p->phase[d][k] = m->phase[d][k];
         }
     p->ramp_time = m->ramp_time;
+    p->ramp_shape = m->ramp_shape ? m->ramp_shape : "";
     p->froude_scale = m->froude_scale;
     p->motion_source = m->motion_source ? m->motion_source : "";
     p->spectrum = m->spectrum ? m->spectrum : "";

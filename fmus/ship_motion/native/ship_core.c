@@ -38,6 +38,22 @@ void ship_smoothstep(double u, double *r, double *dr, double *ddr) {
     *ddr = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2);
 }
 
+/* dualcrane.core.motion.sinusoids.smoothstep_cubic: r = 3u^2 - 2u^3 (C1), the same operations */
+void ship_smoothstep_cubic(double u, double *r, double *dr, double *ddr) {
+    if (u <= 0.0) {
+        *r = *dr = *ddr = 0.0;
+        return;
+    }
+    if (u >= 1.0) {
+        *r = 1.0;
+        *dr = *ddr = 0.0;
+        return;
+    }
+    *r = u * u * (3.0 - 2.0 * u);
+    *dr = 6.0 * u * (1.0 - u);
+    *ddr = 6.0 - 12.0 * u;
+}
+
 void ship_default_params(ShipParams *p) {
     int d, k;
     memset(p, 0, sizeof *p);
@@ -48,6 +64,7 @@ void ship_default_params(ShipParams *p) {
             p->phase[d][k] = 0.0;
         }
     p->ramp_time = 5.0;
+    p->ramp_shape = "quintic";
     p->froude_scale = 1.0;
     p->motion_source = "sinusoids";
     p->spectrum = "jonswap";
@@ -237,16 +254,24 @@ int ship_motion_build(const ShipParams *p, const char *base_dir, ShipMotion *m, 
     static const char *const sources[3] = {"sinusoids", "seaway", "recorded"};
     static const char *const spectra[2] = {"jonswap", "pierson-moskowitz"};
     static const char *const interps[2] = {"quintic", "cubic"};
-    int source, d, k;
+    static const char *const shapes[2] = {"quintic", "cubic"}; /* sinusoids.RAMP_SHAPES */
+    int source, shape, d, k;
     double ramp, lam;
     memset(m, 0, sizeof *m);
     if (choice("motion_source", p->motion_source, sources, 3, &source, err)) return -1;
     ramp = p->ramp_time;
     if (real_param("ramp_time", ramp, ramp >= 0.0, "finite and >= 0", err)) return -1;
+    if (choice("ramp_shape", p->ramp_shape, shapes, 2, &shape, err)) return -1;
     lam = p->froude_scale;
     if (real_param("froude_scale", lam, lam > 0.0, "finite and > 0 (1 = full scale, 1/32 = the lab model)", err))
         return -1;
+    if (shape != SHIP_RAMP_QUINTIC && source != SHIP_SRC_SINUSOIDS) /* the seaway and recorded cores: quintic only */
+        return ship_fail(err, "ParameterError",
+                         "parameter 'ramp_shape' = '%s' is invalid with motion_source '%s': the cubic ramp is "
+                         "available for motion_source 'sinusoids' only",
+                         shapes[shape], sources[source]);
     m->source = source;
+    m->ramp_shape = shape;
     m->ramp_time = ramp;
     m->lam = lam;
     m->sq = sqrt(lam);
@@ -341,7 +366,8 @@ static void sinusoids(const ShipMotion *m, double t, double out[9]) {
     double r, dr, ddr;
     int i, k;
     if (m->ramp_time > 0.0) {
-        ship_smoothstep(t / m->ramp_time, &r, &dr, &ddr);
+        if (m->ramp_shape == SHIP_RAMP_CUBIC) ship_smoothstep_cubic(t / m->ramp_time, &r, &dr, &ddr);
+        else ship_smoothstep(t / m->ramp_time, &r, &dr, &ddr);
         dr = dr / m->ramp_time;
         ddr = ddr / pow(m->ramp_time, 2.0);
     } else {

@@ -32,6 +32,10 @@ enum { SHIP_X, SHIP_X_DOT, SHIP_X_DDOT, SHIP_Z, SHIP_Z_DOT, SHIP_Z_DDOT, SHIP_TH
 
 /* r(u) = 10u^3 - 15u^4 + 6u^5 and its derivatives (0 / 1 outside [0, 1]) */
 void ship_smoothstep(double u, double *r, double *dr, double *ddr);
+/* r(u) = 3u^2 - 2u^3 (C1) and its derivatives (0 / 1 outside [0, 1]) */
+void ship_smoothstep_cubic(double u, double *r, double *dr, double *ddr);
+#define SHIP_RAMP_QUINTIC 0
+#define SHIP_RAMP_CUBIC 1
 
 typedef struct {
     int dof; /* 0 surge, 1 heave, 2 pitch */
@@ -42,6 +46,7 @@ typedef struct {
 typedef struct {
     double amplitude[3][SHIP_N_SLOTS], period[3][SHIP_N_SLOTS], phase[3][SHIP_N_SLOTS]; /* [dof][k-1] */
     double ramp_time, froude_scale;
+    const char *ramp_shape; /* "quintic" | "cubic" */
     const char *motion_source, *spectrum;
     double hs, tp, gamma;
     int seed, n_components;
@@ -55,6 +60,7 @@ void ship_default_params(ShipParams *p);
 typedef struct {
     int source;                          /* SHIP_SRC_* */
     double ramp_time, lam, sq;           /* ramp (full scale), Froude scale, sqrt(lam) */
+    int ramp_shape;                      /* SHIP_RAMP_*: sinusoids only (the others are quintic) */
     int ncomp;
     ShipSinusoid comp[3 * SHIP_N_SLOTS]; /* sinusoids: the used slots */
     Seaway *sea;                         /* seaway (heap) */

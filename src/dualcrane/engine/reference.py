@@ -6,6 +6,17 @@ co-simulation is measured against, so it favours accuracy over speed.
 State: payload (x8, z8, theta_p, x8', z8', theta_p') inertial, then for the closed loop
 the four actuators (beta1, beta2, Lh1, Lh2), each (position, rate, acceleration).
 
+Drives (``sc.drive_list()``, `dualcrane.core.actuators.Drive`): each channel's own
+bandwidth and damping, its limits as the continuous-time bands of ``Drive.govern`` on
+the command, and its fault from ``fault_time`` (stuck: rate and acceleration set to 0 at
+fault_time, then held; slow: the command times fault_factor; bandwidth: wn times
+fault_factor).
+
+Breakpoints: where the right-hand side jumps, DOP853 (which assumes a smooth one) is
+stopped and restarted: the end of a cubic ship ramp (its acceleration jumps, see
+`dualcrane.core.motion.sinusoids`) and the drives' fault times.  The run is integrated
+over [0, t_1], [t_1, t_2], ..., [t_n, T]; a sample at a breakpoint is the left limit.
+
 The plant's protocol option ``sc.plant.ship_translation_frame`` ("inertial" | "ship", see
 `dualcrane.core.plant.PlantParams`) acts inside ``plant.derivatives``; the result records
 it in ``info["ship_translation_frame"]`` and ``Result.metrics`` follows it.
@@ -55,6 +66,10 @@ class _Model:
         self.payload0 = (c.x8, c.z8, c.theta_p, 0.0, 0.0, 0.0)
         self.columns = ("time",) + SHIP_COLUMNS + PAYLOAD_COLUMNS + CRANE_COLUMNS + PLANT_COLUMNS + CMD_COLUMNS
 
+    def enter_segment(self, t, y=None):
+        """The model's modes in the integration segment that starts at t (none here)."""
+        return y
+
     def project(self, t, y):
         ship = self.sc.ship.evaluate(t)
         crane = self.crane(t, y)
@@ -101,9 +116,29 @@ class ClosedLoopModel(_Model):
         self.ik = IKController(self.geom, None if dynamic else sc.weighting(),
                                scheme="dynamic_power" if dynamic else None,
                                payload_sensing=sc.payload_sensing, row3=sc.ik_row3)
-        wn, z = sc.actuator_bandwidth, sc.actuator_damping
-        self.a2, self.a3, self.bu = -wn * wn, -2.0 * z * wn, wn * wn
+        self.drives = sc.drive_list()
+        for d, name, x0 in zip(self.drives, ("beta1", "beta2", "Lh1", "Lh2"), (c.beta1, c.beta2, c.Lh1, c.Lh2)):
+            d.check_position(f"{name} (position0)", x0)
+        self.enter_segment(0.0)
         self.y0 = np.array(self.payload0 + (c.beta1, 0, 0, c.beta2, 0, 0, c.Lh1, 0, 0, c.Lh2, 0, 0), dtype=float)
+
+    def breakpoints(self) -> list:
+        return [d.fault_time for d in self.drives if d.fault_mode != "none"]
+
+    def enter_segment(self, t, y=None):
+        """The drives' modes in the segment that starts at t (a fault acts from its
+        fault_time on); a drive that sticks at t stops there.  Returns the state."""
+        self.modes = []
+        for j, d in enumerate(self.drives):
+            fault = d.fault_at(t)
+            wn, gain = d.effective(fault)
+            self.modes.append((fault == "stuck", gain, d if d.limited else None, wn,
+                               -wn * wn, -2.0 * d.damping * wn, wn * wn))
+            if fault == "stuck" and y is not None:
+                y = np.array(y, dtype=float)
+                y[7 + 3 * j] = 0.0
+                y[8 + 3 * j] = 0.0
+        return y
 
     def crane(self, t, y):
         return tuple(y[6:18])
@@ -130,14 +165,30 @@ class ClosedLoopModel(_Model):
         u, _ = self.command(t, y, ship)
         for j in range(4):
             k = 6 + 3 * j
+            stuck, gain, limited, wn, a2, a3, bu = self.modes[j]
+            if stuck:
+                d[k:k + 3] = 0.0
+                continue
+            uj = u[j] if gain == 1.0 else gain * u[j]
+            if limited is not None:
+                uj = limited.govern(uj, y[k:k + 3], wn, limited.position_limit_time)
             d[k] = y[k + 1]
             d[k + 1] = y[k + 2]
-            d[k + 2] = self.a2 * y[k + 1] + self.a3 * y[k + 2] + self.bu * u[j]
+            d[k + 2] = a2 * y[k + 1] + a3 * y[k + 2] + bu * uj
         return d
 
 
 def build_model(sc: Scenario, crane_fn=None):
     return ClosedLoopModel(sc) if sc.control == "ik" else OpenLoopModel(sc, crane_fn)
+
+
+def breakpoints(sc: Scenario, model) -> list:
+    """The times in (0, duration) where the right-hand side jumps (module docstring)."""
+    ship_bp = getattr(sc.ship, "breakpoints", None)
+    times = list(ship_bp()) if ship_bp else []
+    if hasattr(model, "breakpoints"):
+        times += model.breakpoints()
+    return sorted({float(t) for t in times if 0.0 < t < sc.duration})
 
 
 def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
@@ -162,42 +213,50 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
     if atol is None:
         atol = np.full(y.size, ATOL_STATE)
         atol[8::3] = ATOL_ACTUATOR_ACCELERATION
+    edges = [0.0] + breakpoints(sc, model) + [t_end]
     try:
-        solver = DOP853(model.rhs, 0.0, y, t_end, rtol=rtol, atol=atol, max_step=max(sc.output_step * 10, 0.05))
         row, o = model.record(0.0, y)
         _check_slack(o, 0.0)
         rows.append(row)
         k = 1
         next_progress = 1.0
-        while k < n_out:
-            if solver.status != "running":
-                raise SimulationError(f"integrator stopped at t={solver.t:.6f} s: {solver.status}", solver.t)
-            msg = solver.step()
-            n_steps += 1
-            if solver.status == "failed":
-                raise SimulationError(f"integrator failed at t={solver.t:.6f} s: {msg}", solver.t)
-            dense = solver.dense_output()
-            t_prev = rows[-1][0]
-            while k < n_out and grid[k] <= solver.t + 1e-12:
-                tk = grid[k]
-                yk = dense(tk)
+        for seg in range(len(edges) - 1):
+            t_a, t_b = edges[seg], edges[seg + 1]
+            if seg > 0:  # restart at a breakpoint: the new segment's modes (and a stuck drive's stop)
+                y = model.enter_segment(t_a, y)
+            solver = DOP853(model.rhs, t_a, y, t_b, rtol=rtol, atol=atol, max_step=max(sc.output_step * 10, 0.05))
+            while k < n_out:
+                if solver.status != "running":
+                    if seg < len(edges) - 2 and solver.status == "finished":
+                        break  # at the breakpoint t_b: on with the next segment
+                    raise SimulationError(f"integrator stopped at t={solver.t:.6f} s: {solver.status}", solver.t)
+                msg = solver.step()
+                n_steps += 1
+                if solver.status == "failed":
+                    raise SimulationError(f"integrator failed at t={solver.t:.6f} s: {msg}", solver.t)
+                dense = solver.dense_output()
+                t_prev = rows[-1][0]
+                while k < n_out and grid[k] <= solver.t + 1e-12:
+                    tk = grid[k]
+                    yk = dense(tk)
+                    if project:
+                        yk = model.project(tk, yk)
+                    row, o = model.record(tk, yk)
+                    if not np.all(np.isfinite(yk)):
+                        raise SimulationError(f"state became non-finite at t={tk:.6f} s", tk)
+                    if o["F1"] <= 0.0 or o["F2"] <= 0.0:
+                        _raise_slack(model, dense, t_prev, tk, o)
+                    rows.append(row)
+                    t_prev = tk
+                    k += 1
                 if project:
-                    yk = model.project(tk, yk)
-                row, o = model.record(tk, yk)
-                if not np.all(np.isfinite(yk)):
-                    raise SimulationError(f"state became non-finite at t={tk:.6f} s", tk)
-                if o["F1"] <= 0.0 or o["F2"] <= 0.0:
-                    _raise_slack(model, dense, t_prev, tk, o)
-                rows.append(row)
-                t_prev = tk
-                k += 1
-            if project:
-                yp = model.project(solver.t, solver.y)
-                solver.y = yp
-                solver.f = model.rhs(solver.t, yp)
-            if progress is not None and solver.t >= next_progress:
-                progress(solver.t, t_end)
-                next_progress = math.floor(solver.t) + 1.0
+                    yp = model.project(solver.t, solver.y)
+                    solver.y = yp
+                    solver.f = model.rhs(solver.t, yp)
+                if progress is not None and solver.t >= next_progress:
+                    progress(solver.t, t_end)
+                    next_progress = math.floor(solver.t) + 1.0
+            y = solver.y
     except DualCraneError as exc:
         error = exc
     data = np.array(rows, dtype=float) if rows else np.zeros((0, len(model.columns)))
@@ -206,6 +265,7 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
         for name in CMD_COLUMNS:
             cols.pop(name)
     info = {"steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config,
+            "breakpoints": edges[1:-1],
             "ship_translation_frame": sc.plant.ship_translation_frame}
     return Result(sc, cols, error, info)
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dualcrane.core.actuators import DEFAULT_BANDWIDTH, DEFAULT_DAMPING
+from dualcrane.core.actuators import DEFAULT_BANDWIDTH, DEFAULT_DAMPING, Drive
 from dualcrane.core.errors import ParameterError, check_finite, check_positive
 from dualcrane.core.configurator import Configuration, configure
 from dualcrane.core.geometry import CraneGeometry
@@ -34,6 +34,10 @@ class Scenario:
     configurator's; the payload then starts in the static equilibrium under them.
     The protocol option ship_translation_frame ("inertial" | "ship") is a plant
     parameter (`PlantParams`); `metrics` follows it (`ship_translation_frame`).
+    drives: optional four `dualcrane.core.actuators.Drive` (beta1, beta2, Lh1, Lh2) with
+    each channel's bandwidth, damping, limits and fault (issue 15); None: all four are
+    Drive(actuator_bandwidth, actuator_damping) without limits or faults
+    (`dualcrane.fmu.interface.drives_from_values` reads them from a system's parameters).
     """
 
     name: str = "custom"
@@ -56,6 +60,7 @@ class Scenario:
     output_step: float = 0.01
     description: str = ""
     initial_crane: tuple | None = None
+    drives: tuple | None = None
 
     def __post_init__(self):
         if self.control not in ("off", "ik"):
@@ -66,6 +71,20 @@ class Scenario:
         check_positive("actuator_damping", self.actuator_damping)
         for n in ("height", "theta_p0", "rho_I", "x8_dot", "z8_dot"):
             check_finite(n, getattr(self, n))
+        if self.drives is not None:
+            drives = tuple(self.drives)
+            if len(drives) != 4 or not all(isinstance(d, Drive) for d in drives):
+                raise ParameterError(f"scenario {self.name}: drives must be four Drive objects (beta1, beta2, Lh1, "
+                                     f"Lh2), not {self.drives!r}")
+            object.__setattr__(self, "drives", drives)
+
+    def drive_list(self) -> tuple:
+        """The four channels' Drives (beta1, beta2, Lh1, Lh2): ``drives``, or Eq. IV.12 with
+        actuator_bandwidth and actuator_damping and no limits or faults."""
+        if self.drives is not None:
+            return self.drives
+        d = Drive(self.actuator_bandwidth, self.actuator_damping)
+        return (d, d, d, d)
 
     @property
     def geom(self) -> CraneGeometry:

@@ -10,7 +10,9 @@ Parameters (SI units; names as the FMU's variables):
   ``Tp`` s, ``gamma``, ``seed``, ``n_components``, ``rao_file``; an empty ``rao_file`` is
   the shipped box-barge example table) or ``recorded`` (`dualcrane.core.motion.recorded.RecordedMotion`
   from ``record_file``, ``record_interpolation`` quintic | cubic);
-* ``ramp_time`` (s): the quintic ramp-in, for every source;
+* ``ramp_time`` (s): the ramp-in, for every source; ``ramp_shape``: ``quintic`` (C2,
+  default, every source) or ``cubic`` (the C1 smoothstep 3u^2 - 2u^3, source
+  ``sinusoids`` only; `dualcrane.core.motion.sinusoids`);
 * ``froude_scale`` lambda (default 1): every parameter above describes the **full-scale**
   motion; the motion produced is its Froude-scaled image (Table 7, `dualcrane.core.scaling`):
   q_model(t) = lambda q(t / sqrt(lambda)) for surge and heave, theta_model(t) =
@@ -26,10 +28,11 @@ import math
 import os
 from urllib.parse import unquote, urlparse
 
-from dualcrane.core.errors import ParameterError, number_parameter
+from dualcrane.core.actuators import Drive
+from dualcrane.core.errors import ParameterError, number_parameter, parse_boolean
 from dualcrane.core.motion.recorded import RecordedMotion, RecordEndError
 from dualcrane.core.scaling import ScaledMotion
-from dualcrane.core.motion.sinusoids import DOFS, ShipMotion, ShipState, Sinusoid
+from dualcrane.core.motion.sinusoids import DOFS, RAMP_SHAPES, ShipMotion, ShipState, Sinusoid
 
 SOURCES = ("sinusoids", "seaway", "recorded")
 SPECTRA = ("jonswap", "pierson-moskowitz")
@@ -37,7 +40,7 @@ INTERPOLATIONS = ("quintic", "cubic")
 
 #: the FMU's parameter defaults (also what an absent parameter means to the reference engine)
 DEFAULTS = {
-    "motion_source": "sinusoids", "ramp_time": 5.0, "froude_scale": 1.0,
+    "motion_source": "sinusoids", "ramp_time": 5.0, "ramp_shape": "quintic", "froude_scale": 1.0,
     "spectrum": "jonswap", "Hs": 2.0, "Tp": 10.0, "gamma": 3.3, "seed": 0, "n_components": 200,
     "rao_file": "", "record_file": "", "record_interpolation": "quintic",
 }
@@ -113,6 +116,12 @@ class PrescribedMotion:
         except RecordEndError as exc:  # name both clocks: the record's and the simulation's
             raise RecordEndError(exc.path, exc.record_time, exc.end, model_time=float(t)) from None
 
+    def breakpoints(self) -> tuple[float, ...]:
+        """Times where the motion's second derivative jumps (the cubic ramp's end), at
+        this motion's scale: an adaptive integrator stops there."""
+        bp = getattr(self.full_scale, "breakpoints", None)
+        return tuple(self._sq * t for t in bp()) if bp else ()
+
     def elevation(self, t: float) -> float:
         if self.sea is None:
             return 0.0
@@ -128,11 +137,17 @@ def motion_from_parameters(values: dict, *, base_dir=None, n_slots: int | None =
     from dualcrane.core.motion import seaway as sw
     source = _choice(values, "motion_source", SOURCES)
     ramp = _number(values, "ramp_time", lambda v: v >= 0.0, "finite and >= 0")
+    shape = _choice(values, "ramp_shape", RAMP_SHAPES)
     lam = _number(values, "froude_scale", lambda v: v > 0.0, "finite and > 0 (1 = full scale, 1/32 = the lab model)")
+    if shape != "quintic" and source != "sinusoids":
+        # the seaway and recorded cores ramp with the quintic smoothstep only
+        raise ParameterError(f"parameter 'ramp_shape' = {shape!r} is invalid with motion_source {source!r}: "
+                             "the cubic ramp is available for motion_source 'sinusoids' only")
     sea = None
-    used = [("motion_source", source), ("ramp_time", ramp)] + ([("froude_scale", lam)] if lam != 1.0 else [])
+    used = ([("motion_source", source), ("ramp_time", ramp)] + ([("ramp_shape", shape)] if shape != "quintic" else [])
+            + ([("froude_scale", lam)] if lam != 1.0 else []))
     if source == "sinusoids":
-        motion = ShipMotion(sinusoids(values, n_slots), ramp)
+        motion = ShipMotion(sinusoids(values, n_slots), ramp, shape)
         used = parameters_of(motion, lam) if n_slots else used
     elif source == "seaway":
         kind = _choice(values, "spectrum", SPECTRA)
@@ -179,10 +194,60 @@ def parameters_of(motion: ShipMotion, lam: float = 1.0, n_slots: int = N_SLOTS) 
                     (f"{dof}_period_{k}", float(c.period) if c else UNUSED_PERIOD),
                     (f"{dof}_phase_{k}", float(c.phase) if c else 0.0)]
     out.append(("ramp_time", float(motion.ramp_time)))
+    if motion.ramp_shape != "quintic":  # listed only when not the default: shipped sets stay as they are
+        out.append(("ramp_shape", motion.ramp_shape))
     if lam != 1.0:
         out.append(("froude_scale", float(lam)))
     return out
 
 
+#: the actuator FMUs' drive parameters (LuffActuator, HoistActuator), read by
+#: drive_from_parameters; defaults as the FMUs' start values (`dualcrane.core.actuators.Drive`)
+DRIVE_PARAMETERS = ("bandwidth", "damping", "rate_limit", "acceleration_limit", "position_limits", "position_min",
+                    "position_max", "position_limit_time", "fault_mode", "fault_time", "fault_factor")
+#: the four actuator instances of the shipped systems, in the reference engine's order (beta1, beta2, Lh1, Lh2)
+DRIVE_INSTANCES = ("luff1", "luff2", "hoist1", "hoist2")
+
+
+def drive_from_parameters(values: dict) -> Drive:
+    """The `Drive` (bandwidth, damping, limits, fault) one actuator FMU's parameters
+    describe; an absent parameter has the FMU's start value.  The actuator FMU builds its
+    drive with this, and the reference engine through `drives_from_values`, so both read
+    the same parameters alike.  A bad value raises ParameterError in the FMU's words."""
+    d = Drive()
+    kw = {}
+    for name in DRIVE_PARAMETERS:
+        if name not in values:
+            continue
+        v = values[name]
+        if name == "position_limits":
+            try:
+                v = parse_boolean(v)
+            except ValueError:
+                raise ParameterError(f"parameter 'position_limits' = {v!r} is invalid: must be true or false") from None
+        elif name == "fault_mode":
+            v = str(v)
+        else:
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise ParameterError(f"parameter '{name}' = {v!r} is invalid: must be a number") from None
+        kw[name] = v
+    return Drive(**{**{n: getattr(d, n) for n in DRIVE_PARAMETERS}, **kw})
+
+
+def drives_from_values(values: dict, instances=DRIVE_INSTANCES) -> tuple:
+    """The four Drives of a system's parameter values {instance: {variable: value}}
+    (instances luff1, luff2, hoist1, hoist2), for `dualcrane.engine.scenario.Scenario.drives`;
+    a bad value raises ParameterError naming the instance."""
+    out = []
+    for inst in instances:
+        try:
+            out.append(drive_from_parameters(values.get(inst, {})))
+        except ParameterError as exc:
+            raise ParameterError(f"{inst}: {exc}") from None
+    return tuple(out)
+
+
 __all__ = ["SOURCES", "SPECTRA", "DEFAULTS", "PrescribedMotion", "motion_from_parameters", "parameters_of",
-           "resolve_path", "sinusoids"]
+           "resolve_path", "sinusoids", "DRIVE_PARAMETERS", "DRIVE_INSTANCES", "drive_from_parameters", "drives_from_values"]
