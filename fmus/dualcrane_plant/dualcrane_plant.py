@@ -105,6 +105,18 @@ FEEDTHROUGH_OUTPUTS = (  # name, unit, description, inputs it depends on directl
      INPUTS),
     ("residual1", "m", "cable 1 constraint residual |P4/6| - Lh1 (Eq. II.10)", _POSE + ("beta1", "Lh1")),
     ("residual2", "m", "cable 2 constraint residual |P5/7| - Lh2 (Eq. II.10)", _POSE + ("beta2", "Lh2")),
+    ("constraint_residual", "m", "cable-length constraint drift: the largest |residual| of the taut cables "
+     "(0 with none taut)", _POSE + ("beta1", "beta2", "Lh1", "Lh2")),
+)
+#: Outputs of the unilateral-cable state (no direct feedthrough): name, unit, description.
+CABLE_STATE_OUTPUTS = (
+    ("cable1_slack", "1", "1 while hoist cable 1 is slack (cable_model = 'unilateral'), else 0"),
+    ("cable2_slack", "1", "1 while hoist cable 2 is slack (cable_model = 'unilateral'), else 0"),
+    ("peak_snap_impulse", "N.s", "largest cable impulse of a snap (re-engagement of a slack cable) since the "
+     "start, either cable (cable_model = 'unilateral'; 0 without snaps)"),
+    ("peak_snap_tension", "N", "largest snap impulse divided by the integrator substep h / n_substeps in which it "
+     "acts: the mean cable force of that substep, the load that sizes the rigging; inversely proportional to the "
+     "step (an inextensible cable's snap force is unbounded)"),
 )
 
 
@@ -114,6 +126,14 @@ SHIP_TRANSLATION_FRAME_DESCRIPTION = (
     "ship origin; 'ship' (the dissertation's convention, reproduces its Tables 4/5): x_s, z_s are taken along "
     "the pitching ship's axes, so the payload responds to the ship acceleration rotated by theta_s while the jib "
     "tips (and the IK) use the inertial one; identical results without pitch or without surge/heave")
+CABLE_MODEL_DESCRIPTION = (
+    "'error' (default): a cable whose tension would become <= 0 stops the run (fmi2Error); 'unilateral': a "
+    "cable carries tension >= 0 only: it goes slack, the payload moves on the other cable or freely, and a "
+    "slack cable that reaches its length again re-engages with a snap (impulse, restitution cable_restitution)")
+CABLE_RESTITUTION_DESCRIPTION = (
+    "restitution coefficient e of a snap (cable_model = 'unilateral'), 0..1: the gap rate along the cable "
+    "after the snap is -e times the one before (0: plastic, the cable stays taut; 1: elastic rebound); the "
+    "snap removes (1 - e^2) x the kinetic energy of that rate in the effective mass")
 
 
 def _unpack(u):
@@ -162,9 +182,9 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                          "inputs inside a step: 'taylor' (second order from value, rate, acceleration) or "
                          "'hold' (constant)", "taylor", kind="String")
         fmuvars.register(self, "rtol", "parameter", "fixed", "1",
-                         "relative tolerance of the DOP853 integration inside a step", 1e-10)
+                         "not used (kept for older parameter sets): the plant integrates with classical RK4 steps", 1e-10)
         fmuvars.register(self, "atol", "parameter", "fixed", "1",
-                         "absolute tolerance of the DOP853 integration (on m, rad, m/s, rad/s alike)", 1e-10)
+                         "not used (kept for older parameter sets): the plant integrates with classical RK4 steps", 1e-10)
         for name, _, unit, desc in SHIP_INPUTS:
             fmuvars.register(self, name, "input", "continuous", unit, desc, 0.0,
                              setter=lambda v, n=name: self._set_input(n, v))
@@ -177,6 +197,13 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
         for name, unit, desc, deps in FEEDTHROUGH_OUTPUTS:
             fmuvars.register(self, name, "output", "continuous", unit, desc,
                              getter=lambda n=name: self._outputs()[n], depends_on=deps)
+        for name, unit, desc in CABLE_STATE_OUTPUTS:
+            fmuvars.register(self, name, "output", "continuous", unit, desc,
+                             getter=lambda n=name: self._cable_output(n), depends_on=())
+        # registered last, so the value references of the older variables stay
+        fmuvars.register(self, "cable_model", "parameter", "fixed", None, CABLE_MODEL_DESCRIPTION,
+                         core_plant.CABLE_MODELS[0], kind="String")
+        fmuvars.register(self, "cable_restitution", "parameter", "fixed", "1", CABLE_RESTITUTION_DESCRIPTION, 0.0)
 
     # --- inputs --------------------------------------------------------------------------
     def _set_input(self, name, value):
@@ -200,7 +227,9 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
     def _params(self):
         geom = CraneGeometry(**{n: float(getattr(self, n)) for n, *_ in GEOMETRY})
         return core_plant.PlantParams(geom, **{n: float(getattr(self, n)) for n, *_ in PLANT},
-                                      ship_translation_frame=str(self.ship_translation_frame))
+                                      ship_translation_frame=str(self.ship_translation_frame),
+                                      cable_model=str(self.cable_model),
+                                      cable_restitution=float(self.cable_restitution))
 
     def _geometry_text(self):
         return ", ".join(f"{n}={getattr(self, n)!r}" for n, *_ in GEOMETRY[:6])
@@ -224,15 +253,23 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
             raise ConfigurationError(f"initial payload state is not finite: {y0}")
         return y0
 
+    def _initial_engagement(self, params, y0, u):
+        """The taut cables of the initial state: both ('error'), or those the contact
+        problem keeps taut ('unilateral': PlantSimulator.initial_engagement)."""
+        sim = core_plant.PlantSimulator(params, y0)
+        return sim.initial_engagement(*_unpack(u))
+
     def _lazy_initial_state(self):
         """Initialization mode: the initial state for the current parameters and inputs."""
         key = (tuple(getattr(self, n) for n, *_ in GEOMETRY + PLANT), self.ship_translation_frame,
+               self.cable_model, self.cable_restitution,
                self.payload_x0, self.payload_z0, self.payload_theta0, self.start_in_equilibrium,
                self._actual_inputs())
         if self._init_cache[0] != key:
             try:
                 params = self._params()
-                value = (params, self._initial_state(params, key[-1]))
+                y0 = self._initial_state(params, key[-1])
+                value = (params, y0, self._initial_engagement(params, y0, key[-1]))
             except (DualCraneError, ValueError, ArithmeticError):
                 value = None  # reported by exitInitializationMode
             self._init_cache = (key, value)
@@ -245,18 +282,31 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
         init = self._lazy_initial_state()
         return math.nan if init is None else init[1][i]
 
+    def _cable_output(self, name):
+        """cable1_slack, cable2_slack, peak_snap_impulse, peak_snap_tension of the simulator
+        (before exitInitializationMode: the initial state's)."""
+        if self._sim is not None:
+            engaged, P, F = self._sim.engaged, self._sim.peak_snap_impulse, self._sim.peak_snap_tension
+        else:
+            init = self._lazy_initial_state()
+            if init is None:
+                return math.nan
+            engaged, P, F = init[2], 0.0, 0.0
+        return {"cable1_slack": 0.0 if engaged[0] else 1.0, "cable2_slack": 0.0 if engaged[1] else 1.0,
+                "peak_snap_impulse": P, "peak_snap_tension": F}[name]
+
     def _outputs(self):
         if self._sim is not None:
-            params, y, u = self._sim.params, self._sim.y, self._effective_inputs()
+            params, y, u, engaged = self._sim.params, self._sim.y, self._effective_inputs(), self._sim.engaged
         else:
             init = self._lazy_initial_state()
             if init is None:
                 return {n: math.nan for n, *_ in FEEDTHROUGH_OUTPUTS}
-            (params, y), u = init, self._actual_inputs()
-        key = (u, y, params)  # PlantParams is a frozen dataclass: compared by value
+            (params, y, engaged), u = init, self._actual_inputs()
+        key = (u, y, params, engaged)  # PlantParams is a frozen dataclass: compared by value
         if self._cache[0] != key:
             try:
-                value = core_plant.outputs(params, y, *_unpack(u))
+                value = core_plant.outputs(params, y, *_unpack(u), engaged)
             except (DualCraneError, ValueError, ArithmeticError) as exc:
                 value = {n: math.nan for n, *_ in FEEDTHROUGH_OUTPUTS}
                 if self._reported != key:
@@ -285,6 +335,10 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                                 "'taylor' or 'hold'", time=t)
         fmuvars.check_parameter(self, "ship_translation_frame", lambda v: v in core_plant.SHIP_TRANSLATION_FRAMES,
                                 " or ".join(repr(f) for f in core_plant.SHIP_TRANSLATION_FRAMES), time=t)
+        fmuvars.check_parameter(self, "cable_model", lambda v: v in core_plant.CABLE_MODELS,
+                                " or ".join(repr(f) for f in core_plant.CABLE_MODELS), time=t)
+        fmuvars.check_parameter(self, "cable_restitution", lambda v: math.isfinite(v) and 0.0 <= v <= 1.0,
+                                "finite and in [0, 1]", time=t)
         u = self._actual_inputs()
         bad = [f"{n}={v!r}" for n, v in zip(INPUTS, u) if not math.isfinite(v)]
         if bad:
@@ -302,9 +356,11 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                                f"Lh1={u[15]!r}, Lh2={u[18]!r}: {exc}", time=t)
         o = core_plant.outputs(params, y0, *_unpack(u))
         for i in (1, 2):
-            if not o[f"F{i}"] > 0.0:
+            # 'unilateral' starts with such a cable slack (initial_engagement) instead
+            if params.cable_model == "error" and not o[f"F{i}"] > 0.0:
                 fmuvars.fail(self, f"cable {i} is slack in the initial state (F{i} = {o[f'F{i}']!r} N <= 0) "
                                    f"for the geometry {self._geometry_text()}", time=t)
+        sim.initial_engagement(*_unpack(u))
         self._sim = sim
         self._u0, self._fresh = None, set()
 

@@ -8,9 +8,11 @@
  *     non-finite inputs, the initial state (static equilibrium by Newton from the guess
  *     payload_x0/z0/theta0, or the given pose within 1e-6 m of the cables) projected onto
  *     the constraints, slack cable in the initial state;
- *   doStep(t, h): the plant step from the inputs as set before the call (pc_step: n_substeps
- *     RK4 steps + projection; the Python flavour: DOP853), fmi2Error for non-finite inputs and
- *     a slack cable, fmi2Discard when the state becomes non-finite;
+ *   doStep(t, h): the plant step from the inputs as set before the call (pc_step_cables:
+ *     n_substeps RK4 steps + projection; cable_model = unilateral: slack cables, snaps and the
+ *     events inside the substeps, the cable state in the instance), fmi2Error for non-finite
+ *     inputs and a slack cable (cable_model = error), fmi2Discard when the state becomes
+ *     non-finite or the cables chatter;
  *   outputs: the state (no feedthrough) and plant.outputs of the state and the inputs at the
  *     current communication point: an input set since the last doStep as set, the others
  *     extrapolated to t + h by the core's extrapolation; computed lazily when read, cached
@@ -33,6 +35,8 @@
 #define NIN 21
 #define NGEOM 9
 #define NPLANT 5
+#define NOUT 13 /* feedthrough outputs (pc_outputs_t) */
+#define NKEYX 2 /* cable_model, cable_restitution in the cache keys */
 #define MSG 2048
 
 typedef struct {
@@ -43,6 +47,8 @@ typedef struct {
     int start_in_equilibrium;
     char *ship_translation_frame; /* glue-managed: "inertial" | "ship" */
     char *extrapolation;          /* glue-managed */
+    char *cable_model;            /* glue-managed: "error" | "unilateral" */
+    double cable_restitution;
     double rtol, atol;
     /* parameters of the native core that the Python modelDescription does not have yet */
     int n_substeps;
@@ -53,19 +59,21 @@ typedef struct {
     int initialized;
     pc_params params;
     double y[6];
+    pc_cables cables; /* PlantSimulator.engaged, peak_snap_impulse, peak_snap_tension */
     int have_u0;
     double u0[NIN], h;
-    /* outputs cache: key (u effective, y, parameters) */
+    /* outputs cache: key (u effective, y, parameters, cable_model, e, engaged) */
     int out_valid, out_failed;
-    double out_key[NIN + 6 + NGEOM + NPLANT + 1];
-    double out_val[12];
+    double out_key[NIN + 6 + NGEOM + NPLANT + 1 + NKEYX + 2];
+    double out_val[NOUT];
     int reported_valid;
-    double reported_key[NIN + 6 + NGEOM + NPLANT + 1];
+    double reported_key[NIN + 6 + NGEOM + NPLANT + 1 + NKEYX + 2];
     /* initialization-mode initial state cache: key (parameters, pose0, start_in_equilibrium, inputs) */
     int init_valid, init_ok;
-    double init_key[NGEOM + NPLANT + 5 + NIN];
+    double init_key[NGEOM + NPLANT + 5 + NIN + NKEYX];
     pc_params init_params;
     double init_y[6];
+    pc_cables init_cables;
 } Plant;
 
 #define MODEL_STRUCT Plant
@@ -135,6 +143,13 @@ const ModelBinding MODEL_BINDINGS[MODEL_N_VR] = {
     BIND_CUSTOM(power, MODEL_REAL),
     BIND_CUSTOM(residual1, MODEL_REAL),
     BIND_CUSTOM(residual2, MODEL_REAL),
+    BIND_CUSTOM(constraint_residual, MODEL_REAL),
+    BIND_CUSTOM(cable1_slack, MODEL_REAL),
+    BIND_CUSTOM(cable2_slack, MODEL_REAL),
+    BIND_CUSTOM(peak_snap_impulse, MODEL_REAL),
+    BIND_CUSTOM(peak_snap_tension, MODEL_REAL),
+    BIND_STRING(cable_model, cable_model),
+    BIND_REAL(cable_restitution, cable_restitution),
 };
 
 static const fmi2ValueReference INPUT_VRS[NIN] = {
@@ -148,9 +163,12 @@ static const char *const INPUT_NAMES[NIN] = {
 static const fmi2ValueReference STATE_VRS[6] = {VR_payload_x, VR_payload_z, VR_payload_theta,
                                                VR_payload_x_dot, VR_payload_z_dot, VR_payload_theta_dot};
 /* in pc_outputs_t order */
-static const fmi2ValueReference OUT_VRS[12] = {VR_payload_x_ddot, VR_payload_z_ddot, VR_payload_theta_ddot,
-                                              VR_F1, VR_F2, VR_rho_I1, VR_rho_I2, VR_tau1, VR_tau2,
-                                              VR_power, VR_residual1, VR_residual2};
+static const fmi2ValueReference OUT_VRS[NOUT] = {VR_payload_x_ddot, VR_payload_z_ddot, VR_payload_theta_ddot,
+                                                VR_F1, VR_F2, VR_rho_I1, VR_rho_I2, VR_tau1, VR_tau2,
+                                                VR_power, VR_residual1, VR_residual2, VR_constraint_residual};
+/* the unilateral-cable state outputs (no feedthrough) */
+static const fmi2ValueReference CABLE_VRS[4] = {VR_cable1_slack, VR_cable2_slack, VR_peak_snap_impulse,
+                                               VR_peak_snap_tension};
 static const fmi2ValueReference GEOM_VRS[NGEOM] = {VR_ds1, VR_ds2, VR_Lb1, VR_Lb2, VR_dp1,
                                                    VR_dp2, VR_mp, VR_Jp, VR_g};
 static const fmi2ValueReference PLANT_VRS[NPLANT] = {VR_c_x, VR_c_z, VR_c_theta, VR_Ib1, VR_Ib2};
@@ -222,6 +240,11 @@ static int make_params(const Plant *m, pc_params *p) {
     /* PlantParams.__post_init__ raises ParameterError for an unknown ship_translation_frame */
     p->ship_frame = pc_ship_frame_from_name(m->ship_translation_frame);
     if (p->ship_frame < 0) return 0;
+    /* ... and for an unknown cable_model or a cable_restitution outside [0, 1] */
+    p->cable_model = pc_cable_model_from_name(m->cable_model);
+    if (p->cable_model < 0) return 0;
+    if (!(is_nonnegative_finite(m->cable_restitution) && m->cable_restitution <= 1.0)) return 0;
+    p->cable_restitution = m->cable_restitution;
     return 1;
 }
 
@@ -241,7 +264,7 @@ static void effective_inputs(const Plant *m, double *u) {
 
 /* _lazy_initial_state: 1 and (params, y) of the initial state, or 0 */
 static int lazy_initial_state(Plant *m, pc_params **pp, double **y) {
-    double key[NGEOM + NPLANT + 5 + NIN];
+    double key[NGEOM + NPLANT + 5 + NIN + NKEYX];
     param_values(m, key);
     key[14] = m->payload_x0;
     key[15] = m->payload_z0;
@@ -249,6 +272,8 @@ static int lazy_initial_state(Plant *m, pc_params **pp, double **y) {
     key[17] = m->start_in_equilibrium ? 1.0 : 0.0;
     key[18] = (double)pc_ship_frame_from_name(m->ship_translation_frame); /* -1: invalid (one key for all) */
     memcpy(key + 19, m->u, sizeof m->u);
+    key[19 + NIN] = (double)pc_cable_model_from_name(m->cable_model);
+    key[20 + NIN] = m->cable_restitution;
     if (!m->init_valid || memcmp(key, m->init_key, sizeof key) != 0) {
         char msg[MSG];
         pc_ship ship;
@@ -263,6 +288,12 @@ static int lazy_initial_state(Plant *m, pc_params **pp, double **y) {
             pose0[2] = m->payload_theta0;
             m->init_ok = pc_initial_state(&m->init_params, pose0, m->start_in_equilibrium, &ship, crane, m->init_y,
                                           msg, sizeof msg) == PC_OK;
+            if (m->init_ok) { /* the adapter's _initial_engagement */
+                int err = PC_OK;
+                pc_cables_init(&m->init_cables);
+                pc_initial_engagement(&m->init_params, m->init_y, &ship, crane, &m->init_cables, &err);
+                if (err) m->init_ok = 0;
+            }
         }
     }
     *pp = &m->init_params;
@@ -276,41 +307,48 @@ static const char *pyerr_name(int rc) {
 
 /* _outputs(): the 12 feedthrough outputs (NaN on failure) */
 static const double *feedthrough(ModelInstance *inst, Plant *m) {
-    double key[NIN + 6 + NGEOM + NPLANT + 1];
+    double key[NIN + 6 + NGEOM + NPLANT + 1 + NKEYX + 2];
     const pc_params *p;
     const double *y;
+    const int *engaged;
     int i;
     if (m->initialized) {
         p = &m->params;
         y = m->y;
+        engaged = m->cables.engaged;
         effective_inputs(m, key);
     } else {
         pc_params *ip;
         double *iy;
         if (!lazy_initial_state(m, &ip, &iy)) {
-            for (i = 0; i < 12; ++i) m->out_val[i] = NAN;
+            for (i = 0; i < NOUT; ++i) m->out_val[i] = NAN;
             m->out_valid = 0;
             return m->out_val;
         }
         p = ip;
         y = iy;
+        engaged = m->init_cables.engaged;
         memcpy(key, m->u, sizeof m->u);
     }
     memcpy(key + NIN, y, 6 * sizeof(double));
     param_values(m, key + NIN + 6);
     key[NIN + 6 + NGEOM + NPLANT] = (double)p->ship_frame;
+    key[NIN + 6 + NGEOM + NPLANT + 1] = (double)p->cable_model;
+    key[NIN + 6 + NGEOM + NPLANT + 2] = p->cable_restitution;
+    key[NIN + 6 + NGEOM + NPLANT + 3] = (double)engaged[0];
+    key[NIN + 6 + NGEOM + NPLANT + 4] = (double)engaged[1];
     if (!m->out_valid || memcmp(key, m->out_key, sizeof key) != 0) {
         pc_ship ship;
         double crane[PC_NCRANE];
         pc_outputs_t o;
         int err = PC_OK;
         unpack(key, &ship, crane);
-        pc_outputs(p, y, &ship, crane, &o, &err);
+        pc_outputs_active(p, y, &ship, crane, engaged, &o, &err);
         memcpy(m->out_key, key, sizeof key);
         m->out_valid = 1;
         m->out_failed = err != PC_OK;
         if (err) {
-            for (i = 0; i < 12; ++i) m->out_val[i] = NAN;
+            for (i = 0; i < NOUT; ++i) m->out_val[i] = NAN;
             if (!m->reported_valid || memcmp(key, m->reported_key, sizeof key) != 0) {
                 memcpy(m->reported_key, key, sizeof key);
                 m->reported_valid = 1;
@@ -350,8 +388,23 @@ static fmi2Status get_real(ModelInstance *inst, void *p, fmi2ValueReference vr, 
         }
         return fmi2OK;
     }
-    if ((i = index_of(OUT_VRS, 12, vr)) >= 0) {
+    if ((i = index_of(OUT_VRS, NOUT, vr)) >= 0) {
         *value = feedthrough(inst, m)[i];
+        return fmi2OK;
+    }
+    if ((i = index_of(CABLE_VRS, 4, vr)) >= 0) { /* the adapter's _cable_output */
+        const pc_cables *c = &m->cables;
+        if (!m->initialized) {
+            pc_params *ip;
+            double *iy;
+            if (!lazy_initial_state(m, &ip, &iy)) {
+                *value = NAN;
+                return fmi2OK;
+            }
+            c = &m->init_cables;
+        }
+        *value = i == 0 ? (c->engaged[0] ? 0.0 : 1.0) : i == 1 ? (c->engaged[1] ? 0.0 : 1.0)
+               : i == 2 ? (m->initialized ? c->peak_impulse : 0.0) : (m->initialized ? c->peak_tension : 0.0);
         return fmi2OK;
     }
     return model_error(inst, "no Real variable with value reference %u", vr);
@@ -410,6 +463,14 @@ static fmi2Status exit_init(ModelInstance *inst, void *p) {
     if (model_check_parameter(inst, VR_ship_translation_frame, pc_ship_frame_from_name(m->ship_translation_frame) >= 0,
                               "'inertial' or 'ship'") != fmi2OK)
         return fmi2Error;
+    if (model_check_parameter(inst, VR_cable_model, pc_cable_model_from_name(m->cable_model) >= 0,
+                              "'error' or 'unilateral'") != fmi2OK)
+        return fmi2Error;
+    if (model_check_parameter(inst, VR_cable_restitution,
+                              isfinite(m->cable_restitution) && 0.0 <= m->cable_restitution
+                                  && m->cable_restitution <= 1.0,
+                              "finite and in [0, 1]") != fmi2OK)
+        return fmi2Error;
     /* TODO(lead): with n_substeps bound:
      *   model_check_parameter(inst, VR_n_substeps, m->n_substeps >= 1, "an integer >= 1") */
     bad[0] = 0;
@@ -443,7 +504,7 @@ static fmi2Status exit_init(ModelInstance *inst, void *p) {
     if (err) return init_raised(inst, err);
     for (i = 1; i <= 2; ++i) {
         double F = i == 1 ? o.F1 : o.F2;
-        if (!(F > 0.0)) {
+        if (params.cable_model == PC_CABLE_ERROR && !(F > 0.0)) { /* 'unilateral' starts it slack */
             char r[8][40];
             return model_error(inst, "cable %d is slack in the initial state (F%d = %s N <= 0) for the geometry "
                                "ds1=%s, ds2=%s, Lb1=%s, Lb2=%s, dp1=%s, dp2=%s", i, i, cg_repr(F, r[0]),
@@ -451,6 +512,9 @@ static fmi2Status exit_init(ModelInstance *inst, void *p) {
                                cg_repr(m->geom.Lb2, r[4]), cg_repr(m->geom.dp1, r[5]), cg_repr(m->geom.dp2, r[6]));
         }
     }
+    pc_cables_init(&m->cables);
+    pc_initial_engagement(&params, y0, &ship, crane, &m->cables, &err);
+    if (err) return init_raised(inst, err);
     m->params = params;
     memcpy(m->y, y0, sizeof y0);
     m->initialized = 1;
@@ -469,7 +533,7 @@ static fmi2Status do_step(ModelInstance *inst, void *p, double t, double h) {
     if (model_check_finite_inputs(inst, INPUT_VRS, NIN, "step not taken") != fmi2OK) return fmi2Error;
     memcpy(u, m->u, sizeof u); /* the values set before doStep(t, h) = the inputs at t */
     unpack(u, &ship, crane);
-    rc = pc_step(&m->params, m->y, t, h, &ship, crane, &cable, msg, sizeof msg);
+    rc = pc_step_cables(&m->params, m->y, &m->cables, t, h, &ship, crane, &cable, msg, sizeof msg);
     switch (rc) {
     case PC_OK: break;
     case PC_SLACK:

@@ -51,6 +51,24 @@ void pc_params_default(pc_params *p)
     p->extrapolation = PC_EXTRAP_TAYLOR;
     p->n_substeps = 1;
     p->ship_frame = PC_FRAME_INERTIAL;
+    p->cable_model = PC_CABLE_ERROR;
+    p->cable_restitution = 0.0;
+}
+
+int pc_cable_model_from_name(const char *name)
+{
+    if (!name) return -1;
+    if (strcmp(name, "error") == 0) return PC_CABLE_ERROR;
+    if (strcmp(name, "unilateral") == 0) return PC_CABLE_UNILATERAL;
+    return -1;
+}
+
+void pc_cables_init(pc_cables *c)
+{
+    c->engaged[0] = 1;
+    c->engaged[1] = 1;
+    c->peak_impulse = 0.0;
+    c->peak_tension = 0.0;
 }
 
 int pc_ship_frame_from_name(const char *name)
@@ -304,13 +322,20 @@ void pc_project(const pc_params *p, const double y[6], const pc_ship *ship, cons
 void pc_outputs(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
                 pc_outputs_t *o, int *err)
 {
+    static const int both[2] = {1, 1};
+    pc_outputs_active(p, y, ship, crane, both, o, err);
+}
+
+void pc_outputs_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                       const int engaged[2], pc_outputs_t *o, int *err)
+{
     const cg_geometry *geom = &p->geom;
     double sv[5], tips[2][6], ends[2][4], r[2][2], n[2];
     double b1 = crane[0], b1d = crane[1], b1dd = crane[2], b2 = crane[3], b2d = crane[4], b2dd = crane[5];
     double L1 = crane[6], L1d = crane[7], L2 = crane[9], L2d = crane[10];
     double th_s, j1[2], j2[2], c1[2], c2[2], cross1, cross2, F1, F2, tau1, tau2;
     int i;
-    pc_solve(p, y, ship, crane, sv, err);
+    pc_solve_active(p, y, ship, crane, engaged, sv, err);
     F1 = sv[3];
     F2 = sv[4];
     pc_tip_kinematics(p, ship, crane, tips, err);
@@ -345,6 +370,7 @@ void pc_outputs(const pc_params *p, const double y[6], const pc_ship *ship, cons
     o->power = tau1 * b1d + F1 * L1d + tau2 * b2d + F2 * L2d;
     o->residual1 = n[0] - L1;
     o->residual2 = n[1] - L2;
+    o->constraint_residual = pmax(engaged[0] ? fabs(n[0] - L1) : 0.0, engaged[1] ? fabs(n[1] - L2) : 0.0);
 }
 
 void pc_taylor(double x0, double x0_dot, double x0_ddot, double tau, double out[3])
@@ -421,8 +447,575 @@ void pc_rk4_step(const pc_params *p, const double y0[6], double t, double h, con
     pc_project(p, y, &sh, cr, 1e-13, 6, yout, err);
 }
 
+/* ======================================================================================
+ * Unilateral cables (cable_model = unilateral): twins of plant.solve_active, tension_lcp, gaps,
+ * snap_impulse, project_active and PlantSimulator.rk4_substep / _event / _apply_events /
+ * _integrate_unilateral, expression for expression.
+ * ====================================================================================== */
+
+/* plant._solve_terms: the constraint rows k_i, rhs_i, |r_i|, the applied forces and M^-1 (the
+ * first half of pc_solve, in its operation order). */
+static void pc_solve_terms(const pc_params *p, const double y[6], const pc_ship *ship,
+                           const double crane[PC_NCRANE], double k[2][3], double rhs[2], double rn[2],
+                           double f[3], double minv[3], int *err)
+{
+    const cg_geometry *geom = &p->geom;
+    double x8 = y[0], z8 = y[1], th = y[2], xd = y[3], zd = y[4], thd = y[5];
+    double tips[2][6], ends[2][4];
+    double mp = geom->mp, Jp = geom->Jp;
+    int i;
+    pc_tip_kinematics(p, ship, crane, tips, err);
+    pc_ends(geom, th, ends, err);
+    for (i = 0; i < 2; i++) {
+        double px = tips[i][0], pz = tips[i][1], vx = tips[i][2], vz = tips[i][3];
+        double ax = tips[i][4], az = tips[i][5];
+        double ex = ends[i][0], ez = ends[i][1], gx = ends[i][2], gz = ends[i][3];
+        double L = crane[6 + 3 * i], Ld = crane[7 + 3 * i], Ldd = crane[8 + 3 * i];
+        double rx = px - x8 - ex, rz = pz - z8 - ez;
+        double rdx = vx - xd - gx * thd, rdz = vz - zd - gz * thd;
+        double cx = -thd * thd * ex, cz = -thd * thd * ez;
+        k[i][0] = rx;
+        k[i][1] = rz;
+        k[i][2] = rx * gx + rz * gz;
+        rhs[i] = rx * (ax - cx) + rz * (az - cz) + rdx * rdx + rdz * rdz - Ld * Ld - L * Ldd;
+        rn[i] = cg_hypot(rx, rz);
+    }
+    f[0] = -p->c_x * xd;
+    f[1] = mp * geom->g - p->c_z * zd;
+    f[2] = -p->c_theta * thd;
+    if (p->ship_frame == PC_FRAME_SHIP) {
+        pc_ship sh;
+        double fict[2];
+        pc_ship_frame(p, ship, &sh, fict);
+        if (fict[0] != 0.0 || fict[1] != 0.0) {
+            f[0] = f[0] + mp * fict[0];
+            f[1] = f[1] + mp * fict[1];
+        }
+    }
+    minv[0] = 1.0 / mp;
+    minv[1] = 1.0 / mp;
+    minv[2] = 1.0 / Jp;
+}
+
+void pc_solve_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                     const int engaged[2], double out[5], int *err)
+{
+    double k[2][3], rhs[2], rn[2], f[3], minv[3];
+    double fx, fz, ft, F1 = 0.0, F2 = 0.0;
+    if (engaged[0] && engaged[1]) {
+        pc_solve(p, y, ship, crane, out, err);
+        return;
+    }
+    pc_solve_terms(p, y, ship, crane, k, rhs, rn, f, minv, err);
+    fx = f[0];
+    fz = f[1];
+    ft = f[2];
+    if (engaged[0] || engaged[1]) {
+        int i = engaged[0] ? 0 : 1;
+        const double *ki = k[i];
+        double a = ki[0] * ki[0] * minv[0] + ki[1] * ki[1] * minv[1] + ki[2] * ki[2] * minv[2];
+        double b = rhs[i] - (ki[0] * fx * minv[0] + ki[1] * fz * minv[1] + ki[2] * ft * minv[2]);
+        double lam = pdiv(b, a, err);
+        fx = fx + lam * ki[0];
+        fz = fz + lam * ki[1];
+        ft = ft + lam * ki[2];
+        if (i == 0)
+            F1 = lam * rn[0];
+        else
+            F2 = lam * rn[1];
+    }
+    out[0] = fx * minv[0];
+    out[1] = fz * minv[1];
+    out[2] = ft * minv[2];
+    out[3] = F1;
+    out[4] = F2;
+}
+
+static void pc_derivatives_active(const pc_params *p, const double y[6], const pc_ship *ship,
+                                  const double crane[PC_NCRANE], const int engaged[2], double dy[6], int *err)
+{
+    double o[5];
+    pc_solve_active(p, y, ship, crane, engaged, o, err);
+    dy[0] = y[3];
+    dy[1] = y[4];
+    dy[2] = y[5];
+    dy[3] = o[0];
+    dy[4] = o[1];
+    dy[5] = o[2];
+}
+
+void pc_tension_lcp(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                    const int cand_in[2], int engaged[2], int *err)
+{
+    static const int SUBSETS[4][2] = {{1, 1}, {1, 0}, {0, 1}, {0, 0}};
+    double k[2][3], rhs[2], rn[2], f[3], minv[3];
+    int cand[2], s, i;
+    cand[0] = cand_in[0] != 0;
+    cand[1] = cand_in[1] != 0;
+    engaged[0] = engaged[1] = 0;
+    if (!(cand[0] || cand[1])) return;
+    pc_solve_terms(p, y, ship, crane, k, rhs, rn, f, minv, err);
+    if (*err) return;
+    for (s = 0; s < 4; s++) {
+        const int *sub = SUBSETS[s];
+        double acc[5];
+        int bad = 0;
+        if (!((cand[0] || !sub[0]) && (cand[1] || !sub[1]))) continue;
+        pc_solve_active(p, y, ship, crane, sub, acc, err);
+        if (*err) return;
+        for (i = 0; i < 2; i++)
+            if (sub[i] && acc[3 + i] < 0.0) bad = 1;
+        if (bad) continue;
+        for (i = 0; i < 2; i++)
+            if (cand[i] && !sub[i] && rhs[i] - (k[i][0] * acc[0] + k[i][1] * acc[1] + k[i][2] * acc[2]) > 0.0)
+                bad = 1;
+        if (bad) continue;
+        engaged[0] = sub[0];
+        engaged[1] = sub[1];
+        return;
+    }
+}
+
+/* gp[i] = (g, w, G0, G1, G2, c) */
+void pc_gaps(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+             double gp[2][6], int *err)
+{
+    double tips[2][6], ends[2][4];
+    int i;
+    pc_tip_kinematics(p, ship, crane, tips, err);
+    pc_ends(&p->geom, y[2], ends, err);
+    for (i = 0; i < 2; i++) {
+        double ex = ends[i][0], ez = ends[i][1], gx = ends[i][2], gz = ends[i][3];
+        double rx = tips[i][0] - y[0] - ex, rz = tips[i][1] - y[1] - ez;
+        double n = cg_hypot(rx, rz);
+        double G0 = pdiv(-rx, n, err), G1 = pdiv(-rz, n, err), G2 = pdiv(-(rx * gx + rz * gz), n, err);
+        double c = pdiv(rx, n, err) * tips[i][2] + pdiv(rz, n, err) * tips[i][3] - crane[7 + 3 * i];
+        double w = G0 * y[3] + G1 * y[4] + G2 * y[5] + c;
+        gp[i][0] = n - crane[6 + 3 * i];
+        gp[i][1] = w;
+        gp[i][2] = G0;
+        gp[i][3] = G1;
+        gp[i][4] = G2;
+        gp[i][5] = c;
+    }
+}
+
+void pc_snap_impulse(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                     const int members[2], const double target[2], double ynew[6], double P[2], double w0[2],
+                     double w1[2], int *err)
+{
+    const cg_geometry *geom = &p->geom;
+    double gp[2][6], minv[3], A[2][2], d[2], dv[3];
+    const double *G[2];
+    int i, j;
+    pc_gaps(p, y, ship, crane, gp, err);
+    minv[0] = 1.0 / geom->mp;
+    minv[1] = 1.0 / geom->mp;
+    minv[2] = 1.0 / geom->Jp;
+    G[0] = gp[0] + 2;
+    G[1] = gp[1] + 2;
+    w0[0] = gp[0][1];
+    w0[1] = gp[1][1];
+    for (i = 0; i < 2; i++)
+        for (j = 0; j < 2; j++)
+            A[i][j] = G[i][0] * G[j][0] * minv[0] + G[i][1] * G[j][1] * minv[1] + G[i][2] * G[j][2] * minv[2];
+    d[0] = w0[0] - target[0];
+    d[1] = w0[1] - target[1];
+    P[0] = 0.0;
+    P[1] = 0.0;
+    if (members[0] && members[1]) {
+        double det = A[0][0] * A[1][1] - A[0][1] * A[0][1];
+        double p1 = pdiv(A[1][1] * d[0] - A[0][1] * d[1], det, err);
+        double p2 = pdiv(A[0][0] * d[1] - A[0][1] * d[0], det, err);
+        if (p1 >= 0.0 && p2 >= 0.0) {
+            P[0] = p1;
+            P[1] = p2;
+        } else {
+            p1 = pdiv(d[0], A[0][0], err);
+            p2 = pdiv(d[1], A[1][1], err);
+            if (p1 > 0.0 && A[1][0] * p1 - d[1] >= 0.0)
+                P[0] = p1;
+            else if (p2 > 0.0 && A[0][1] * p2 - d[0] >= 0.0)
+                P[1] = p2;
+        }
+    } else {
+        int m = members[0] ? 0 : 1;
+        double pm = pdiv(d[m], A[m][m], err);
+        if (pm > 0.0) P[m] = pm;
+    }
+    for (j = 0; j < 3; j++) dv[j] = -(G[0][j] * P[0] + G[1][j] * P[1]) * minv[j];
+    ynew[0] = y[0];
+    ynew[1] = y[1];
+    ynew[2] = y[2];
+    ynew[3] = y[3] + dv[0];
+    ynew[4] = y[4] + dv[1];
+    ynew[5] = y[5] + dv[2];
+    w1[0] = w0[0] - (A[0][0] * P[0] + A[0][1] * P[1]);
+    w1[1] = w0[1] - (A[1][0] * P[0] + A[1][1] * P[1]);
+}
+
+/* project_active.row for cable i */
+static void pc_row1(const cg_geometry *geom, const double tip[6], int i, double L, double x8, double z8, double th,
+                    double g[3], double *phi, double u[2], int *err)
+{
+    double ends[2][4], rx, rz, n;
+    pc_ends(geom, th, ends, err);
+    rx = tip[0] - x8 - ends[i][0];
+    rz = tip[1] - z8 - ends[i][1];
+    n = cg_hypot(rx, rz);
+    g[0] = pdiv(-rx, n, err);
+    g[1] = pdiv(-rz, n, err);
+    g[2] = pdiv(-(rx * ends[i][2] + rz * ends[i][3]), n, err);
+    *phi = n - L;
+    u[0] = pdiv(rx, n, err);
+    u[1] = pdiv(rz, n, err);
+}
+
+/* project_active.correction */
+static void pc_correction1(const double g[3], const double minv[3], double res, double dq[3], int *err)
+{
+    double a = g[0] * g[0] * minv[0] + g[1] * g[1] * minv[1] + g[2] * g[2] * minv[2];
+    double m = pdiv(res, a, err);
+    int j;
+    for (j = 0; j < 3; j++) dq[j] = -(g[j] * m) * minv[j];
+}
+
+void pc_project_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                       const int engaged[2], double tol, int max_iter, double yout[6], int *err)
+{
+    const cg_geometry *geom = &p->geom;
+    double tips[2][6], minv[3], L, Ld, x8 = y[0], z8 = y[1], th = y[2], xd = y[3], zd = y[4], thd = y[5];
+    double g[3], phi, u[2], dq[3], vres, dv[3];
+    int i, it;
+    if (engaged[0] && engaged[1]) {
+        pc_project(p, y, ship, crane, tol, max_iter, yout, err);
+        return;
+    }
+    if (!(engaged[0] || engaged[1])) {
+        memcpy(yout, y, 6 * sizeof(double));
+        return;
+    }
+    i = engaged[0] ? 0 : 1;
+    pc_tip_kinematics(p, ship, crane, tips, err);
+    minv[0] = 1.0 / geom->mp;
+    minv[1] = 1.0 / geom->mp;
+    minv[2] = 1.0 / geom->Jp;
+    L = crane[6 + 3 * i];
+    Ld = crane[7 + 3 * i];
+    for (it = 0; it < max_iter; it++) {
+        pc_row1(geom, tips[i], i, L, x8, z8, th, g, &phi, u, err);
+        if (*err) break;
+        if (fabs(phi) <= tol) break;
+        pc_correction1(g, minv, phi, dq, err);
+        x8 = x8 + dq[0];
+        z8 = z8 + dq[1];
+        th = th + dq[2];
+    }
+    pc_row1(geom, tips[i], i, L, x8, z8, th, g, &phi, u, err);
+    vres = g[0] * xd + g[1] * zd + g[2] * thd + u[0] * tips[i][2] + u[1] * tips[i][3] - Ld;
+    pc_correction1(g, minv, vres, dv, err);
+    yout[0] = x8;
+    yout[1] = z8;
+    yout[2] = th;
+    yout[3] = xd + dv[0];
+    yout[4] = zd + dv[1];
+    yout[5] = thd + dv[2];
+}
+
+/* plant._project_sets: positions of the cables pos on their lengths, velocities of vel (a subset) */
+static void pc_sel_rows(const cg_geometry *geom, double tips[2][6], const double crane[PC_NCRANE], const int *sel,
+                        int ns, double x8, double z8, double th, double g[2][3], double phi[2], double u[2][2],
+                        int *err)
+{
+    double ends[2][4];
+    int k;
+    pc_ends(geom, th, ends, err);
+    for (k = 0; k < ns; k++) {
+        int i = sel[k];
+        double ex = ends[i][0], ez = ends[i][1], gx = ends[i][2], gz = ends[i][3];
+        double rx = tips[i][0] - x8 - ex, rz = tips[i][1] - z8 - ez;
+        double n = cg_hypot(rx, rz);
+        g[k][0] = pdiv(-rx, n, err);
+        g[k][1] = pdiv(-rz, n, err);
+        g[k][2] = pdiv(-(rx * gx + rz * gz), n, err);
+        phi[k] = n - crane[6 + 3 * i];
+        u[k][0] = pdiv(rx, n, err);
+        u[k][1] = pdiv(rz, n, err);
+    }
+}
+
+static void pc_sel_correction(double g[2][3], int ns, const double minv[3], const double res[2], double dq[3],
+                              int *err)
+{
+    int j;
+    if (ns == 1) {
+        pc_correction1(g[0], minv, res[0], dq, err);
+        return;
+    }
+    {
+        double a11 = g[0][0] * g[0][0] * minv[0] + g[0][1] * g[0][1] * minv[1] + g[0][2] * g[0][2] * minv[2];
+        double a12 = g[0][0] * g[1][0] * minv[0] + g[0][1] * g[1][1] * minv[1] + g[0][2] * g[1][2] * minv[2];
+        double a22 = g[1][0] * g[1][0] * minv[0] + g[1][1] * g[1][1] * minv[1] + g[1][2] * g[1][2] * minv[2];
+        double det = a11 * a22 - a12 * a12;
+        double m1 = pdiv(a22 * res[0] - a12 * res[1], det, err);
+        double m2 = pdiv(a11 * res[1] - a12 * res[0], det, err);
+        for (j = 0; j < 3; j++) dq[j] = -(g[0][j] * m1 + g[1][j] * m2) * minv[j];
+    }
+}
+
+static void pc_project_sets(const pc_params *p, const double y[6], const pc_ship *ship,
+                            const double crane[PC_NCRANE], const int pos[2], const int vel[2], double tol,
+                            int max_iter, double yout[6], int *err)
+{
+    const cg_geometry *geom = &p->geom;
+    double tips[2][6], minv[3], g[2][3], phi[2], u[2][2], dq[3];
+    double x8 = y[0], z8 = y[1], th = y[2], xd = y[3], zd = y[4], thd = y[5];
+    int sp[2], sv[2], np_ = 0, nv = 0, i, it;
+    pc_tip_kinematics(p, ship, crane, tips, err);
+    minv[0] = 1.0 / geom->mp;
+    minv[1] = 1.0 / geom->mp;
+    minv[2] = 1.0 / geom->Jp;
+    for (i = 0; i < 2; i++) {
+        if (pos[i]) sp[np_++] = i;
+        if (vel[i]) sv[nv++] = i;
+    }
+    if (np_) {
+        for (it = 0; it < max_iter; it++) {
+            double mx;
+            pc_sel_rows(geom, tips, crane, sp, np_, x8, z8, th, g, phi, u, err);
+            if (*err) break;
+            mx = fabs(phi[0]);
+            if (np_ == 2) mx = pmax(mx, fabs(phi[1]));
+            if (mx <= tol) break;
+            pc_sel_correction(g, np_, minv, phi, dq, err);
+            x8 = x8 + dq[0];
+            z8 = z8 + dq[1];
+            th = th + dq[2];
+        }
+    }
+    if (nv) {
+        double vres[2];
+        pc_sel_rows(geom, tips, crane, sv, nv, x8, z8, th, g, phi, u, err);
+        for (i = 0; i < nv; i++)
+            vres[i] = g[i][0] * xd + g[i][1] * zd + g[i][2] * thd + u[i][0] * tips[sv[i]][2]
+                      + u[i][1] * tips[sv[i]][3] - crane[7 + 3 * sv[i]];
+        pc_sel_correction(g, nv, minv, vres, dq, err);
+        xd = xd + dq[0];
+        zd = zd + dq[1];
+        thd = thd + dq[2];
+    }
+    yout[0] = x8;
+    yout[1] = z8;
+    yout[2] = th;
+    yout[3] = xd;
+    yout[4] = zd;
+    yout[5] = thd;
+}
+
+void pc_initial_engagement(const pc_params *p, const double y[6], const pc_ship *ship,
+                           const double crane[PC_NCRANE], pc_cables *c, int *err)
+{
+    double gp[2][6];
+    int cand[2], i;
+    if (p->cable_model != PC_CABLE_UNILATERAL) return;
+    pc_gaps(p, y, ship, crane, gp, err);
+    if (*err) return;
+    for (i = 0; i < 2; i++) cand[i] = gp[i][0] > -PC_SIMULTANEOUS_GAP && gp[i][1] > -PC_REST_VELOCITY;
+    pc_tension_lcp(p, y, ship, crane, cand, c->engaged, err);
+}
+
+/* PlantSimulator.rk4_substep */
+static void pc_rk4_substep(const pc_params *p, const double y[6], double tau, double hs, const pc_ship *ship0,
+                           const double crane0[PC_NCRANE], const int engaged[2], double yout[6], int *err)
+{
+    double half = 0.5 * hs, sixth = hs / 6.0;
+    double yt[6], k1[6], k2[6], k3[6], k4[6], cr[PC_NCRANE];
+    pc_ship sh;
+    int i;
+    pc_inputs_at(p, ship0, crane0, tau, &sh, cr);
+    pc_derivatives_active(p, y, &sh, cr, engaged, k1, err);
+    for (i = 0; i < 6; i++) yt[i] = y[i] + half * k1[i];
+    pc_inputs_at(p, ship0, crane0, tau + half, &sh, cr);
+    pc_derivatives_active(p, yt, &sh, cr, engaged, k2, err);
+    for (i = 0; i < 6; i++) yt[i] = y[i] + half * k2[i];
+    pc_derivatives_active(p, yt, &sh, cr, engaged, k3, err);
+    for (i = 0; i < 6; i++) yt[i] = y[i] + hs * k3[i];
+    pc_inputs_at(p, ship0, crane0, tau + hs, &sh, cr);
+    pc_derivatives_active(p, yt, &sh, cr, engaged, k4, err);
+    for (i = 0; i < 6; i++) yout[i] = y[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+}
+
+/* PlantSimulator._event */
+static int pc_event(const pc_params *p, const double y[6], double tau, const pc_ship *ship0,
+                    const double crane0[PC_NCRANE], const int engaged[2], int *err)
+{
+    pc_ship sh;
+    double cr[PC_NCRANE];
+    pc_inputs_at(p, ship0, crane0, tau, &sh, cr);
+    if (engaged[0] || engaged[1]) {
+        double o[5];
+        pc_solve_active(p, y, &sh, cr, engaged, o, err);
+        if (*err) return 0;
+        if ((engaged[0] && o[3] < 0.0) || (engaged[1] && o[4] < 0.0)) return 1;
+    }
+    if (!(engaged[0] && engaged[1])) {
+        double gp[2][6];
+        pc_gaps(p, y, &sh, cr, gp, err);
+        if (*err) return 0;
+        if ((!engaged[0] && gp[0][0] > PC_GAP_TOL) || (!engaged[1] && gp[1][0] > PC_GAP_TOL)) return 1;
+    }
+    return 0;
+}
+
+/* PlantSimulator._apply_events: y in/out, engaged in/out, returns the largest impulse */
+static double pc_apply_events(const pc_params *p, double y[6], double tau, const pc_ship *ship0,
+                              const double crane0[PC_NCRANE], int engaged[2], int fix_positions, int *err)
+{
+    double e = p->cable_restitution, gp[2][6], P[2] = {0.0, 0.0}, target[2] = {0.0, 0.0}, w0[2], w1[2];
+    double ya[6], cr[PC_NCRANE];
+    pc_ship sh;
+    int snap[2], cand[2], nw[2], i;
+    pc_inputs_at(p, ship0, crane0, tau, &sh, cr);
+    pc_gaps(p, y, &sh, cr, gp, err);
+    if (*err) return 0.0;
+    for (i = 0; i < 2; i++)
+        snap[i] = !engaged[i] && (gp[i][0] > PC_GAP_TOL || (gp[i][0] > -PC_SIMULTANEOUS_GAP && gp[i][1] > 0.0));
+    memcpy(ya, y, sizeof ya);
+    if (snap[0] || snap[1]) {
+        int members[2];
+        for (i = 0; i < 2; i++) {
+            members[i] = snap[i] || engaged[i];
+            w0[i] = gp[i][1];
+            target[i] = snap[i] && e * w0[i] >= PC_REST_VELOCITY ? -e * w0[i] : 0.0;
+        }
+        pc_snap_impulse(p, y, &sh, cr, members, target, ya, P, w0, w1, err);
+        if (*err) return 0.0;
+        for (i = 0; i < 2; i++) cand[i] = members[i] && target[i] == 0.0 && w1[i] > -PC_REST_VELOCITY;
+    } else {
+        cand[0] = engaged[0];
+        cand[1] = engaged[1];
+    }
+    pc_tension_lcp(p, ya, &sh, cr, cand, nw, err);
+    if (*err) return 0.0;
+    if (fix_positions) { /* project_active(..., cand, positions=(g1 > 0, g2 > 0)) */
+        double gp1[2][6];
+        int pos[2];
+        pc_gaps(p, ya, &sh, cr, gp1, err);
+        if (*err) return 0.0;
+        pos[0] = gp1[0][0] > 0.0;
+        pos[1] = gp1[1][0] > 0.0;
+        if ((pos[0] && !cand[0]) || (pos[1] && !cand[1])) {
+            pos[0] = pos[0] || cand[0];
+            pos[1] = pos[1] || cand[1];
+            pc_project_sets(p, ya, &sh, cr, pos, cand, 1e-13, 6, y, err);
+        } else {
+            pc_project_active(p, ya, &sh, cr, cand, 1e-13, 6, y, err);
+        }
+    } else {
+        pc_project_active(p, ya, &sh, cr, cand, 1e-13, 6, y, err); /* the cables at contact (see plant.py) */
+    }
+    engaged[0] = nw[0];
+    engaged[1] = nw[1];
+    return pmax(P[0], P[1]);
+}
+
+/* PlantSimulator.step for cable_model = unilateral (after the input check) */
+static int pc_step_unilateral(const pc_params *p, double y_io[6], pc_cables *cables, double t, double h,
+                              const pc_ship *ship0, const double crane0[PC_NCRANE], char *msg, size_t msg_len)
+{
+    int n = p->n_substeps > 0 ? p->n_substeps : 1;
+    double hs = h / (double)n, y[6], y1[6], ynew[6], peak_P = cables->peak_impulse, peak_F = cables->peak_tension;
+    double cr[PC_NCRANE];
+    pc_ship sh;
+    int engaged[2], j, i, err = PC_OK;
+    memcpy(y, y_io, sizeof y);
+    engaged[0] = cables->engaged[0];
+    engaged[1] = cables->engaged[1];
+    if (!(engaged[0] && engaged[1])) { /* a slack cable beyond its length with the new inputs: the event now */
+        double gp[2][6];
+        pc_inputs_at(p, ship0, crane0, 0.0, &sh, cr);
+        pc_gaps(p, y, &sh, cr, gp, &err);
+        if (err) goto pyerr;
+        if ((!engaged[0] && gp[0][0] > PC_GAP_TOL) || (!engaged[1] && gp[1][0] > PC_GAP_TOL)) {
+            double P = pc_apply_events(p, y, 0.0, ship0, crane0, engaged, 1, &err);
+            if (err) goto pyerr;
+            if (P > peak_P) peak_P = P;
+            if (P / hs > peak_F) peak_F = P / hs;
+        }
+    }
+    for (j = 0; j < n; j++) {
+        double tau = (double)j * hs, rem = hs, end = (double)(j + 1) * hs;
+        int count = 0;
+        for (;;) {
+            double lo, hi, P;
+            pc_rk4_substep(p, y, tau, rem, ship0, crane0, engaged, y1, &err);
+            if (err) goto pyerr;
+            if (!pc_event(p, y1, tau + rem, ship0, crane0, engaged, &err)) {
+                if (err) goto pyerr;
+                memcpy(y, y1, sizeof y);
+                break;
+            }
+            count++;
+            if (count > PC_MAX_EVENTS) {
+                snprintf(msg, msg_len, "plant: more than %d cable events in one substep at t=%.6f s (cables "
+                         "chattering); a smaller step may do", PC_MAX_EVENTS, t + tau);
+                return PC_SIMULATION;
+            }
+            lo = 0.0;
+            hi = rem;
+            while (hi - lo > PC_EVENT_TIME_TOL) {
+                double mid = lo + 0.5 * (hi - lo);
+                int ev;
+                pc_rk4_substep(p, y, tau, mid, ship0, crane0, engaged, y1, &err);
+                if (err) goto pyerr;
+                ev = pc_event(p, y1, tau + mid, ship0, crane0, engaged, &err);
+                if (err) goto pyerr;
+                if (ev)
+                    hi = mid;
+                else
+                    lo = mid;
+            }
+            pc_rk4_substep(p, y, tau, hi, ship0, crane0, engaged, y1, &err);
+            if (err) goto pyerr;
+            memcpy(y, y1, sizeof y);
+            tau = tau + hi;
+            P = pc_apply_events(p, y, tau, ship0, crane0, engaged, 0, &err);
+            if (err) goto pyerr;
+            if (P > peak_P) peak_P = P;
+            if (P / hs > peak_F) peak_F = P / hs;
+            rem = end - tau;
+            if (!(rem > 0.0)) break;
+        }
+    }
+    pc_inputs_at(p, ship0, crane0, h, &sh, cr);
+    pc_project_active(p, y, &sh, cr, engaged, 1e-13, 6, ynew, &err);
+    if (err) goto pyerr;
+    for (i = 0; i < 6; i++)
+        if (!isfinite(ynew[i])) {
+            snprintf(msg, msg_len, "plant state became non-finite at t=%.6f s", t + h);
+            return PC_SIMULATION;
+        }
+    memcpy(y_io, ynew, sizeof ynew);
+    cables->engaged[0] = engaged[0];
+    cables->engaged[1] = engaged[1];
+    cables->peak_impulse = peak_P;
+    cables->peak_tension = peak_F;
+    return PC_OK;
+pyerr:
+    snprintf(msg, msg_len, "%s", err == PC_ZERODIV ? "float division by zero" : "math domain error");
+    return err;
+}
+
 int pc_step(const pc_params *p, double y[6], double t, double h, const pc_ship *ship0,
             const double crane0[PC_NCRANE], int *slack_cable, char *msg, size_t msg_len)
+{
+    pc_cables cs;
+    pc_cables_init(&cs);
+    return pc_step_cables(p, y, &cs, t, h, ship0, crane0, slack_cable, msg, msg_len);
+}
+
+int pc_step_cables(const pc_params *p, double y[6], pc_cables *cables, double t, double h, const pc_ship *ship0,
+                   const double crane0[PC_NCRANE], int *slack_cable, char *msg, size_t msg_len)
 {
     double vals[21], ynew[6];
     pc_ship sh;
@@ -445,6 +1038,7 @@ int pc_step(const pc_params *p, double y[6], double t, double h, const pc_ship *
             snprintf(msg, msg_len, "plant: non-finite input at t=%.6f s", t);
             return PC_NONFINITE_INPUT;
         }
+    if (p->cable_model == PC_CABLE_UNILATERAL) return pc_step_unilateral(p, y, cables, t, h, ship0, crane0, msg, msg_len);
     pc_rk4_step(p, y, t, h, ship0, crane0, ynew, &err);
     if (err) goto pyerr;
     for (i = 0; i < 6; i++)

@@ -12,12 +12,14 @@
  *   pc_inputs_at        PlantSimulator.inputs_at (taylor / hold)
  *   pc_rk4_step         python_twins/plant_rk4.py rk4_step (fixed classical RK4 + project)
  *   pc_step             PlantSimulator.step with the RK4 integrator (checks, slack cable)
+ *   pc_step_cables      the same with the unilateral cable state (cable_model = unilateral):
+ *                       pc_solve_active, pc_tension_lcp, pc_gaps, pc_snap_impulse,
+ *                       pc_project_active, pc_outputs_active and PlantSimulator's
+ *                       rk4_substep / _event / _apply_events / _integrate_unilateral
  *   pc_initial_state    the FMU adapter's _initial_state (equilibrium or given pose)
  *
- * Integrator: the Python FMU integrates a step with scipy's DOP853 (rtol, atol).  C cannot
- * reproduce that bit for bit, so this core uses n_substeps (default 1) classical RK4
- * steps on the same derivatives() and the same input extrapolation, then the same
- * project(); the Python twin is python_twins/plant_rk4.py.
+ * Integrator: n_substeps (default 1) classical RK4 steps on derivatives() with the input
+ * extrapolation, then project(), in PlantSimulator.rk4_integrate's operation order.
  *
  * ship_translation_frame (pc_params.ship_frame): 0 = "inertial" (default); 1 = "ship" (the
  * dissertation's convention, docs/errata.md#e24; dualcrane.core.plant.ship_frame_acceleration): the
@@ -51,6 +53,16 @@ enum {
 
 enum { PC_EXTRAP_TAYLOR = 0, PC_EXTRAP_HOLD = 1 };
 enum { PC_FRAME_INERTIAL = 0, PC_FRAME_SHIP = 1 };
+/* plant.CABLE_MODELS: "error" (default) | "unilateral" */
+enum { PC_CABLE_ERROR = 0, PC_CABLE_UNILATERAL = 1 };
+
+/* The unilateral mode's constants, plant.EVENT_TIME_TOL, GAP_TOL, SIMULTANEOUS_GAP,
+ * REST_VELOCITY, MAX_EVENTS. */
+#define PC_EVENT_TIME_TOL 1e-10
+#define PC_GAP_TOL 1e-12
+#define PC_SIMULTANEOUS_GAP 1e-9
+#define PC_REST_VELOCITY 1e-4
+#define PC_MAX_EVENTS 64
 
 /* plant.PlantParams + the PlantSimulator options. */
 typedef struct {
@@ -59,7 +71,16 @@ typedef struct {
     int extrapolation; /* PC_EXTRAP_TAYLOR (default) or PC_EXTRAP_HOLD */
     int n_substeps;    /* RK4 substeps per macro step, >= 1 (default 1) */
     int ship_frame;    /* PC_FRAME_INERTIAL (default) or PC_FRAME_SHIP */
+    int cable_model;   /* PC_CABLE_ERROR (default) or PC_CABLE_UNILATERAL */
+    double cable_restitution; /* e in [0, 1] (default 0) */
 } pc_params;
+
+/* The unilateral-cable state of PlantSimulator: engaged, peak_snap_impulse, peak_snap_tension. */
+typedef struct {
+    int engaged[2];      /* 1 = taut */
+    double peak_impulse; /* N s */
+    double peak_tension; /* N: impulse / substep */
+} pc_cables;
 
 /* ship.ShipState */
 typedef struct {
@@ -73,6 +94,7 @@ typedef struct {
 typedef struct {
     double payload_x_ddot, payload_z_ddot, payload_theta_ddot;
     double F1, F2, rho_I1, rho_I2, tau1, tau2, power, residual1, residual2;
+    double constraint_residual;
 } pc_outputs_t;
 
 /* PlantParams() defaults (CraneGeometry(), no damping, Ib = 5e6, taylor, 1 substep, inertial). */
@@ -80,6 +102,10 @@ void pc_params_default(pc_params *p);
 
 /* Name of ship_translation_frame values: "inertial", "ship"; returns -1 for an unknown name. */
 int pc_ship_frame_from_name(const char *name);
+/* Name of cable_model values: "error", "unilateral"; returns -1 for an unknown name. */
+int pc_cable_model_from_name(const char *name);
+/* Both cables taut, no snap yet. */
+void pc_cables_init(pc_cables *c);
 
 void pc_tip_kinematics(const pc_params *p, const pc_ship *ship, const double crane[PC_NCRANE],
                        double tips[2][6], int *err);
@@ -94,6 +120,25 @@ void pc_project(const pc_params *p, const double y[6], const pc_ship *ship, cons
                 double tol, int max_iter, double yout[6], int *err);
 void pc_outputs(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
                 pc_outputs_t *o, int *err);
+/* plant.outputs(..., engaged) */
+void pc_outputs_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                       const int engaged[2], pc_outputs_t *o, int *err);
+/* The unilateral mode, twins of plant.solve_active, tension_lcp, gaps (g, w, G[3], c per cable),
+ * snap_impulse, project_active. */
+void pc_solve_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                     const int engaged[2], double out[5], int *err);
+void pc_tension_lcp(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                    const int cand[2], int engaged[2], int *err);
+void pc_gaps(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+             double gp[2][6], int *err);
+void pc_snap_impulse(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                     const int members[2], const double target[2], double ynew[6], double P[2], double w0[2],
+                     double w1[2], int *err);
+void pc_project_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                       const int engaged[2], double tol, int max_iter, double yout[6], int *err);
+/* PlantSimulator.initial_engagement: sets c->engaged (both for cable_model = error). */
+void pc_initial_engagement(const pc_params *p, const double y[6], const pc_ship *ship,
+                           const double crane[PC_NCRANE], pc_cables *c, int *err);
 /* plant.taylor */
 void pc_taylor(double x0, double x0_dot, double x0_ddot, double tau, double out[3]);
 void pc_inputs_at(const pc_params *p, const pc_ship *ship0, const double crane0[PC_NCRANE], double tau,
@@ -109,6 +154,11 @@ void pc_rk4_step(const pc_params *p, const double y[6], double t, double h, cons
  * the text of the Python exception (SlackCableError: *slack_cable = 1 or 2). */
 int pc_step(const pc_params *p, double y[6], double t, double h, const pc_ship *ship0,
             const double crane0[PC_NCRANE], int *slack_cable, char *msg, size_t msg_len);
+/* The same with the cable state (needed for cable_model = unilateral: PlantSimulator.step with
+ * its engaged set and peaks; on an error y and *cables are unchanged).  pc_step is this with both
+ * cables taut, for the error mode. */
+int pc_step_cables(const pc_params *p, double y[6], pc_cables *cables, double t, double h, const pc_ship *ship0,
+                   const double crane0[PC_NCRANE], int *slack_cable, char *msg, size_t msg_len);
 
 /* The FMU adapter's _initial_state: start_in_equilibrium ? equilibrium_pose(guess = pose0)
  * : pose0 (must fit the cables within 1e-6 m); then project(pose, zero velocity).

@@ -55,8 +55,11 @@ unilateral constraint g_i = |r_i| - Lh_i <= 0 with tension F_i >= 0 and F_i g_i 
   substep the tensions of the taut cables and the gaps of the slack ones are checked; an
   event (tension < 0, gap > GAP_TOL) is located by bisection of the substep length to
   EVENT_TIME_TOL = 1e-10 s, the substep is redone up to it, the snap and the new taut set
-  applied and the rest of the substep integrated.  A crossing that goes back within one
-  substep (a graze shorter than h / n_substeps) is not seen.
+  applied and the rest of the substep integrated.  A slack cable found beyond its length
+  at the start of a step (the inputs jump at a communication point, from the
+  extrapolation the last step integrated to the new samples) is the event at t (its
+  position is put back on its length).  A crossing that goes back within one substep (a
+  graze shorter than h / n_substeps) is not seen.
 * Peak snap tension.  An inextensible cable's snap force is unbounded (an impulse); the
   load that sizes the rigging is reported as the impulse over the substep in which it acts,
   P / (h / n_substeps), the mean cable force over that substep: it is inversely
@@ -422,9 +425,64 @@ def project(geom: CraneGeometry, y, ship, crane, tol: float = 1e-13, max_iter: i
     return (x8, z8, th, xd + dv[0], zd + dv[1], thd + dv[2])
 
 
-def project_active(geom: CraneGeometry, y, ship, crane, engaged, tol: float = 1e-13, max_iter: int = 6):
+def _project_sets(geom: CraneGeometry, y, ship, crane, pos, vel, tol: float, max_iter: int):
+    """`project_active` with the positions of the cables ``pos`` put on their lengths and the
+    velocities of the cables ``vel`` (a subset) on their length rates: the same mass-weighted
+    least change, with the rows of the selected cables (1 or 2)."""
+    x8, z8, th, xd, zd, thd = y
+    tips = tip_kinematics(geom, ship, crane)
+    minv = (1.0 / geom.mp, 1.0 / geom.mp, 1.0 / geom.Jp)
+
+    def rows(sel, x8, z8, th):
+        ends = _ends(geom, th)
+        out = []
+        for i in sel:
+            ex, ez, gx, gz = ends[i]
+            rx, rz = tips[i][0] - x8 - ex, tips[i][1] - z8 - ez
+            n = math.hypot(rx, rz)
+            out.append(((-rx / n, -rz / n, -(rx * gx + rz * gz) / n), n - crane[6 + 3 * i], (rx / n, rz / n)))
+        return out
+
+    def correction(g, res):
+        if len(g) == 1:
+            a = g[0][0] * g[0][0] * minv[0] + g[0][1] * g[0][1] * minv[1] + g[0][2] * g[0][2] * minv[2]
+            m = res[0] / a
+            return [-(g[0][j] * m) * minv[j] for j in range(3)]
+        a11 = g[0][0] * g[0][0] * minv[0] + g[0][1] * g[0][1] * minv[1] + g[0][2] * g[0][2] * minv[2]
+        a12 = g[0][0] * g[1][0] * minv[0] + g[0][1] * g[1][1] * minv[1] + g[0][2] * g[1][2] * minv[2]
+        a22 = g[1][0] * g[1][0] * minv[0] + g[1][1] * g[1][1] * minv[1] + g[1][2] * g[1][2] * minv[2]
+        det = a11 * a22 - a12 * a12
+        m1 = (a22 * res[0] - a12 * res[1]) / det
+        m2 = (a11 * res[1] - a12 * res[0]) / det
+        return [-(g[0][j] * m1 + g[1][j] * m2) * minv[j] for j in range(3)]
+
+    sel_p = [i for i in range(2) if pos[i]]
+    sel_v = [i for i in range(2) if vel[i]]
+    if sel_p:
+        for _ in range(max_iter):
+            r = rows(sel_p, x8, z8, th)
+            if max(abs(q[1]) for q in r) <= tol:
+                break
+            dq = correction([q[0] for q in r], [q[1] for q in r])
+            x8, z8, th = x8 + dq[0], z8 + dq[1], th + dq[2]
+    if sel_v:
+        r = rows(sel_v, x8, z8, th)
+        vres = [q[0][0] * xd + q[0][1] * zd + q[0][2] * thd + q[2][0] * tips[i][2] + q[2][1] * tips[i][3]
+                - crane[7 + 3 * i] for q, i in zip(r, sel_v)]
+        dv = correction([q[0] for q in r], vres)
+        xd, zd, thd = xd + dv[0], zd + dv[1], thd + dv[2]
+    return (x8, z8, th, xd, zd, thd)
+
+
+def project_active(geom: CraneGeometry, y, ship, crane, engaged, tol: float = 1e-13, max_iter: int = 6,
+                   positions=None):
     """`project` onto the constraints of the engaged cables only (unilateral mode): both ->
-    `project`, one -> the same mass-weighted Newton iteration on its one row, none -> y."""
+    `project`, one -> the same mass-weighted Newton iteration on its one row, none -> y.
+    ``positions`` (a superset of ``engaged``): also put these cables' positions on their
+    lengths, leaving their velocities (`_project_sets`)."""
+    if positions is not None and (bool(positions[0]) and not engaged[0] or bool(positions[1]) and not engaged[1]):
+        return _project_sets(geom, y, ship, crane, (bool(positions[0]) or bool(engaged[0]),
+                                                    bool(positions[1]) or bool(engaged[1])), engaged, tol, max_iter)
     if engaged[0] and engaged[1]:
         return project(geom, y, ship, crane, tol, max_iter)
     if not (engaged[0] or engaged[1]):
@@ -630,12 +688,13 @@ class PlantSimulator:
                 return True
         return False
 
-    def _apply_events(self, y, t_event: float, tau: float, ship0, crane0, engaged):
+    def _apply_events(self, y, t_event: float, tau: float, ship0, crane0, engaged, fix_positions=False):
         """The events at tau seconds into the step (state y, just past them): the snap of the
         re-engaging cables (`snap_impulse`, restitution e: targets -e w_i, or 0 when e w_i <
         REST_VELOCITY), then the taut set by `tension_lcp` among the cables at their length
         (the taut ones, those that snapped plastically, and a taut one the impulse left at
-        rest), then `project_active` onto it.  Returns (y, engaged, largest impulse)."""
+        rest), then `project_active` onto the lengths of those candidates.  Returns (y,
+        engaged, largest impulse)."""
         params = self.params
         geom = params.geom
         e = params.cable_restitution
@@ -655,7 +714,17 @@ class PlantSimulator:
             cand = engaged
         E1 = energy(geom, y)
         new = tension_lcp(params, y, sh, cr, cand)
-        y = project_active(geom, y, sh, cr, new)
+        # onto the lengths (positions and rates) of the cables at contact: the taut ones and
+        # those the contact problem lets go slack at rest.  With fix_positions (at the start
+        # of a step) also the positions of the slack cables found beyond their lengths: the
+        # inputs jump at a communication point (the new samples against the extrapolation
+        # the last step integrated to), and a slack cable left beyond its length while it
+        # rebounds slowly would fire again at once.
+        if fix_positions:
+            gp1 = gaps(geom, y, sh, cr)
+            y = project_active(geom, y, sh, cr, cand, positions=(gp1[0][0] > 0.0, gp1[1][0] > 0.0))
+        else:
+            y = project_active(geom, y, sh, cr, cand)
         if self.record_events:
             self.events.append({
                 "time": t_event, "y_before": y_before, "engaged_before": engaged, "engaged_after": new, "snap": snap,
@@ -678,6 +747,16 @@ class PlantSimulator:
         y = tuple(float(v) for v in self.y)
         engaged = self.engaged
         peak_P, peak_F = self.peak_snap_impulse, self.peak_snap_tension
+        if not (engaged[0] and engaged[1]):
+            # a slack cable beyond its length with the new inputs (their jump at t): the event now
+            sh, cr = self.inputs_at(ship0, crane0, 0.0)
+            gp = gaps(self.params.geom, y, sh, cr)
+            if (not engaged[0] and gp[0][0] > GAP_TOL) or (not engaged[1] and gp[1][0] > GAP_TOL):
+                y, engaged, P = self._apply_events(y, t, 0.0, ship0, crane0, engaged, fix_positions=True)
+                if P > peak_P:
+                    peak_P = P
+                if P / hs > peak_F:
+                    peak_F = P / hs
         for j in range(n):
             tau, rem, count = j * hs, hs, 0
             end = (j + 1) * hs
