@@ -632,11 +632,15 @@ def _shipped_module_dirs() -> list[Path]:
 
 
 def _resolve_module(name: str, folder: Path) -> Path | None:
-    """``<name>.py`` in ``folder``, else in a shipped adapter folder; None (stdlib, a
-    package, the vendored dualcrane: not a module the FMU must ship)."""
+    """``<name>.py`` in ``folder``, else in a sibling folder (a tree laid out like fmus/:
+    its own copy of a shipped adapter wins), else in a shipped adapter folder; None
+    (stdlib, a package, the vendored dualcrane: not a module the FMU must ship)."""
     if name == PACKAGE_NAME:
         return None
-    for d in [Path(folder)] + _shipped_module_dirs():
+    folder = Path(folder)
+    siblings = sorted(p for p in folder.parent.iterdir()
+                      if p.is_dir() and p != folder and not p.name.startswith(("_", ".")))
+    for d in [folder] + siblings + _shipped_module_dirs():
         p = d / f"{name}.py"
         if p.is_file():
             return p.resolve()
@@ -732,7 +736,7 @@ def _helper_files(adapter: Path) -> list[Path]:
 
 def imported_modules(adapter: Path) -> list[Path]:
     """The ``*.py`` modules the adapter imports, directly or through one another, that
-    live in its folder or in a shipped adapter folder (`_resolve_module`): they must be in
+    live in its folder, a sibling folder or a shipped adapter folder (`_resolve_module`): they must be in
     its FMU's ``resources/``, adapters among them (a variant of the shipped IK imports
     ``ik_controller``). Sorted; the adapter itself is not included."""
     adapter = Path(adapter).resolve()
