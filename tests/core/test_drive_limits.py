@@ -177,3 +177,21 @@ def test_reference_engine_models_the_limits_and_faults_per_channel():
     assert np.all(res["beta1_dot"][res["time"] > 1.5] == 0.0)  # the sample at 1.5 s is the left limit
     assert np.max(np.abs(res["Lh2_dot"])) <= R * (1 + REF_RATE_RTOL)
     assert np.max(np.abs(free["beta1"][after] - free["beta1"][after][0])) > 1e-4  # the healthy drive moves
+
+
+def test_scale_to_rate_limits_keeps_the_direction():
+    from dualcrane.core.actuators import scale_to_rate_limits
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        u = rng.normal(0.0, 0.2, 4)
+        R = np.where(rng.random(4) < 0.3, 0.0, rng.uniform(0.05, 0.3, 4))  # some channels unlimited
+        got, k = scale_to_rate_limits(u, R)
+        got = np.array(got)
+        over = [(r / abs(x)) for x, r in zip(u, R) if r > 0 and abs(x) > r]
+        assert k == min([1.0] + over)  # the tightest channel sets the factor
+        assert np.all((R <= 0) | (np.abs(got) <= R * (1 + RATE_RTOL)))
+        assert np.array_equal(got, u * k)  # one factor: the direction is kept
+    assert scale_to_rate_limits([0.1, -0.4], [0.2, 0.2]) == ([0.05, -0.2], 0.5)
+    assert scale_to_rate_limits([0.1, -0.1], [0.0, 0.2]) == ([0.1, -0.1], 1.0)
+    with pytest.raises(ParameterError, match="2 commands but 3 limits"):
+        scale_to_rate_limits([0.1, 0.2], [1, 1, 1])

@@ -195,3 +195,42 @@ def test_fmu_engine_agrees_with_the_reference_on_a_fault(fmu_dir):
         assert float(np.asarray(fmu.columns["hoist2.time_in_limits"])[-1]) > 0.1  # the limit acted
         errors.append(_payload_error(fmu, ref, sc))
     assert errors[0] < COSIM_ZOH and errors[0] / errors[1] > ZOH_ORDER, errors
+
+
+@pytest.mark.parametrize("flavour", ["python", "native"])
+def test_fmu_state_carries_the_limiter_and_the_fault(built, flavour):
+    """Saved before the fault (step 60 of 120; the fault at t = 0.8 s, step ~70) and before
+    the limits act most: the replay after fmi2SetFMUstate, and in a second instance after
+    (de)serialization, is bit for bit the first run (ramp limiter state, time_in_limits,
+    fault_active included)."""
+    params = {**LUFF_CASES["all"], "fault_mode": "bandwidth", "fault_time": 0.8, "fault_factor": 0.1}
+    path = built["LuffActuator"][0 if flavour == "python" else 1]
+    case = _case("LuffActuator", params, 120)
+    d = H.Driver(path, case, "one").start()
+    for _ in range(60):
+        d.step()
+    fmu, ovr = d.s.fmu, d.ovr
+    state = fmu.getFMUstate()
+    blob = fmu.serializeFMUstate(state)
+    n0 = len(d.rows)
+    while not d.done:
+        d.step()
+    tail = d.rows[n0:]
+    assert d.error is None and tail[-1][d.outputs.index("fault_active")] == 1.0
+    assert tail[-1][d.outputs.index("time_in_limits")] > d.rows[n0 - 1][d.outputs.index("time_in_limits")]
+    fmu.setFMUstate(state)
+    d.k, d.rows = 60, d.rows[:n0]
+    while not d.done:
+        d.step()
+    assert d.rows[n0:] == tail, "replay after fmi2SetFMUstate differs"
+    e = H.Driver(path, case, "two")
+    st2 = e.s.fmu.deSerializeFMUstate(blob)
+    e.s.fmu.setFMUstate(st2)
+    e.s.fmu.freeFMUstate(st2)
+    e.k = 60
+    while not e.done:
+        e.step()
+    assert e.rows == tail, "replay in a second instance after deserialization differs"
+    fmu.freeFMUstate(state)
+    e.finish()
+    d.finish()

@@ -164,6 +164,31 @@ class Drive:
         return u
 
 
+def scale_to_rate_limits(command, limits):
+    """A controller that knows its drives' rate limits (issue 15): the rate command vector
+    scaled by one factor k in (0, 1] so that no channel exceeds its limit, keeping the
+    direction of the vector (a drive clipping on its own would turn it).
+
+    ``command``: the channels' rate commands; ``limits``: their rate limits, 0 (or less)
+    = none.  k = min(1, min over limited channels with |u_i| > R_i of R_i / |u_i|);
+    returns (k * command as a list of floats, k).  1 - k is the share of the command
+    (and of the compensation it stands for) that is given up.  Scalar float arithmetic,
+    channels in order: a native twin (C) repeats it bit for bit with
+    ``k = 1; for i: if (R_i > 0 && fabs(u_i) > R_i) { q = R_i / fabs(u_i); if (q < k) k = q; }``
+    and ``u_i * k``."""
+    u = [float(v) for v in command]
+    R = [float(v) for v in limits]
+    if len(u) != len(R):
+        raise ParameterError(f"scale_to_rate_limits: {len(u)} commands but {len(R)} limits")
+    k = 1.0
+    for ui, ri in zip(u, R):
+        if ri > 0.0 and abs(ui) > ri:
+            q = ri / abs(ui)
+            if q < k:
+                k = q
+    return [ui * k for ui in u], k
+
+
 def state_space(bandwidth: float = DEFAULT_BANDWIDTH, damping: float = DEFAULT_DAMPING):
     """(A, B) of Eq. IV.12 for natural frequency ``bandwidth`` (rad/s) and damping ratio."""
     wn = check_positive("bandwidth", bandwidth)
