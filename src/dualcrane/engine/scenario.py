@@ -38,6 +38,7 @@ class Scenario:
     each channel's bandwidth, damping, limits and fault (issue 15); None: all four are
     Drive(actuator_bandwidth, actuator_damping) without limits or faults
     (`dualcrane.fmu.interface.drives_from_values` reads them from a system's parameters).
+    With drives, actuator_bandwidth and actuator_damping must be the first drive's.
     """
 
     name: str = "custom"
@@ -77,6 +78,13 @@ class Scenario:
                 raise ParameterError(f"scenario {self.name}: drives must be four Drive objects (beta1, beta2, Lh1, "
                                      f"Lh2), not {self.drives!r}")
             object.__setattr__(self, "drives", drives)
+            # actuator_bandwidth / actuator_damping mirror the first drive, so that a change of them alone
+            # (e.g. engine.scaling's Froude scaling, which does not know the drives) is refused, not ignored
+            if (self.actuator_bandwidth, self.actuator_damping) != (drives[0].bandwidth, drives[0].damping):
+                raise ParameterError(
+                    f"scenario {self.name}: with drives given, actuator_bandwidth and actuator_damping must be the "
+                    f"first drive's ({drives[0].bandwidth!r}, {drives[0].damping!r}), not "
+                    f"({self.actuator_bandwidth!r}, {self.actuator_damping!r}): change the drives instead")
 
     def drive_list(self) -> tuple:
         """The four channels' Drives (beta1, beta2, Lh1, Lh2): ``drives``, or Eq. IV.12 with
