@@ -4,10 +4,12 @@ with fmpy's FMU loading and raw FMI calls.
 Initialization (the FMI 2.0 state machine, in the order libcosim uses)
 ----------------------------------------------------------------------
 1. every FMU is checked (`dualcrane.cosim.fmi.read_fmu`), extracted and instantiated;
-2. in the *Instantiated* state, every parameter binding (system .ssd/.ssv, parameter sets,
-   ``--set``) whose variable FMI 2.0 allows there is set: causality ``parameter`` with
-   variability ``fixed`` or ``tunable`` (many exported FMUs read their parameters only
-   before initialization, so setting them later would be silently ignored);
+2. in the *Instantiated* state, every value the one parameter reader resolves
+   (`dualcrane.cosim.parameters.resolve`: system .ssd/.ssv, parameter sets, ``--set``, the
+   rig and the pose; the reference engine uses the same reader) whose variable FMI 2.0
+   allows there is set: causality ``parameter`` with variability ``fixed`` or ``tunable``
+   (many exported FMUs read their parameters only before initialization, so setting them
+   later would be silently ignored);
 3. ``fmi2SetupExperiment`` (start time, stop time) for all instances;
 4. ``fmi2EnterInitializationMode`` for all instances;
 5. the bindings of ``input`` variables (FMI 2.0 allows inputs in Initialization Mode);
@@ -87,14 +89,13 @@ from pathlib import Path
 
 import numpy as np
 
-from dualcrane.core.errors import parse_boolean
-from dualcrane.cosim import interrupt, ssp, tempfiles
+from dualcrane.cosim import interrupt, parameters, ssp, tempfiles
 from dualcrane.cosim.fmi import InitializationError, Instance, MasterError, read_fmu, wire_type
 from dualcrane.cosim.interrupt import Interrupted
 from dualcrane.cosim.output import CsvSink, OutputError
 
 __all__ = ["ALGORITHMS", "CoSimResult", "InitializationError", "Interrupted", "Master", "MasterError",
-           "check_time_grid", "default_fmu_dir", "find_fmu", "parse_override", "simulate_system"]
+           "check_time_grid", "default_fmu_dir", "find_fmu", "locate_fmus", "parse_override", "simulate_system"]
 
 ALGORITHMS = ("ordered", "jacobi")
 #: old names still accepted
@@ -102,8 +103,7 @@ ALIASES = {"gauss-seidel": "ordered"}
 #: bound of the initialization's fixed-point propagation
 INIT_ITERATIONS = 100
 #: the FMUs `dualcrane build-fmus` makes: only these are built when missing
-OWN_FMUS = frozenset({"ShipMotion.fmu", "LuffActuator.fmu", "HoistActuator.fmu", "DualCranePlant.fmu",
-                      "IKController.fmu", "HoldController.fmu"})
+OWN_FMUS = parameters.OWN_FMUS
 #: rows per block written to a CSV (and at most a second between two writes)
 BLOCK_ROWS = 1024
 FLUSH_SECONDS = 1.0
@@ -204,59 +204,54 @@ def default_fmu_dir() -> Path:
     return Path.cwd() / "build" / "fmus"
 
 
-def parse_override(text: str, instances=None):
-    """'instance.variable=value' -> (instance, variable, value string).  With ``instances``
-    holding a single instance, 'variable=value' names that instance's variable."""
-    lhs, sep, rhs = text.partition("=")
-    lhs = lhs.strip()
-    if not sep or not lhs:
-        raise ssp.SystemFileError(f"--set {text!r}: expected instance.variable=value")
-    if instances is not None and len(instances) == 1:
-        only = next(iter(instances))
-        inst, dot, var = lhs.partition(".")
-        if not (dot and inst == only):
-            return only, lhs, rhs.strip()
-    inst, dot, var = lhs.partition(".")
-    if not dot or not inst or not var:
-        raise ssp.SystemFileError(f"--set {text!r}: expected instance.variable=value")
-    return inst, var, rhs.strip()
+def locate_fmus(system: ssp.System, fmu_dirs=None, build_missing=None, log=None) -> dict:
+    """{component: FMU path} as the master finds them: the component's source (beside the
+    system file), else a file of that name in one of ``fmu_dirs`` (default
+    `default_fmu_dir`); when one of dualcrane's own FMUs is found nowhere, ``build_missing``
+    (if given) builds them into ``fmu_dirs[0]`` once.  A source that is not a file, or an
+    FMU found nowhere, is an `ssp.SystemFileError` naming the component and every place
+    looked at."""
+    fmu_dirs = list(fmu_dirs or [default_fmu_dir()])
+    log = log or (lambda msg: None)
+    ours = set(OWN_FMUS) | set(getattr(build_missing, "fmu_names", ()) or ())
+    paths, missing = {}, []
+    for name, comp in system.components.items():
+        scheme = ssp.source_scheme(comp.source)
+        if not comp.source:
+            raise ssp.SystemFileError(f"{comp.origin}: component {name!r} has no source")
+        if scheme not in (None, "file"):
+            raise ssp.SystemFileError(
+                f"{comp.origin}: component {name!r}: source {comp.source!r} is a {scheme}: URI; this master runs "
+                "FMU files only (give the .fmu's path relative to the system file, or a file: URI)")
+        p = find_fmu(comp, fmu_dirs)
+        if p is None:
+            missing.append(name)
+        else:
+            paths[name] = p
+    built = False
+    for name in missing:
+        comp = system.components[name]
+        own = Path(comp.source).name in ours
+        if own and build_missing is not None and not built:
+            log(f"building dualcrane's FMUs into {fmu_dirs[0]} (missing {comp.source} for {name!r})")
+            build_missing(Path(fmu_dirs[0]))
+            built = True
+        p = find_fmu(comp, fmu_dirs) if built else None
+        if p is None:
+            looked = ", ".join(str(c) for c in _candidates(comp, fmu_dirs))
+            hint = " (one of dualcrane's FMUs: `dualcrane build-fmus --out DIR`)" if own else ""
+            raise ssp.SystemFileError(f"{comp.origin}: component {name!r}: FMU {comp.source!r} not found; looked "
+                                      f"at {looked}{hint}")
+        paths[name] = p
+    return {name: paths[name] for name in system.components}
+
+
+#: 'instance.variable=value' -> (instance, variable, value string): the reader's
+parse_override = parameters.parse_override
 
 
 def _declared_unit(var):
     return getattr(var, "unit", None) or (var.declaredType.unit if getattr(var, "declaredType", None) else None)
-
-
-def _enum_value(var, value, what):
-    """An Enumeration value from an item name or an integer."""
-    items = getattr(getattr(var, "declaredType", None), "items", None) or []
-    if isinstance(value, bool):
-        raise ssp.SystemFileError(f"{what}: {value!r} is not an item of the enumeration")
-    if isinstance(value, int):
-        return value
-    text = str(value).strip()
-    for it in items:
-        if it.name == text:
-            return int(it.value)
-    try:
-        return int(text)
-    except ValueError:
-        names = ", ".join(it.name for it in items)
-        raise ssp.SystemFileError(f"{what}: {text!r} is not an item of the enumeration ({names})") from None
-
-
-def _coerce(var, p: ssp.Parameter, what: str, units=None):
-    """Check a binding's value against the variable's type, convert its unit."""
-    ok = {"Real": ("Real", "Integer"), "Integer": ("Integer",), "Enumeration": ("Enumeration", "Integer", "String"),
-          "Boolean": ("Boolean",), "String": ("String",)}
-    if p.type not in ok.get(var.type, ()):
-        raise ssp.SystemFileError(f"{p.origin}: {what}: the file gives a {p.type} but the variable is {var.type}")
-    value = p.value
-    if var.type == "Real":
-        f, o = ssp.unit_conversion(units or {}, p.unit, _declared_unit(var), f"{p.origin}: {what}")
-        value = f * float(value) + o
-    elif var.type == "Enumeration":
-        value = _enum_value(var, value, f"{p.origin}: {what}")
-    return value
 
 
 def _fmt(v) -> str:
@@ -319,17 +314,21 @@ class Master:
 
     def __init__(self, system: ssp.System, *, parameter_sets=(), overrides=(), fmu_dirs=None,
                  build_missing=None, algorithm: str = "ordered", log=None,
-                 skip_unknown_components: bool = False):
+                 skip_unknown_components: bool = False, strict_inputs: bool | None = None):
         """parameter_sets: .ssv files with 'component.variable' names (applied on top of the
         system's bindings), or folders holding one '<component>.ssv' per component with plain
         names (a run's parameter set: it replaces those components' bindings).
         skip_unknown_components: ignore files of such a folder for components the system does
         not have (a closed-loop run's folder applied to the open-loop system); otherwise they
-        are an error.
+        are an error.  Parameter values are resolved by `dualcrane.cosim.parameters.resolve`
+        (the reader the reference engine uses too; ``strict_inputs`` goes to it) and kept in
+        ``self.resolution``.
         build_missing: ``f(fmu_dir)`` called once when one of dualcrane's own FMUs
         (`OWN_FMUS`, or the names in ``f.fmu_names``) is found nowhere, to build them into
         ``fmu_dir``; another tool's missing FMU is an error (the master itself never builds)."""
         self._skip_unknown = skip_unknown_components
+        self._strict_inputs = strict_inputs
+        self.resolution = None
         algorithm = ALIASES.get(algorithm, algorithm)
         if algorithm not in ALGORITHMS:
             raise ssp.SystemFileError(f"algorithm {algorithm!r} is not one of {ALGORITHMS} "
@@ -345,6 +344,7 @@ class Master:
         try:
             paths = self._locate_all(list(fmu_dirs or [default_fmu_dir()]), build_missing)
             self._check_versions(set(paths.values()))
+            self._paths = paths
             self._tmp = tempfiles.make("dualcrane-fmus-")
             unzipped, models = {}, {}
             for name, p in paths.items():
@@ -370,52 +370,24 @@ class Master:
 
     # --- set-up ------------------------------------------------------------------------
     def _locate_all(self, fmu_dirs, build_missing):
-        ours = set(OWN_FMUS) | set(getattr(build_missing, "fmu_names", ()) or ())
-        paths, missing = {}, []
-        for name, comp in self.system.components.items():
-            scheme = ssp.source_scheme(comp.source)
-            if not comp.source:
-                raise ssp.SystemFileError(f"{comp.origin}: component {name!r} has no source")
-            if scheme not in (None, "file"):
-                raise ssp.SystemFileError(
-                    f"{comp.origin}: component {name!r}: source {comp.source!r} is a {scheme}: URI; this master runs "
-                    "FMU files only (give the .fmu's path relative to the system file, or a file: URI)")
-            p = find_fmu(comp, fmu_dirs)
-            if p is None:
-                missing.append(name)
-            else:
-                paths[name] = p
-        built = False
-        for name in missing:
-            comp = self.system.components[name]
-            own = Path(comp.source).name in ours
-            if own and build_missing is not None and not built:
-                self.log(f"building dualcrane's FMUs into {fmu_dirs[0]} (missing {comp.source} for {name!r})")
-                build_missing(Path(fmu_dirs[0]))
-                built = True
-            p = find_fmu(comp, fmu_dirs) if built else None
-            if p is None:
-                looked = ", ".join(str(c) for c in _candidates(comp, fmu_dirs))
-                hint = " (one of dualcrane's FMUs: `dualcrane build-fmus --out DIR`)" if own else ""
-                raise ssp.SystemFileError(f"{comp.origin}: component {name!r}: FMU {comp.source!r} not found; looked "
-                                          f"at {looked}{hint}")
-            paths[name] = p
-        return {name: paths[name] for name in self.system.components}
+        return locate_fmus(self.system, fmu_dirs, build_missing, self.log)
 
     def _check_versions(self, paths):
-        """Refuse FMUs built from different dualcrane versions (third-party FMUs carry no
-        stamp and are not checked)."""
-        from dualcrane.fmu.stamp import read_fmu_stamp
-        stamps = {}
-        for p in paths:
+        """Refuse dualcrane FMUs that run different cores (the sha256 of their vendored
+        trees, `dualcrane.fmu.stamp.check_versions`); FMUs without a stamp (anyone else's)
+        are not checked."""
+        from dualcrane.fmu import stamp
+        stamped = []
+        for p in sorted(paths):
             try:
-                stamps[p] = read_fmu_stamp(p)
+                stamp.read_fmu_stamp(p)
             except Exception:  # noqa: BLE001 - no stamp (or not even a zip: read_fmu names that)
                 continue
-        if len({(s["version"], s["sha256"]) for s in stamps.values()}) > 1:
-            listing = ", ".join(f"{p.name}: {s['version']} ({(s['sha256'] or '')[:10]})" for p, s in stamps.items())
-            raise ssp.SystemFileError(f"the FMUs were built from different dualcrane sources ({listing}); rebuild them "
-                                      "together with `dualcrane build-fmus`")
+            stamped.append(p)
+        try:
+            stamp.check_versions(stamped)
+        except ValueError as exc:
+            raise ssp.SystemFileError(str(exc)) from None
 
     def _check_connectors(self):
         for name, comp in self.system.components.items():
@@ -483,71 +455,18 @@ class Master:
         return out
 
     def _collect_parameters(self, parameter_sets, overrides):
-        """[(instance, variable, value, origin)] from the system's bindings, the given
-        parameter sets (qualified names) and --set overrides, in that order."""
+        """[(instance, variable, value, origin)] of every value the reader resolves
+        (`dualcrane.cosim.parameters.resolve`: the system's bindings, parameter sets,
+        qualified files, --set overrides, the rig and the pose), one per variable."""
+        variables = {name: parameters.variables_of(self._paths[name]) for name in self.instances}
+        res = parameters.resolve(self.system, variables, parameter_sets, overrides, self._skip_unknown,
+                                 strict_inputs=self._strict_inputs)
+        self.resolution = res  # its notes go to every result's info["parameter_notes"]
         out = []
-        comps = self.system.components
-
-        def add(inst_name, p: ssp.Parameter):
+        for inst_name, values in res.values.items():
             inst = self.instances[inst_name]
-            var = inst.vars.get(p.name)
-            what = f"parameter {inst_name}.{p.name}"
-            if var is None:
-                raise ssp.SystemFileError(f"{p.origin}: {what}: the FMU {inst.fmu_path.name} has no variable "
-                                          f"{p.name!r}")
-            if var.causality not in ("parameter", "input") or var.variability == "constant":
-                raise ssp.SystemFileError(f"{p.origin}: {what} is a {var.causality} ({var.variability}); only "
-                                          "parameters and inputs can be set")
-            out.append((inst_name, var, _coerce(var, p, what, {**self.system.units, **p.units}), p.origin))
-
-        replaced, extra = {}, []
-        for ps in parameter_sets:
-            ps = Path(ps)
-            if ps.is_dir():
-                for f in sorted(ps.glob("*.ssv")):
-                    if f.stem not in comps:
-                        if self._skip_unknown:
-                            continue
-                        raise ssp.SystemFileError(f"{f}: parameter set for component {f.stem!r}, which the system "
-                                                  f"{self.system.name!r} does not have ({', '.join(comps)})")
-                    replaced[f.stem] = ssp.read_ssv(f)
-                if not any(ps.glob("*.ssv")):
-                    raise ssp.SystemFileError(f"{ps}: no <component>.ssv files in this parameter folder")
-            elif ps.exists():
-                for p in ssp.read_ssv(ps):
-                    inst, var = ssp.split_qualified(p.name, comps)
-                    extra.append((inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin, p.units)))
-            else:
-                raise ssp.SystemFileError(f"{ps}: no such parameter file or folder")
-        for name, comp in comps.items():
-            for p in replaced.get(name, comp.parameters):
-                add(name, p)
-        for p in self.system.parameters:
-            inst, var = ssp.split_qualified(p.name, comps)
-            add(inst, ssp.Parameter(var, p.type, p.value, p.unit, p.origin, p.units))
-        for inst, p in extra:
-            add(inst, p)
-        for text in overrides:
-            inst, var, raw = parse_override(text, self.instances)
-            if inst not in self.instances:
-                raise ssp.SystemFileError(f"--set {text!r}: no instance {inst!r} (instances: {', '.join(self.instances)})")
-            v = self.instances[inst].vars.get(var)
-            if v is None:
-                raise ssp.SystemFileError(f"--set {text!r}: instance {inst!r} has no variable {var!r}")
-            try:
-                if v.type == "Real":
-                    typ, val = "Real", float(raw)
-                elif v.type == "Integer":
-                    typ, val = "Integer", int(raw)
-                elif v.type == "Enumeration":
-                    typ, val = "Enumeration", raw
-                elif v.type == "Boolean":
-                    typ, val = "Boolean", parse_boolean(raw)
-                else:
-                    typ, val = "String", raw
-            except ValueError:
-                raise ssp.SystemFileError(f"--set {text!r}: {raw!r} is not a valid {v.type}") from None
-            add(inst, ssp.Parameter(var, typ, val, None, f"--set {text}"))
+            for name, v in values.items():
+                out.append((inst_name, inst.vars[name], v.value, v.origin))
         return out
 
     def _dependencies(self, inst: Instance) -> dict:
@@ -976,6 +895,8 @@ class Master:
         if recorder.sink is not None:
             info["csv"] = str(output)
         info["columns"], info["kinds"] = names, kinds
+        if self.resolution is not None:
+            info["parameter_notes"] = list(self.resolution.notes)
         return CoSimResult(cols, error, info)
 
     # --- compatibility helpers (host-emulating test subclasses use them) ----------------
@@ -1125,7 +1046,7 @@ class _Recorder:
 def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None,
                     algorithm="ordered", record=None, progress=None, fmu_dirs=None, log=None,
                     skip_unknown_components=False, build_missing=None, output=None, keep=None,
-                    max_steps=None, end="floor", ssd=None) -> CoSimResult:
+                    max_steps=None, end="floor", ssd=None, strict_inputs=None) -> CoSimResult:
     """Load a system (folder, .ssd, .ssp, .fmu, OspSystemStructure.xml, or a loaded
     `ssp.System`), run it, close it; returns the result.  stop_time/step default to the
     system's DefaultExperiment (else 10 s and 0.01 s).  Bad input (files, parameters, the
@@ -1136,20 +1057,20 @@ def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None
     system = ssp.load_system(location, ssd=ssd) if owned else location
     try:
         return _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, record, progress, fmu_dirs,
-                         log, skip_unknown_components, build_missing, output, keep, max_steps, end)
+                         log, skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs)
     finally:
         if owned:
             ssp.release(system)  # an extracted .ssp: removed now (it was extracted once for this run)
 
 
 def _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, record, progress, fmu_dirs, log,
-              skip_unknown_components, build_missing, output, keep, max_steps, end):
+              skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs=None):
     stop = stop_time if stop_time is not None else (system.stop_time if system.stop_time is not None else 10.0)
     h = step if step is not None else (system.step if system.step is not None else 0.01)
     start = system.start_time or 0.0
     check_time_grid(start, stop, h, max_steps=max_steps, end=end)  # before any FMU is loaded
     with Master(system, parameter_sets=parameter_sets, overrides=overrides, fmu_dirs=fmu_dirs,
                 algorithm=algorithm, log=log, skip_unknown_components=skip_unknown_components,
-                build_missing=build_missing) as m:
+                build_missing=build_missing, strict_inputs=strict_inputs) as m:
         return m.run(stop, h, start_time=start, record=record, progress=progress, output=output, keep=keep,
                      max_steps=max_steps, end=end)

@@ -8,7 +8,13 @@ ssv:Enumeration values name an item of the FMU's type), connections with an opti
 ssc:LinearTransformation (Real connections only),
 ssd:Units (for unit conversion between connectors), parameter bindings on the system or
 on components, inline (ssd:ParameterValues) or from an .ssv file, with an optional
-``prefix``, ssd:DefaultExperiment, and annotations (which SSP lets tools skip).
+``prefix``, ssd:DefaultExperiment, and annotations (which SSP lets tools skip; one is
+read: the system-level ``dualcrane.pose`` annotation naming the default run's pose file,
+``<dc:Pose xmlns:dc="urn:dualcrane:ssp:1" source="parameters/RUN/pose.ssv"/>``, `System.pose`).
+
+Each component keeps its bindings as written (`Binding`: file, stem, the components the same
+file is bound to), so that `dualcrane.cosim.parameters` can apply shared files and
+parameter-set folders (RIG_SPEC rules 1-2); ``Component.parameters`` is all of them in order.
 
 Units along a connection: FMU variable -> start connector -> end connector -> FMU variable,
 converting wherever the declared units differ; an ssc:LinearTransformation maps the start
@@ -131,13 +137,29 @@ class Parameter:
 
 
 @dataclass
+class Binding:
+    """One ssd:ParameterBinding as written: its file (``path``, resolved; None for inline
+    values), the file's ``stem`` (``rig`` for parameters/rig.ssv), where it is bound
+    (``origin``: ssd file:line), its parameters (names without the binding's prefix) and
+    the components the same file is bound to in this system (``components``, in SSD order:
+    a file bound to several components is a shared file, `dualcrane.cosim.parameters`)."""
+
+    path: Path | None
+    stem: str | None
+    origin: str
+    parameters: list = field(default_factory=list)
+    components: list = field(default_factory=list)
+
+
+@dataclass
 class Component:
     name: str
     source: str
     path: Path | None
     connectors: dict = field(default_factory=dict)
-    parameters: list = field(default_factory=list)
+    parameters: list = field(default_factory=list)  # every binding's parameters, in order
     origin: str = ""
+    bindings: list = field(default_factory=list)  # [Binding] in SSD order
 
 
 @dataclass
@@ -167,6 +189,9 @@ class System:
     step: float | None = None  # osp:FixedStepAlgorithm baseStepSize of the DefaultExperiment
     root: Path | None = None  # the temporary folder of an extracted archive (tempfiles)
     kind: str = "ssd"  # "ssd", "fmu" (a single FMU) or "osp" (OspSystemStructure.xml)
+    #: the default run's pose file (system-level annotation ``dualcrane.pose``) and where it is named
+    pose: Path | None = None
+    pose_origin: str = ""
 
 
 _BASE = BASE
@@ -357,6 +382,11 @@ def read_ssv(path) -> list[Parameter]:
 
 
 def _bindings(parent, base: Path, path) -> list[Parameter]:
+    """Every parameter of the bindings below ``parent``, in order."""
+    return [p for b in _binding_list(parent, base, path) for p in b.parameters]
+
+
+def _binding_list(parent, base: Path, path) -> list[Binding]:
     out = []
     pbs = parent.find(_q("ssd", "ParameterBindings"))
     if pbs is None:
@@ -377,11 +407,13 @@ def _bindings(parent, base: Path, path) -> list[Parameter]:
             if not f.exists():
                 raise SystemFileError(f"{_where(path, pb)}: parameter file {src!r} not found (looked at {f})")
             params = read_ssv(f)
+            binding = Binding(f, f.stem, _where(path, pb))
         elif inline is not None:
             ps = inline.find(_q("ssv", "ParameterSet"))
             if ps is None:
                 raise SystemFileError(f"{_where(path, pb)}: ssd:ParameterValues without ssv:ParameterSet")
             params = _parameter_set(ps, path)
+            binding = Binding(None, None, _where(path, pb))
         else:
             raise SystemFileError(f"{_where(path, pb)}: ParameterBinding has neither a source nor values")
         for p in params:
@@ -390,8 +422,28 @@ def _bindings(parent, base: Path, path) -> list[Parameter]:
                     raise SystemFileError(f"{p.origin}: parameter {p.name!r} does not start with the "
                                           f"binding's prefix {prefix!r}")
                 p.name = p.name[len(prefix):]
-            out.append(p)
+            binding.parameters.append(p)
+        out.append(binding)
     return out
+
+
+def _pose_annotation(sysel, base: Path, path) -> tuple[Path | None, str]:
+    """The pose file a system-level ``dualcrane.pose`` annotation names (RIG_SPEC: the
+    default run's pose), and where; (None, "") without one."""
+    anns = sysel.find(_q("ssd", "Annotations"))
+    for ann in (anns if anns is not None else []):
+        if not isinstance(ann.tag, str) or ann.get("type") != "dualcrane.pose":
+            continue
+        pose = ann.find(_q("dc", "Pose"))
+        src = pose.get("source") if pose is not None else None
+        if not src:
+            raise SystemFileError(f"{_where(path, ann)}: annotation dualcrane.pose needs "
+                                  '<dc:Pose xmlns:dc="urn:dualcrane:ssp:1" source="parameters/RUN/pose.ssv"/>')
+        f = (base / src).resolve()
+        if not f.is_file():
+            raise SystemFileError(f"{_where(path, pose)}: pose file {src!r} not found (looked at {f})")
+        return f, _where(path, pose)
+    return None, ""
 
 
 # --- system structure ----------------------------------------------------------------------
@@ -484,13 +536,26 @@ def load_system(location, workdir=None, ssd: str | None = None) -> System:
             raise SystemFileError(f"{_where(ssd, el)}: component {name!r}: implementation {impl!r} is not supported")
         if name in system.components:
             raise SystemFileError(f"{_where(ssd, el)}: component name {name!r} is used twice")
+        bindings = _binding_list(el, base, ssd)
         comp = Component(name, src, source_path(src, base), _connectors(el, ssd),
-                         _bindings(el, base, ssd), _where(ssd, el))
+                         [p for b in bindings for p in b.parameters], _where(ssd, el), bindings)
         for p in comp.parameters:
             if p.name.startswith(name + "."):
                 p.name = p.name[len(name) + 1:]
         system.components[name] = comp
+    by_file = {}
+    for comp in system.components.values():
+        for b in comp.bindings:
+            if b.path is None:
+                b.components = [comp.name]
+            else:
+                by_file.setdefault(b.path, []).append(comp.name)
+    for comp in system.components.values():
+        for b in comp.bindings:
+            if b.path is not None:
+                b.components = by_file[b.path]
     system.parameters = _bindings(sysel, base, ssd)
+    system.pose, system.pose_origin = _pose_annotation(sysel, base, ssd)
     conns = sysel.find(_q("ssd", "Connections"))
     for c in (conns if conns is not None else []):
         if not isinstance(c.tag, str):
@@ -681,7 +746,8 @@ def load_osp(path) -> System:
             typ = _local(t)
             value = _value(t, typ, f"{_where(path, t)}: initial value {iv.get('variable')!r}")
             params.append(Parameter(iv.get("variable"), typ, value, None, _where(path, t)))
-        system.components[name] = Component(name, src, source_path(src, base), {}, params, where)
+        system.components[name] = Component(name, src, source_path(src, base), {}, params, where,
+                                            [Binding(None, None, where, params, [name])] if params else [])
     conns = root.find(_osp("Connections"))
     for c in (conns if conns is not None else []):
         if not isinstance(c.tag, str):

@@ -69,47 +69,159 @@ def resolve(name: str, control: str = "on"):
     return system, params
 
 
-def collect_values(system: ssp.System, parameter_sets=(), overrides=()) -> dict:
-    """{component: {variable: value}} as the master would apply them (SI, no FMUs needed)."""
-    from dualcrane.cosim.master import parse_override
-    values = {name: {} for name in system.components}
-    replaced = {}
-    extra = []
-    for ps in parameter_sets:
-        ps = Path(ps)
-        if ps.is_dir():
-            for f in sorted(ps.glob("*.ssv")):
-                if f.stem in system.components:
-                    replaced[f.stem] = ssp.read_ssv(f)
-        else:
-            for p in ssp.read_ssv(ps):
-                inst, var = ssp.split_qualified(p.name, system.components)
-                extra.append((inst, var, p))
-    for name, comp in system.components.items():
-        for p in replaced.get(name, comp.parameters):
-            values[name][p.name] = _si(p)
-    for p in system.parameters:
-        inst, var = ssp.split_qualified(p.name, system.components)
-        values[inst][var] = _si(p)
-    for inst, var, p in extra:
-        values[inst][var] = _si(p)
-    for text in overrides:
-        inst, var, raw = parse_override(text)
-        if inst not in values:
-            raise RunError(f"--set {text!r}: no instance {inst!r}")
-        try:
-            values[inst][var] = float(raw)
-        except ValueError:
-            values[inst][var] = raw
-    return values
+def scenario_parameter_sets(name: str, control: str = "on"):
+    """(system folder, parameter folders in order) of a shipped run: its run folder, after
+    the shared folder of its own system when it runs on another one (a closed-loop run with
+    control off on ``open_loop`` gets ik_compensation/parameters/ -- its rig.ssv, plant.ssv,
+    drives.ssv -- first; RIG_SPEC rule 2)."""
+    system, pdir = resolve(name, control)
+    home = pdir.parent.parent
+    sets = [pdir]
+    if Path(system).resolve() != home.resolve() and any(pdir.parent.glob("*.ssv")):
+        sets.insert(0, pdir.parent)
+    return system, sets
 
 
-def _si(p: ssp.Parameter):
-    if p.type == "Real" and p.unit:
-        u = p.units.get(p.unit) or ssp.KNOWN_UNITS.get(p.unit)
-        if u is not None:
-            return u.factor * float(p.value) + u.offset
-    return p.value
+def system_variables(system: ssp.System, fmu_dirs=None, build_missing=None, log=None) -> dict:
+    """{instance: {name: parameters.Variable}} of a system's FMUs, located as the master
+    locates them (beside the system, then the FMU folder; ``build_missing`` builds ours if
+    absent); only their modelDescription.xml is read."""
+    from dualcrane.cosim import parameters
+    from dualcrane.cosim.master import locate_fmus
+    paths = locate_fmus(system, fmu_dirs, build_missing, log)
+    return {name: parameters.variables_of(p) for name, p in paths.items()}
+
+
+def resolve_values(system: ssp.System, parameter_sets=(), overrides=(), *, variables=None,
+                   skip_unknown_components=False, strict_inputs=None, build_missing=build_own_fmus, log=None):
+    """The `dualcrane.cosim.parameters.Resolution` of a system's values: the one reader, with
+    the variable tables of its FMUs (`system_variables`) unless ``variables`` are given."""
+    from dualcrane.cosim import parameters
+    if variables is None:
+        variables = system_variables(system, build_missing=build_missing, log=log)
+    return parameters.resolve(system, variables, parameter_sets, overrides, skip_unknown_components,
+                              strict_inputs=strict_inputs)
+
+
+def values_of(res) -> dict:
+    """{component: {variable: value}} that the FMUs run with: every parameter's start value,
+    then the resolved values (inputs only where a source gives them)."""
+    out = {}
+    for name, vs in res.variables.items():
+        d = {n: v.start for n, v in vs.items() if v.causality == "parameter" and v.start is not None}
+        d.update({n: v.value for n, v in res.values.get(name, {}).items()})
+        out[name] = d
+    return out
+
+
+def collect_values(system: ssp.System, parameter_sets=(), overrides=(), *, variables=None,
+                   skip_unknown_components=True) -> dict:
+    """{component: {variable: value}} as the master applies them (SI; FMU start values for
+    what no source gives), resolved by the reader both engines share
+    (`dualcrane.cosim.parameters.resolve`, the FMUs' modelDescriptions as variable tables).
+    A folder's files for components the system lacks are skipped by default, as this helper
+    always did (a closed-loop run's folder read for the open loop's geometry)."""
+    return values_of(resolve_values(system, parameter_sets, overrides, variables=variables,
+                                    skip_unknown_components=skip_unknown_components))
+
+
+#: the components the reference engine models and the FMU each must be
+REFERENCE_COMPONENTS = {"ship": "ShipMotion.fmu", "luff1": "LuffActuator.fmu", "luff2": "LuffActuator.fmu",
+                        "hoist1": "HoistActuator.fmu", "hoist2": "HoistActuator.fmu", "plant": "DualCranePlant.fmu",
+                        "ik": "IKController.fmu"}
+_SHIP = ("x", "x_dot", "x_ddot", "z", "z_dot", "z_ddot", "theta", "theta_dot", "theta_ddot")
+
+
+def _ship_input(out: str) -> str:
+    base, _, rest = out.partition("_")
+    return f"{base}_s_{rest}" if rest else f"{base}_s"
+
+
+def reference_topology(closed_loop: bool) -> list:
+    """[(start element, start connector, end element, end connector)] of the system the
+    reference engine models: the open loop (ship -> plant, actuators -> plant) or, closed,
+    the ik_compensation wiring (ship, actuators, plant -> ik -> actuators)."""
+    conns = [("ship", o, "plant", _ship_input(o)) for o in _SHIP]
+    for i in (1, 2):
+        conns += [(f"luff{i}", a, "plant", f"beta{i}{d}") for a, d in (("position", ""), ("rate", "_dot"),
+                                                                       ("acceleration", "_ddot"))]
+    for i in (1, 2):
+        conns += [(f"hoist{i}", a, "plant", f"Lh{i}{d}") for a, d in (("position", ""), ("rate", "_dot"),
+                                                                      ("acceleration", "_ddot"))]
+    if closed_loop:
+        conns += [("ship", o, "ik", _ship_input(o)) for o in _SHIP]
+        for act, q in (("luff", "beta"), ("hoist", "Lh")):
+            for i in (1, 2):
+                conns += [(f"{act}{i}", "position", "ik", f"{q}{i}"), (f"{act}{i}", "rate", "ik", f"{q}{i}_dot")]
+        conns += [("plant", v, "ik", v) for v in ("payload_x", "payload_x_dot", "payload_z", "payload_z_dot",
+                                                  "payload_theta", "payload_theta_dot")]
+        for act, q in (("luff", "beta"), ("hoist", "Lh")):
+            for i in (1, 2):
+                conns += [("ik", f"{q}{i}_dot_cmd", f"{act}{i}", "rate_command"),
+                          ("ik", f"{q}{i}_ddot_cmd", f"{act}{i}", "rate_command_dot")]
+    return conns
+
+
+def check_reference_system(system: ssp.System) -> bool:
+    """Refuse a system the reference engine does not model: other components or FMUs than
+    `REFERENCE_COMPONENTS`, or connections that differ from `reference_topology` (the first
+    differing or missing one is named with its file:line).  Returns True for the closed loop."""
+    comps = system.components
+    closed = "ik" in comps
+    for name, comp in comps.items():
+        want = REFERENCE_COMPONENTS.get(name)
+        if want is None:
+            raise RunError(f"{comp.origin}: component {name!r}: the reference engine models the components "
+                           f"{', '.join(REFERENCE_COMPONENTS)} only; run this system with --engine fmpy")
+        if Path(comp.source or "").name != want:
+            raise RunError(f"{comp.origin}: component {name!r} is {Path(comp.source or '').name}, but the reference "
+                           f"engine models {name} as dualcrane's {want}; run this system with --engine fmpy")
+    for name in REFERENCE_COMPONENTS:
+        if name not in comps and name != "ik":
+            raise RunError(f"{system.path}: the system has no component {name!r}, which the reference engine models")
+    expected = reference_topology(closed)
+    want = set(expected)
+    seen = set()
+    for c in system.connections:
+        a, b = (c.start_element, c.start_connector), (c.end_element, c.end_connector)
+        key = a + b
+        if key not in want and getattr(c, "unordered", False) and (b + a) in want:
+            key = b + a
+        if key not in want:
+            raise RunError(f"{c.origin}: connection {a[0]}.{a[1]} -> {b[0]}.{b[1]} is not part of the "
+                           f"{'closed' if closed else 'open'}-loop system the reference engine models "
+                           "(run it with --engine fmpy)")
+        if c.transformed or c.factor != 1.0 or c.offset != 0.0:
+            raise RunError(f"{c.origin}: connection {a[0]}.{a[1]} -> {b[0]}.{b[1]} has an "
+                           "ssc:LinearTransformation, which the reference engine does not model")
+        ca, cb = comps[a[0]].connectors.get(a[1]), comps[b[0]].connectors.get(b[1])
+        if ca is not None and cb is not None and ca.unit and cb.unit and ca.unit != cb.unit:
+            raise RunError(f"{c.origin}: connection {a[0]}.{a[1]} ({ca.unit}) -> {b[0]}.{b[1]} ({cb.unit}) converts "
+                           "units, which the reference engine does not model")
+        seen.add(key)
+    for key in expected:
+        if key not in seen:
+            raise RunError(f"{comps[key[2]].origin}: the system lacks the connection {key[0]}.{key[1]} -> "
+                           f"{key[2]}.{key[3]} of the {'closed' if closed else 'open'}-loop system the reference "
+                           "engine models (component of its end)")
+    return closed
+
+
+#: the rig is asymmetric when these differ between the cranes
+ASYMMETRY = (("ds1", "ds2"), ("Lb1", "Lb2"), ("dp1", "dp2"))
+LISTING_WARNING = ("the listing's row 3 of the IK is wrong for an asymmetric rig (docs/errata.md#e13); "
+                   "use row3=derived")
+
+
+def listing_warning(values: dict) -> str | None:
+    """The warning for ik.row3 = listing on an asymmetric rig (ds1 != ds2, Lb1 != Lb2 or
+    dp1 != dp2), or None."""
+    ik = values.get("ik")
+    if not ik or str(ik.get("row3", "")) != "listing":
+        return None
+    if any(a in ik and b in ik and float(ik[a]) != float(ik[b]) for a, b in ASYMMETRY):
+        return LISTING_WARNING
+    return None
 
 
 def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
@@ -130,6 +242,12 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
     except DualCraneError as exc:
         raise RunError(f"ship: {exc}") from exc
     acts = [values.get(n, {}) for n in ("luff1", "luff2", "hoist1", "hoist2")]
+    if "ik" not in values:
+        for n, a in zip(("luff1", "luff2", "hoist1", "hoist2"), acts):
+            for cmd in ("rate_command", "rate_command_dot"):
+                if float(a.get(cmd, 0.0) or 0.0) != 0.0:
+                    raise RunError(f"{n}.{cmd} = {a[cmd]!r}: the reference engine holds the actuators of the open "
+                                   "loop (rate commands 0); run a moving actuator with --engine fmpy")
     if any("position0" not in a for a in acts):
         raise RunError("the reference engine needs position0 of luff1, luff2, hoist1 and hoist2")
     bw = {float(a.get("bandwidth", 500.0)) for a in acts}
@@ -154,10 +272,15 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
 
 
 def _annotation(case, parameter_sets, key):
+    """A shipped run's dualcrane.scenario annotation: from its run folder (the last folder of
+    the scenario's own; shared folders carry none)."""
     if case.scenario and parameter_sets:
         from dualcrane.cosim.ssp_package import parameter_set_info
-        files = sorted(Path(parameter_sets[0]).glob("*.ssv"))
-        return parameter_set_info(files[0]).get(key) if files else None
+        for folder in reversed([Path(p) for p in parameter_sets if Path(p).is_dir()]):
+            for f in sorted(folder.glob("*.ssv")):
+                value = parameter_set_info(f).get(key)
+                if value is not None:
+                    return value
     return None
 
 
@@ -292,19 +415,30 @@ def run_one(case, progress=None, log=None, **master_options):
     from dualcrane.core.metrics import all_metrics
     overrides = list(case.overrides)
     if case.scenario:
-        system_dir, pdir = resolve(case.scenario, case.control)
-        parameter_sets = [pdir] + list(case.parameters)
+        system_dir, own_sets = scenario_parameter_sets(case.scenario, case.control)
+        parameter_sets = own_sets + list(case.parameters)
         system = ssp.load_system(system_dir)
     else:
         if not case.system:
             raise RunError("give a scenario name or a system")
         system_dir, parameter_sets = Path(case.system), list(case.parameters)
+        own_sets = parameter_sets
         system = ssp.load_system(system_dir)
-    stop = stop_time(case, system, parameter_sets)
-    step = step_size(case, system, parameter_sets)
+    stop = stop_time(case, system, own_sets)
+    step = step_size(case, system, own_sets)
     if log is not None:
-        log(f"{stop:g} s simulated, step {step:.6g} s")
-    values = collect_values(system, parameter_sets, overrides)
+        log(f"to t = {stop:g} s, step {step:.6g} s")
+    # the one reader, for both engines: what the FMU engine refuses, the reference refuses too
+    resolution = resolve_values(system, parameter_sets, overrides, skip_unknown_components=bool(case.scenario),
+                                build_missing=build_own_fmus, log=log)
+    values = values_of(resolution)
+    notes = list(resolution.notes)
+    warning = listing_warning(values)
+    if warning:
+        notes.append(warning)
+    if log is not None:
+        for note in notes:
+            log(note)
     frame = ship_translation_frame(values)
     if log is not None and frame != "inertial":
         log(f"plant.ship_translation_frame = {frame}: the dissertation's convention (ERRATA.md), not the "
@@ -312,6 +446,7 @@ def run_one(case, progress=None, log=None, **master_options):
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
     if case.engine == "reference":
         from dualcrane.engine.reference import simulate
+        check_reference_system(system)
         sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=step)
         base = motion_base(values.get("ship", {}))  # bad motion-base parameters: refused before the run
         sc, record_end = _until_record_end(sc)
@@ -330,6 +465,12 @@ def run_one(case, progress=None, log=None, **master_options):
     else:
         raise RunError(f"engine {case.engine!r} is not 'fmpy' or 'reference'")
     res.info["ship_translation_frame"] = frame  # recorded with the result, both engines
+    rig = dict(resolution.rig) or {k: float(v) for k, v in values.get("plant", {}).items()
+                                   if k in ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")}
+    res.info.update(stop_time=float(stop), step=float(step), system=str(system_dir),
+                    parameter_sets=[str(p) for p in parameter_sets], rig=rig, parameter_notes=notes)
+    if resolution.pose is not None:
+        res.info["pose"] = dict(resolution.pose)
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
     try:
         metrics = (all_metrics(core, Lb1, Lb2, Lp, ship_translation_frame=frame)
