@@ -250,14 +250,18 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
                                    "loop (rate commands 0); run a moving actuator with --engine fmpy")
     if any("position0" not in a for a in acts):
         raise RunError("the reference engine needs position0 of luff1, luff2, hoist1 and hoist2")
-    bw = {float(a.get("bandwidth", 500.0)) for a in acts}
-    dz = {float(a.get("damping", 1.0)) for a in acts}
-    if len(bw) > 1 or len(dz) > 1:
-        raise RunError("the reference engine models one bandwidth and damping for all four actuators; "
-                       f"the parameters give bandwidths {sorted(bw)} and dampings {sorted(dz)}")
-    kw = dict(name=name, plant=params, ship=motion, actuator_bandwidth=bw.pop(), actuator_damping=dz.pop(),
-              initial_crane=tuple(float(a["position0"]) for a in acts), duration=float(stop_time),
-              control="off")
+    cable = str(plant.get("cable_model", "error"))
+    if cable != "error":
+        raise RunError(f"plant.cable_model = {cable!r}: the reference engine models taut cables only (a slack cable "
+                       "stops the run, cable_model 'error'); run it with --engine fmpy")
+    from dualcrane.fmu.interface import drives_from_values
+    try:
+        drives = drives_from_values(values)  # each channel's drive: bandwidth, damping, limits, fault
+    except DualCraneError as exc:
+        raise RunError(str(exc)) from exc
+    kw = dict(name=name, plant=params, ship=motion, drives=drives, actuator_bandwidth=drives[0].bandwidth,
+              actuator_damping=drives[0].damping, initial_crane=tuple(float(a["position0"]) for a in acts),
+              duration=float(stop_time), control="off")
     if "ik" in values:
         ik = values["ik"]
         scheme = str(ik.get("W_scheme", "custom"))
