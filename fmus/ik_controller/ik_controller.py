@@ -45,7 +45,7 @@ class IKController(ControllerBase):
         "payload_sensing": ("'measured': rho_I, theta_p from the payload inputs (Appendix D); 'reference': from the "
                             "equilibrium pose at initialization moved by the commanded rates (no payload sensor)"),
         "row3": ("third row of A: 'derived' (true derivative of Eq. IV.1, the default) or 'listing' (Appendix D "
-                 "J55/J56, docs/errata.md)"),
+                 "J55/J56, docs/errata.md#e13)"),
         "beta1_dot_cmd": "luff rate command of jib 1 (Eq. IV.11)",
         "beta2_dot_cmd": "luff rate command of jib 2 (Eq. IV.11)",
         "Lh1_dot_cmd": "hoist rate command of cable 1 (Eq. IV.11; positive = pay out)",

@@ -1,4 +1,4 @@
-/* ik_core.h -- the inverse-kinematic motion compensator of dualcrane/ik.py in C99 (no FMI).
+/* ik_core.h -- the inverse-kinematic motion compensator of dualcrane/core/ik.py in C99 (no FMI).
  *
  * Twins (expression for expression, compile with -ffp-contract=off):
  *   ik_jacobian_rows          ik._jacobian_rows        (A 3x4, y 3 of Eq. IV.8-IV.10)
@@ -7,16 +7,15 @@
  *   ik_rates_and_derivatives  ik.IKController.rates_and_derivatives
  *   ik_weighting_matrix       ik.weighting_matrix (the diagonal schemes)
  *   ik_check_weighting        ik.check_weighting       (W SPD -> W^-1)
- *   ik_cond2                  numpy.linalg.cond(m)     (2-norm condition number, 3x3)
+ *   ik_cond2                  linalg.cond2             (2-norm condition number, 3x3)
  *
- * Where the Python code calls LAPACK (check_weighting: cholesky, inv, matmul; cond: SVD;
- * eigvalsh for the error message) the C code uses a documented algorithm of its own:
+ * The linear algebra is written out in one operation order in both flavours (no LAPACK;
+ * dualcrane.core.linalg is the Python side), so they agree to the bit:
  *   - W^-1: Cholesky W = L L^T (lower triangle of W), L^-1 by forward substitution,
- *     W^-1 = L^-T L^-1.  Bit-identical to numpy for diagonal W (every shipped scheme);
- *     ~1 ulp per entry otherwise.  Pure-Python twin: python_twins/ik_weighting.py.
- *   - cond: one-sided Jacobi SVD of the 3x3 A W^-1 A^T, s_max / s_min.  numpy's SVD has an
- *     absolute error ~eps s_max, so both agree to ~eps * cond relative, not to the bit.
- *   - smallest eigenvalue of a non-SPD W (message only): cyclic Jacobi, printed %.6g.
+ *     W^-1 = L^-T L^-1 (linalg.spd_inverse4, used by ik.check_weighting);
+ *   - cond: one-sided Jacobi SVD of the 3x3 A W^-1 A^T, s_max / s_min (linalg.cond2);
+ *   - smallest eigenvalue of a non-SPD W (message only): cyclic Jacobi (linalg.min_eigenvalue4),
+ *     printed %.6g.
  */
 #ifndef IK_CORE_H
 #define IK_CORE_H

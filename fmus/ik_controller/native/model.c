@@ -1,12 +1,14 @@
 /*
  * model.c -- FMI binding of the native inverse-kinematic controller (IKController): the C
- * twin of the Python adapter fmus/ik_controller/ik_controller.py on the core ik_core.c.
+ * twin of the Python adapter fmus/ik_controller/ik_controller.py (on dualcrane.fmu.controller's
+ * ControllerBase) on the core ik_core.c.
  *
  * A static map (direct feedthrough): the outputs are IKController.rates of the inputs at
  * the current communication point (exact cond), the derivative outputs *_ddot_cmd its
- * rates_and_derivatives (central difference, eps = 1e-4 s); both computed lazily when read
- * and cached on the adapter's key (inputs, W, reference pose, initialized?, geometry,
- * W_scheme, payload_sensing, row3); a failure gives NaN outputs and one warning per key.
+ * rates_and_derivatives (central difference, eps = 1e-4 s: the base's probes, operation for
+ * operation); both computed lazily when read and cached on the base's key: all 25 inputs,
+ * W, reference pose, initialized?, geometry, W_scheme, payload_sensing, row3 (every input
+ * and parameter); a failure gives NaN outputs and one warning per key.
  * W_11..W_44 are tunable: a changed W is re-checked (SPD) when next used.
  * exitInitializationMode: parameter checks, W_scheme pre-fills W_11..W_44, the controller,
  * for payload_sensing = 'reference' the equilibrium pose, and the map at the initial inputs.
@@ -429,7 +431,7 @@ static const Cache *evaluate(ModelInstance *inst, IK *m, const double *u_in, int
         memcpy(u, u_in, sizeof u);
     else
         effective(m, u);
-    make_key(m, u, derivatives ? NALL : NNAMES, key);
+    make_key(m, u, NALL, key); /* every input, like the Python base (ControllerBase._key) */
     if (!cache->valid || !key_equal(key, cache->key)) {
         memcpy(cache->key, key, sizeof key);
         cache->valid = 1;

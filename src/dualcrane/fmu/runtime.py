@@ -154,7 +154,7 @@ _DEFAULT_VALUE = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 GEOMETRY_PARAMETERS = (
     ("ds1", "m", "distance from the ship-frame origin (point 1) to the crane 1 jib hinge (point 2), along +x"),
     ("ds2", "m", "distance from the ship-frame origin to the crane 2 jib hinge (point 3), along -x"),
-    ("Lb1", "m", "jib length of crane 1 (ERRATA: 24 sqrt(2) m)"),
+    ("Lb1", "m", "jib length of crane 1 (24 sqrt(2) m, docs/errata.md#e1)"),
     ("Lb2", "m", "jib length of crane 2"),
     ("dp1", "m", "payload centre of mass to end 6, where hoist cable 1 is attached"),
     ("dp2", "m", "payload centre of mass to end 7, where hoist cable 2 is attached"),
