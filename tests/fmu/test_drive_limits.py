@@ -1,8 +1,9 @@
 """Drive limits, faults (issue 15) and the ship's ramp shape (issue 13) through the FMUs:
 the native twins bit for bit with the Python flavour on the new parameters, the FMU
 outputs against the core model they wrap, and the FMU engine against the monolithic
-reference engine (which reads the same parameters through
-`dualcrane.fmu.interface.drives_from_values` and `motion_from_parameters`).
+reference engine, both as `dualcrane run --engine fmpy|reference` runs them (the
+reference reads the same parameters through `dualcrane.fmu.interface.drives_from_values`
+and `motion_from_parameters`).
 
 Tolerances:
 
@@ -145,34 +146,32 @@ def test_the_fmus_outputs_are_the_core_drive(built):
 
 
 def _both_engines(overrides, stop, h=0.01):
+    """Run37 with ``overrides`` on both engines, as `dualcrane run --engine fmpy|reference`
+    does (experiments.runner.run_one); columns 'instance.variable' in both."""
     from dualcrane.experiments.request import RunRequest
-    from dualcrane.experiments.runner import collect_values, resolve, run_one, scenario_from_values
-    from dualcrane.cosim import ssp
-    from dualcrane.engine.reference import simulate
-    from dualcrane.fmu.interface import drives_from_values
-    fmu, _ = run_one(RunRequest("fmu", scenario="Run37", overrides=overrides, engine="fmpy", stop_time=stop,
-                                step=h))
-    # the reference engine on the same values; the drives as the runner passes them (drives_from_values)
-    system_dir, pdir = resolve("Run37")
-    values = collect_values(ssp.load_system(system_dir), [pdir], overrides)
-    sc = scenario_from_values(values, stop, "Run37").with_(output_step=h, drives=drives_from_values(values))
-    ref = simulate(sc)
-    return fmu, ref, sc
+    from dualcrane.experiments.runner import run_one
+    out = []
+    for engine in ("fmpy", "reference"):
+        res, _ = run_one(RunRequest(engine, scenario="Run37", overrides=overrides, engine=engine, stop_time=stop,
+                                    step=h))
+        out.append(res)
+    return out
 
 
-def _payload_error(fmu, ref, sc):
-    n = min(len(ref["time"]), len(fmu.columns["plant.payload_x"]))
-    err = max(float(np.max(np.abs(np.asarray(fmu.columns[f"plant.payload_{q}"][:n]) - ref[f"payload_{q}"][:n])))
+def _payload_error(fmu, ref):
+    col = lambda r, k: np.asarray(r.columns[k], dtype=float)  # noqa: E731
+    n = min(len(col(ref, "time")), len(col(fmu, "time")))
+    err = max(float(np.max(np.abs(col(fmu, f"plant.payload_{q}")[:n] - col(ref, f"plant.payload_{q}")[:n])))
               for q in ("x", "z"))
-    dth = np.asarray(fmu.columns["plant.payload_theta"][:n]) - ref["payload_theta"][:n]
-    return max(err, float(np.max(np.abs(dth))) * sc.geom.payload_length)
+    dth = col(fmu, "plant.payload_theta")[:n] - col(ref, "plant.payload_theta")[:n]
+    return max(err, float(np.max(np.abs(dth))) * ref.scenario.geom.payload_length)  # L_p of the run's rig
 
 
 def test_fmu_engine_agrees_with_the_reference_on_a_cubic_ramp(fmu_dir):
-    fmu, ref, sc = _both_engines(["ship.ramp_time=1.0", "ship.ramp_shape=cubic"], 3.0)
-    assert fmu.error is None and ref.ok and ref.info["breakpoints"] == [1.0]
-    assert sc.ship.full_scale.ramp_shape == "cubic"
-    err = _payload_error(fmu, ref, sc)
+    fmu, ref = _both_engines(["ship.ramp_time=1.0", "ship.ramp_shape=cubic"], 3.0)
+    assert fmu.error is None and ref.ok and ref.info["breakpoints"] == [1.0]  # the reference stopped at the ramp's end
+    assert ref.scenario.ship.full_scale.ramp_shape == "cubic"
+    err = _payload_error(fmu, ref)
     assert err < COSIM_CLOSED_LOOP, err
 
 
@@ -183,17 +182,14 @@ def test_fmu_engine_agrees_with_the_reference_on_a_fault(fmu_dir):
     ov = ["luff1.fault_mode=stuck", "luff1.fault_time=1.5", "hoist2.rate_limit=0.05"]
     errors = []
     for h in (0.01, 0.005):
-        fmu, ref, sc = _both_engines(ov, 3.0, h)
+        fmu, ref = _both_engines(ov, 3.0, h)
         assert fmu.error is None and ref.ok and ref.info["breakpoints"] == [1.5]
-        t = np.asarray(fmu.columns["time"])
-        beta1 = np.asarray(fmu.columns["luff1.position"])
-        assert np.max(np.abs(beta1[t >= 1.5] - beta1[t >= 1.5][0])) <= HOLD_ATOL
-        held = ref["time"] >= 1.5
-        assert np.max(np.abs(ref["beta1"][held] - ref["beta1"][held][0])) <= HOLD_ATOL
-        assert np.max(np.abs(fmu.columns["hoist2.rate"])) <= 0.05 * (1 + 1e-15)
-        assert np.max(np.abs(ref["Lh2_dot"])) <= 0.05 * (1 + 1e-9)
+        for r, rtol in ((fmu, 1e-15), (ref, 1e-9)):
+            t, beta1 = np.asarray(r.columns["time"]), np.asarray(r.columns["luff1.position"])
+            assert np.max(np.abs(beta1[t >= 1.5] - beta1[t >= 1.5][0])) <= HOLD_ATOL, r.info.get("engine")
+            assert np.max(np.abs(r.columns["hoist2.rate"])) <= 0.05 * (1 + rtol)
         assert float(np.asarray(fmu.columns["hoist2.time_in_limits"])[-1]) > 0.1  # the limit acted
-        errors.append(_payload_error(fmu, ref, sc))
+        errors.append(_payload_error(fmu, ref))
     assert errors[0] < COSIM_ZOH and errors[0] / errors[1] > ZOH_ORDER, errors
 
 
