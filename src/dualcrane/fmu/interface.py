@@ -20,6 +20,11 @@ Parameters (SI units; names as the FMU's variables):
 
 Relative file names are taken relative to ``base_dir`` (default: the current directory);
 ``file://`` URIs are accepted.
+
+The actuators' drive parameters (bandwidth, damping, limits, fault; issue 15) are read the
+same way for both engines: `drive_from_parameters` builds the `dualcrane.core.actuators.Drive`
+of one LuffActuator / HoistActuator from its parameters (the FMU does this at
+initialization), `drives_from_values` the four of a system for the reference engine.
 """
 
 from __future__ import annotations
