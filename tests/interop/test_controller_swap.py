@@ -111,47 +111,35 @@ VARIANT_STOP = 3.0
 #: the controller's own diagnostic: the variant reports the IK's condition number whatever k is
 #: (the hold reports 1), so it is the one column where k = 0 and the hold differ
 VARIANT_DIAGNOSTIC = "ik.cond"
-COMMANDS = ("ik.beta1_dot_cmd", "ik.beta2_dot_cmd", "ik.Lh1_dot_cmd", "ik.Lh2_dot_cmd")
-SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+COMMANDS = ("ik.beta1_dot_cmd", "ik.beta2_dot_cmd", "ik.Lh1_dot_cmd", "ik.Lh2_dot_cmd",
+            "ik.beta1_ddot_cmd", "ik.beta2_ddot_cmd", "ik.Lh1_ddot_cmd", "ik.Lh2_ddot_cmd")
+K_PARAMETER = '<ssv:Parameter name="k"><ssv:Real value="{k!r}" unit="1"/></ssv:Parameter>'
+K_CONNECTOR = '<ssd:Connector name="k" kind="parameter"><ssc:Real unit="1"/></ssd:Connector>'
 
 
-def bind_gain(system: Path, k: float) -> None:
-    """Bind the variant's k = ``k`` for the ik component: its parameter files merged into one
-    (later ones win, as in our master) plus k, bound as the component's ONE ParameterBinding
-    -- libcosim applies only the first binding of a component (measured), our master all."""
-    import xml.etree.ElementTree as ET
-    ssd = system / "SystemStructure.ssd"
-    text = ssd.read_text(encoding="utf-8")
-    start = text.index('<ssd:Component name="ik"')
-    b0 = text.index("<ssd:ParameterBindings>", start)
-    b1 = text.index("</ssd:ParameterBindings>", b0)
-    params, units = {}, {}
-    for src in re.findall(r'<ssd:ParameterBinding source="([^"]+)"', text[b0:b1]):
-        root = ET.parse(system / src).getroot()
-        for p in root.iter(f"{{{SSV}}}Parameter"):
-            params[p.get("name")] = p
-        for u in root.iter(f"{{{SSC}}}Unit"):
-            units[u.get("name")] = u
-    ET.register_namespace("ssv", SSV)
-    ET.register_namespace("ssc", SSC)
-    out = ET.Element(f"{{{SSV}}}ParameterSet", version="1.0", name="ik_gain")
-    plist = ET.SubElement(out, f"{{{SSV}}}Parameters")
-    gain = ET.Element(f"{{{SSV}}}Parameter", name="k")
-    ET.SubElement(gain, f"{{{SSV}}}Real", value=repr(float(k)), unit="1")
-    for p in [*params.values(), gain]:
-        plist.append(p)
-    if units:
-        ulist = ET.SubElement(out, f"{{{SSV}}}Units")
-        for u in units.values():
-            ulist.append(u)
-    ET.ElementTree(out).write(system / "ik_gain.ssv", encoding="UTF-8", xml_declaration=True)
-    # a connector for k (the system file declares every parameter it binds)
-    at = text.index("</ssd:Connectors>", start)
-    text = (text[:at] + '  <ssd:Connector name="k" kind="parameter"><ssc:Real unit="1"/></ssd:Connector>\n        '
-            + text[at:b0] + '<ssd:ParameterBindings>\n          <ssd:ParameterBinding source="ik_gain.ssv"/>\n        '
-            + text[b1:])
-    ssd.write_text(text, encoding="utf-8")
+def archive_with_gain(system: Path, out: Path, k) -> Path:
+    """The system as the .ssp other hosts run (`package_ssp`, FMUs from its resources/),
+    with the variant's k = ``k`` added to the parameter file the ik component binds first
+    -- the one libcosim reads (it applies only a component's first ParameterBinding) -- and
+    declared as one of its connectors."""
+    from dualcrane.cosim.ssp_package import package_ssp
+    archive = package_ssp(system, None, out)
+    if k is None:
+        return archive
+    with zipfile.ZipFile(archive) as zf:
+        files = {n: zf.read(n) for n in zf.namelist()}
+    ssd = files["SystemStructure.ssd"].decode("utf-8")
+    start = ssd.index('<ssd:Component name="ik"')
+    src = re.search(r'<ssd:ParameterBinding source="([^"]+)"', ssd[start:]).group(1)
+    ssv = files[src].decode("utf-8")
+    at = ssv.index("</ssv:Parameters>")
+    files[src] = (ssv[:at] + "  " + K_PARAMETER.format(k=float(k)) + "\n  " + ssv[at:]).encode("utf-8")
+    at = ssd.index("</ssd:Connectors>", start)
+    files["SystemStructure.ssd"] = (ssd[:at] + "  " + K_CONNECTOR + "\n        " + ssd[at:]).encode("utf-8")
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+    return archive
 
 
 @pytest.fixture(scope="module")
@@ -170,20 +158,18 @@ def variant_dir(tmp_path_factory):
     return out
 
 
-def variant_system(dest: Path, controller: str, k=None) -> Path:
-    """ik_compensation with the ik component's FMU replaced (one source attribute) and, for
-    the variant, its gain k bound with the ik component's parameters (`bind_gain`)."""
+def variant_system(dest: Path, controller: str) -> Path:
+    """ik_compensation with the ik component's FMU replaced (one source attribute)."""
     d = copy_system("ik_compensation", dest)
     swap_controller(d / "SystemStructure.ssd", f'source="resources/{controller}.fmu"')
-    if k is not None:
-        bind_gain(d, k)
     return d
 
 
 def assert_reproduces(a: dict, b: dict, what: str, *, except_diagnostic=False):
     """Every column of b in a, bit for bit; with except_diagnostic the variant's cond may
-    differ and the rate commands need only be equal as numbers (0 x a negative IK command
-    is -0.0 where the hold writes 0.0)."""
+    differ and the rate commands and their derivatives need only be equal as numbers, all
+    zero (0 x a negative IK command is -0.0 where the hold writes 0.0, and so may be their
+    difference quotient): every other column -- plant, actuators, ship -- bit for bit."""
     names = [n for n in b if n not in ("_log",)]
     assert names and set(names) <= set(a), what
     for n in names:
@@ -196,18 +182,21 @@ def assert_reproduces(a: dict, b: dict, what: str, *, except_diagnostic=False):
         assert x.tobytes() == y.tobytes(), f"{what}: {n} differs (max {np.max(np.abs(x - y)):.3g})"
 
 
+#: (controller, k) of the four runs: the variant's k set like `dualcrane run --set ik.k=...`
+GAIN_RUNS = {"ik": ("IKController", None), "hold": ("HoldController", None), "k1": (VARIANT_CLASS, 1.0),
+             "k0": (VARIANT_CLASS, 0.0)}
+
+
 @pytest.fixture(scope="module")
 def gain_runs(fmu_dir, variant_dir, tmp_path_factory):
     from dualcrane.cosim.master import simulate_system
     base = tmp_path_factory.mktemp("gain")
-    systems = {"ik": variant_system(base / "ik", "IKController"),
-               "hold": variant_system(base / "hold", "HoldController"),
-               "k1": variant_system(base / "k1", VARIANT_CLASS, 1.0),
-               "k0": variant_system(base / "k0", VARIANT_CLASS, 0.0)}
-    runs = {name: simulate_system(d, stop_time=VARIANT_STOP, fmu_dirs=[variant_dir, fmu_dir])
-            for name, d in systems.items()}
-    for name, res in runs.items():
-        assert res.ok, f"{name}: {res.error}"
+    systems, runs = {}, {}
+    for name, (controller, k) in GAIN_RUNS.items():
+        systems[name] = variant_system(base / name, controller)
+        runs[name] = simulate_system(systems[name], stop_time=VARIANT_STOP, fmu_dirs=[variant_dir, fmu_dir],
+                                     overrides=[f"ik.k={k!r}"] if k is not None else [])
+        assert runs[name].ok, f"{name}: {runs[name].error}"
     return systems, runs
 
 
@@ -226,14 +215,15 @@ def test_gain_variant_at_k1_is_the_ik_and_at_k0_the_hold_in_libcosim(gain_runs, 
                                                                       tmp_path_factory):
     systems, _ = gain_runs
     lc = {}
-    for name, d in systems.items():  # libcosim takes the FMUs from the system's resources/
+    for name, d in systems.items():  # the archive takes the FMUs from the system's resources/
         run_dir = tmp_path_factory.mktemp(f"lc_{name}") / name
         shutil.copytree(d, run_dir)
         (run_dir / "resources").mkdir(exist_ok=True)
         for folder in (fmu_dir, variant_dir):
             for p in Path(folder).glob("*.fmu"):
                 shutil.copy2(p, run_dir / "resources" / p.name)
-        lc[name] = {k: v for k, v in libcosim_host.run_libcosim(run_dir, stop_time=VARIANT_STOP, step=0.01).items()
+        archive = archive_with_gain(run_dir, run_dir.parent / f"{name}.ssp", GAIN_RUNS[name][1])
+        lc[name] = {k: v for k, v in libcosim_host.run_libcosim(archive, stop_time=VARIANT_STOP, step=0.01).items()
                     if k != "_log"}
     assert len(lc["ik"]["time"]) == int(round(VARIANT_STOP / 0.01)) + 1
     assert_reproduces(lc["k1"], lc["ik"], "k = 1 vs IKController (libcosim)")
