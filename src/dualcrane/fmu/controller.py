@@ -175,13 +175,15 @@ def parameter(name: str, start, unit: str | None, description: str, *, tunable: 
     """One extra parameter of a variant, for its ``PARAMETERS`` tuple.
 
     ``unit``: an SI unit of core/units ("1" for a number; None for Integer/Boolean/String).
-    ``kind``: Real (default for a float start), Integer, Boolean or String.  ``tunable``:
+    ``kind``: Real, Integer, Boolean or String; default from the start value (bool, str, an
+    int without a unit: Integer; any number with a unit: Real).  ``tunable``:
     the master may change it between steps (it is in the cache key like every parameter).
     ``check``: a predicate on the value, checked at exitInitializationMode (fmi2Error naming
     the parameter) and, for a tunable one, at every doStep (fmi2Discard); default for a
     Real: finite.  ``requirement``: the words of the message ("finite and > 0")."""
-    if kind is None:
-        kind = {bool: "Boolean", int: "Integer", str: "String"}.get(type(start), "Real")
+    if kind is None:  # an int start with a unit is a Real (parameter("k", 1, "1", ...)), without one an Integer
+        kind = {bool: "Boolean", str: "String"}.get(type(start)) or (
+            "Integer" if type(start) is int and unit is None else "Real")
     if kind == "Real" and check is None:
         check, requirement = fmuvars.is_finite, requirement or "finite"
     return {"name": name, "start": float(start) if kind == "Real" else start, "unit": unit,
