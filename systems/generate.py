@@ -1,27 +1,32 @@
 #!/usr/bin/env python3
 """Generate the SSP 1.0 system files under ``systems/`` from the one table of scenario
-definitions (``dualcrane.experiments.paper.run_scenario`` / ``table2_scenario``).
+definitions (``dualcrane.experiments.paper.run_scenario`` / ``table2_scenario`` /
+``default_scenario`` / ``asym_scenario``, ``dualcrane.experiments.labmodel.lab_scenario``).
 
     python systems/generate.py           # (re)write every generated file
     python systems/generate.py --check   # exit 1 and list the files that differ
+    python systems/generate.py --root D  # write into another folder (to compare)
 
-What it writes (see systems/README.md for the conventions):
+What it writes, the factored source form of systems/README.md:
 
-* ``<system>/SystemStructure.ssd`` for ``open_loop`` and ``ik_compensation``: one flat
-  system, explicit connectors on every component (every input and output of its FMU and
-  every parameter the parameter sets bind, with units), connections output -> input,
-  one component-level ``ParameterBinding source="parameters/<set>/<component>.ssv"`` per
-  component (the default run), DefaultExperiment with stopTime and libcosim's
+* ``<system>/SystemStructure.ssd``: one flat system, explicit connectors on every
+  component (every input and output of its FMU, every parameter a file binds and the
+  values the pose gives), connections output -> input, component-level bindings shared
+  files first (``parameters/rig.ssv`` first wherever the FMU has the rig), then the
+  default run's own file; a system-level ``dualcrane.pose`` annotation naming the default
+  run's ``pose.ssv``; DefaultExperiment with stopTime and libcosim's
   ``osp:FixedStepAlgorithm`` step;
-* ``<system>/parameters/<set>/<component>.ssv``: one SSP 1.0 ParameterSet per component
-  and run, named after the run, plain variable names, ``unit=`` on every Real, repr
-  floats (exact round trip), and a ``dualcrane.scenario`` annotation with the run's stop
-  time and step;
-* ``<system>/README.md``: the FMU table and the connection list.
+* ``<system>/parameters/<stem>.ssv``: the shared files (SHARED_FILES), the default run's
+  values, ParameterSet named after the stem;
+* ``<system>/parameters/<run>/<stem>.ssv``: each run's own files (RUN_FILES: ship, ik,
+  pose) and its copy of a shared file where its values differ, named after the run, with
+  a ``dualcrane.scenario`` annotation (stop time, step); plain variable names, ``unit=``
+  on every Real, repr floats (exact round trip);
+* ``<system>/README.md``: the FMU table, the connection list and the files.
 
 The FMU interfaces (names, causalities, types, units) are read from the adapters under
 ``fmus/`` (instantiated in a subprocess, nothing is built), so the connectors always list
-what the FMUs really have.
+what the FMUs really have: regenerate after changing an FMU's variables.
 """
 
 from __future__ import annotations
@@ -49,12 +54,15 @@ from dualcrane.fmu import interface as motion
 
 from dualcrane.experiments import paper  # noqa: E402
 from dualcrane.experiments import paper_data as pd  # noqa: E402
+from dualcrane.cosim import ssp_package  # noqa: E402
 from dualcrane.cosim.ssp import NS  # noqa: E402
 from dualcrane.fmu.runtime import UNITS  # noqa: E402
 
 GENERATION_TOOL = "dualcrane systems/generate.py"
 #: ssc:Annotation type of the run information in every generated .ssv
 SCENARIO_ANNOTATION = "dualcrane.scenario"
+#: ssc:Annotation type of the SSD's pointer to the default run's pose.ssv
+POSE_ANNOTATION = "dualcrane.pose"
 #: ShipMotion.fmu has three sinusoid slots per degree of freedom
 SHIP_SLOTS = 3
 BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -110,46 +118,69 @@ SYSTEMS = {
                        "motion compensator, four actuators and payload plant at model scale",
     },
 }
-DEFAULT_RUN = "Run37"
+#: the shared files of a system (parameters/<stem>.ssv, run-independent) and the run's own
+#: files (parameters/<run>/<stem>.ssv): stem -> the components it is bound to, in binding
+#: order (shared first).  `pose` is bound to no FMU: the master configures from it.
+SHARED_FILES = {
+    "open_loop": {"rig": ("plant",), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2"),
+                  "luff_commands": ("luff1", "luff2"), "hoist_commands": ("hoist1", "hoist2")},
+    "ik_compensation": {"rig": ("ik", "plant"), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2")},
+    "lab_model": {"rig": ("ik", "plant"), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2")},
+}
+RUN_FILES = {"open_loop": {"ship": ("ship",), "pose": ()},
+             "ik_compensation": {"ship": ("ship",), "ik": ("ik",), "pose": ()},
+             "lab_model": {"ship": ("ship",), "ik": ("ik",), "pose": ()}}
+#: what the master derives from the pose (RIG_SPEC rule 6); connectors are declared for them,
+#: since the flattened archives for other hosts bind them
+DERIVED = {"luff1": ("position0",), "luff2": ("position0",), "hoist1": ("position0",), "hoist2": ("position0",),
+           "plant": ("payload_x0", "payload_z0", "payload_theta0")}
+#: the reasons written into the description of an ik.ssv that binds the listing's row 3
+LISTING_REASON = ("row3 = listing (the Appendix D listing's J55/J56, docs/errata.md#e13) because this set "
+                  "reproduces the dissertation's table; it is right only for a symmetric rig and pose -- "
+                  "every other set binds the derived row, the default")
 
 
 # --------------------------------------------------------------------------------------
-# the parameter sets: Scenario -> {component: [(name, value)]}
+# the parameter sets: Scenario -> {file stem: [(name, value)]}
 # --------------------------------------------------------------------------------------
 def parameter_sets() -> dict:
     """{system: {set name: Scenario}} in a fixed order; the first is the system's default."""
-    off = paper.run_scenario(DEFAULT_RUN, control="off")
+    off = paper.default_scenario(control="off")
     open_loop = {off.name: off}
     for row in pd.TABLE2:
         sc = paper.table2_scenario(row[0], row[1])
         open_loop[sc.name] = sc
-    ik = {DEFAULT_RUN: paper.run_scenario(DEFAULT_RUN)}
+    ik = {paper.DEFAULT_NAME: paper.default_scenario()}
     for name in pd.TABLE4:
-        ik.setdefault(name, paper.run_scenario(name))
+        ik[name] = paper.run_scenario(name)
     for sc in sea_scenarios():
         ik[sc.name] = sc
+    ik[paper.ASYM_NAME] = paper.asym_scenario()
     lab = {case: labmodel.lab_scenario(case) for case in labmodel.CASES}
     return {"open_loop": open_loop, "ik_compensation": ik, "lab_model": lab}
 
 
 def sea_scenarios() -> list:
-    """Example irregular-sea sets: the Run37 rig and controller (with the true row 3 of the
-    Jacobian, since a sea is not symmetric) in a JONSWAP sea through the shipped box-barge
+    """Example irregular-sea sets: the default run's rig and controller (the derived row 3 of
+    the Jacobian, since a sea is not symmetric) in a JONSWAP sea through the shipped box-barge
     RAOs; the uncontrolled twin is `dualcrane run --scenario <set> --control off`."""
     out = []
     for hs, tp in ((2.0, 10.0),):
         ship = motion.motion_from_parameters({"motion_source": "seaway", "spectrum": "jonswap", "Hs": hs, "Tp": tp,
                                               "gamma": 3.3, "seed": 1, "n_components": 200, "ramp_time": 5.0})
-        out.append(paper.run_scenario(DEFAULT_RUN, ship_translation_frame="inertial").with_(
-            name=f"Sea_JONSWAP_Hs{hs:g}_Tp{tp:g}", ship=ship, ik_row3="derived",
+        out.append(paper.default_scenario().with_(
+            name=f"Sea_JONSWAP_Hs{hs:g}_Tp{tp:g}", ship=ship,
             description=f"Run37 rig and W in a JONSWAP sea, Hs {hs:g} m, Tp {tp:g} s, gamma 3.3, seed 1, "
                         "box-barge example RAOs"))
     return out
 
 
-def _geometry(sc):
+RIG_NAMES = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
+
+
+def rig_parameters(sc):
     g = sc.geom
-    return [(n, float(getattr(g, n))) for n in ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")]
+    return [(n, float(getattr(g, n))) for n in RIG_NAMES]
 
 
 def ship_parameters(sc):
@@ -165,23 +196,37 @@ def ship_parameters(sc):
     return motion.parameters_of(sc.ship, 1.0, SHIP_SLOTS)
 
 
-def actuator_parameters(sc, position0):
-    return [("position0", float(position0)), ("bandwidth", float(sc.actuator_bandwidth)),
-            ("damping", float(sc.actuator_damping))]
+def drives_parameters(sc):
+    return [("bandwidth", float(sc.actuator_bandwidth)), ("damping", float(sc.actuator_damping))]
+
+
+def commands_parameters(sc):
+    """The open loop's actuator inputs, unconnected: explicit zeros (the cranes hold still)."""
+    return [("rate_command", 0.0), ("rate_command_dot", 0.0)]
 
 
 def plant_parameters(sc):
-    c, p = sc.configuration(), sc.plant
-    out = (_geometry(sc) + [(n, float(getattr(p, n))) for n in ("c_x", "c_z", "c_theta", "Ib1", "Ib2")]
-           + [("payload_x0", float(c.x8)), ("payload_z0", float(c.z8)), ("payload_theta0", float(c.theta_p)),
-              ("start_in_equilibrium", True)])
+    p = sc.plant
+    out = [(n, float(getattr(p, n))) for n in ("c_x", "c_z", "c_theta", "Ib1", "Ib2")] + \
+        [("start_in_equilibrium", True)]
     # Bound only where it is not the FMU's default "inertial": the Table 4 sets whose run
     # has pitch together with surge or heave (paper.run_scenario), because the dissertation's
-    # J_L+theta of those runs reproduces only under its own convention, "ship" (ERRATA.md,
-    # issue #16).  Every other set -- Table 2, the single-axis runs, Run37 (the default
+    # J_L+theta of those runs reproduces only under its own convention, "ship" (docs/errata.md,
+    # issue #16).  Every other set -- Table 2, the single-axis runs, Default (the default
     # `dualcrane run`), the sea state, the lab model -- stays physically consistent.
     if p.ship_translation_frame != "inertial":
         out.append(("ship_translation_frame", p.ship_translation_frame))
+    return out
+
+
+def pose_parameters(sc):
+    """height (m above the jib hinges), theta_p, rho_I1 (rad) and rho_I2 where the run fixes
+    it (else the master takes the static equilibrium, Eq. IV.1, as the Scenario does)."""
+    if sc.initial_crane is not None:
+        raise ValueError(f"{sc.name}: a run with initial_crane has no pose")
+    out = [("height", float(sc.height)), ("theta_p", float(sc.theta_p0)), ("rho_I1", float(sc.rho_I))]
+    if sc.rho_I2 is not None:
+        out.append(("rho_I2", float(sc.rho_I2)))
     return out
 
 
@@ -191,29 +236,67 @@ def ik_parameters(sc):
     if isinstance(sc.W, str) and sc.W == "dynamic_power":
         raise ValueError(f"{sc.name}: W = dynamic_power is not supported by IKController.fmu")
     W = np.asarray(sc.weighting(), dtype=float)
-    out = _geometry(sc)
+    out = []
     for i in range(4):
         for j in range(4):
             if i == j or W[i, j] != 0.0:
                 out.append((f"W_{i + 1}{j + 1}", float(W[i, j])))
     out += [("W_scheme", "custom"), ("payload_sensing", sc.payload_sensing), ("row3", sc.ik_row3),
-            ("predict_outputs", True)]
-    for name, value in (("x8_dot_cmd", sc.x8_dot), ("z8_dot_cmd", sc.z8_dot)):
-        if value != 0.0:  # operator commands are inputs: bound as start values only when used
-            out.append((name, float(value)))
+            ("predict_outputs", True),
+            # operator commands: inputs left unconnected, so given explicitly (0: hold the payload still)
+            ("x8_dot_cmd", float(sc.x8_dot)), ("z8_dot_cmd", float(sc.z8_dot))]
     return out
 
 
-def component_parameters(sc, component):
-    c = sc.configuration()
-    if component == "ship":
-        return ship_parameters(sc)
-    if component == "ik":
-        return ik_parameters(sc)
-    if component == "plant":
-        return plant_parameters(sc)
-    position = dict(zip(("luff1", "luff2", "hoist1", "hoist2"), (c.beta1, c.beta2, c.Lh1, c.Lh2)))
-    return actuator_parameters(sc, position[component])
+FILE_PARAMETERS = {"rig": rig_parameters, "plant": plant_parameters, "drives": drives_parameters,
+                   "luff_commands": commands_parameters, "hoist_commands": commands_parameters, "ship": ship_parameters, "ik": ik_parameters,
+                   "pose": pose_parameters}
+
+
+def file_parameters(sc, stem):
+    return FILE_PARAMETERS[stem](sc)
+
+
+def system_files(system, sets) -> dict:
+    """{path below <system>/parameters/: (set name, stem, Scenario)}: the shared files (the
+    default run's values) and each run's own files, plus the run's copy of a shared file
+    where its values differ (Run08A's drives, the ship-frame runs' plant, another rig)."""
+    default_sc = next(iter(sets.values()))
+    out = {}
+    for stem in SHARED_FILES[system]:
+        out[f"{stem}.ssv"] = (stem, stem, default_sc)
+    for name, sc in sets.items():
+        for stem in RUN_FILES[system]:
+            out[f"{name}/{stem}.ssv"] = (name, stem, sc)
+        for stem in SHARED_FILES[system]:
+            if file_parameters(sc, stem) != file_parameters(default_sc, stem):
+                out[f"{name}/{stem}.ssv"] = (name, stem, sc)
+    return out
+
+
+def bindings(system, sets) -> dict:
+    """{component: [binding source]} of the SSD: shared files first (RIG_SPEC order), then
+    the default run's own file."""
+    default_name = next(iter(sets))
+    out = {c: [] for c in SYSTEMS[system]["components"]}
+    for stem, comps in SHARED_FILES[system].items():
+        for c in comps:
+            out[c].append(f"parameters/{stem}.ssv")
+    for stem, comps in RUN_FILES[system].items():
+        for c in comps:
+            out[c].append(f"parameters/{default_name}/{stem}.ssv")
+    return out
+
+
+def component_parameters(sc, component, system="ik_compensation"):
+    """[(name, value)] the files bind to one component for a run (shared, then its own),
+    the later overriding the earlier; the pose-derived values are not among them."""
+    values = {}
+    for files in (SHARED_FILES[system], RUN_FILES[system]):
+        for stem, comps in files.items():
+            if component in comps:
+                values.update(file_parameters(sc, stem))
+    return list(values.items())
 
 
 # --------------------------------------------------------------------------------------
@@ -284,39 +367,63 @@ def _variables(interfaces, component):
     return {v["name"]: v for v in interfaces[COMPONENTS[component][0]]}
 
 
-def render_ssv(set_name, sc, component, interfaces) -> str:
-    variables = _variables(interfaces, component)
-    params = component_parameters(sc, component)
-    units = set()
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0" '
-             f'name={quoteattr(set_name)}',
-             f'    description={quoteattr(f"{component} ({COMPONENTS[component][0]}) of {sc.description}")} '
-             f'generationTool="{GENERATION_TOOL}">',
-             "  <ssv:Parameters>"]
+POSE_UNITS = {"height": "m", "theta_p": "rad", "rho_I1": "rad", "rho_I2": "rad", "x8": "m"}
+
+
+def _typed(system, stem, params, interfaces):
+    """[(name, type, value, unit)] of a file's parameters, checked against every FMU the file
+    is bound to (name, type) with the FMU's unit."""
+    comps = (SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem))
+    out = []
     for name, value in params:
-        if name not in variables:
-            raise ValueError(f"{COMPONENTS[component][0]} has no variable {name!r}")
         kind = _kind(value)
-        if kind != variables[name]["kind"]:
-            raise ValueError(f"{component}.{name}: {kind} value for a {variables[name]['kind']} variable")
-        attrs = f"value={quoteattr(_value(value))}"
-        if kind == "Real":
-            unit = variables[name]["unit"]
-            units.add(unit)
-            attrs += f" unit={quoteattr(unit)}"
-        lines.append(f"    <ssv:Parameter name={quoteattr(name)}><ssv:{kind} {attrs}/></ssv:Parameter>")
-    lines.append("  </ssv:Parameters>")
-    lines += _units_xml(units, 2, "ssv:Units")
-    lines += ["  <ssv:Annotations>",
-              f'    <ssc:Annotation type="{SCENARIO_ANNOTATION}">',
-              f'      <dc:Scenario xmlns:dc="{NS["dc"]}" name={quoteattr(sc.name)} component={quoteattr(component)} '
-              f'control={quoteattr(sc.control)} startTime="0.0" stopTime={quoteattr(_value(float(sc.duration)))} '
-              f'stepSize={quoteattr(_value(float(sc.output_step)))}/>',
-              "    </ssc:Annotation>",
-              "  </ssv:Annotations>",
-              "</ssv:ParameterSet>", ""]
-    return "\n".join(lines)
+        if stem == "pose":
+            out.append((name, kind, value, POSE_UNITS[name]))
+            continue
+        unit = None
+        for c in comps:
+            variables = _variables(interfaces, c)
+            if name not in variables:
+                raise ValueError(f"{system}/{stem}.ssv: {COMPONENTS[c][0]} ({c}) has no variable {name!r}")
+            if kind != variables[name]["kind"]:
+                raise ValueError(f"{c}.{name}: {kind} value for a {variables[name]['kind']} variable")
+            u = variables[name]["unit"] if kind == "Real" else None
+            if unit is not None and u != unit:
+                raise ValueError(f"{system}/{stem}.ssv: {name} has unit {unit!r} in one component, {u!r} in {c}: "
+                                 "a shared file needs one unit")
+            unit = u
+        out.append((name, kind, value, unit))
+    return out
+
+
+def _description(system, set_name, stem, sc, shared):
+    comps = SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem)
+    bound = f"bound to {', '.join(comps)}" if comps else "bound to no FMU: the master configures the crane from it"
+    what = {"rig": "the rig: jib hinges ds1/ds2, jib lengths Lb1/Lb2, payload arms dp1/dp2, mass mp, inertia Jp, g",
+            "plant": "the plant's other values: damping, jib inertias, start in static equilibrium",
+            "drives": "the actuators' bandwidth and damping",
+            "luff_commands": "the luff drives' rate commands, unconnected in open loop: 0 (the jibs hold still)",
+            "hoist_commands": "the hoist drives' rate commands, unconnected in open loop: 0 (the hoists hold still)",
+            "ship": "the ship motion", "ik": "the IK controller: weighting, payload sensing, row 3, predicted outputs, "
+                                           "operator commands 0",
+            "pose": "the payload pose: height above the jib hinges (m), theta_p, rho_I1 (rad)"
+                    + ("" if sc.rho_I2 is not None else ", rho_I2 from static equilibrium (Eq. IV.1)")}[stem]
+    if shared:
+        text = f"{what}; shared by every run of {system} that has no {stem}.ssv of its own ({bound})"
+    else:
+        text = f"{what} of {sc.description} ({bound})"
+    if stem == "ik" and sc.ik_row3 == "listing":
+        text += "; " + LISTING_REASON
+    return text
+
+
+def render_ssv(system, set_name, stem, sc, interfaces, shared=False) -> str:
+    params = _typed(system, stem, file_parameters(sc, stem), interfaces)
+    scenario = None if shared else {"name": sc.name, "component": stem, "control": sc.control,
+                                    "startTime": 0.0, "stopTime": float(sc.duration),
+                                    "stepSize": float(sc.output_step)}
+    return ssp_package.render_ssv(set_name, params, _description(system, set_name, stem, sc, shared), scenario,
+                                  GENERATION_TOOL)
 
 
 def connectors(system, component, interfaces, bound) -> list:
@@ -338,7 +445,11 @@ def render_ssd(system, sets, interfaces) -> str:
     bound = {c: set() for c in spec["components"]}
     for sc in sets.values():
         for c in spec["components"]:
-            bound[c] |= {n for n, _ in component_parameters(sc, c)}
+            bound[c] |= {n for n, _ in component_parameters(sc, c, system)}
+    for c, names in DERIVED.items():
+        if c in bound:
+            bound[c] |= set(names)
+    binds = bindings(system, sets)
     units = set()
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}"',
@@ -359,7 +470,8 @@ def render_ssd(system, sets, interfaces) -> str:
             lines.append(f'          <ssd:Connector name={quoteattr(name)} kind="{kind}">{t}</ssd:Connector>')
         lines.append("        </ssd:Connectors>")
         lines.append("        <ssd:ParameterBindings>")
-        lines.append(f'          <ssd:ParameterBinding source="parameters/{default_name}/{c}.ssv"/>')
+        for src in binds[c]:
+            lines.append(f'          <ssd:ParameterBinding source="{src}"/>')
         lines.append("        </ssd:ParameterBindings>")
         lines.append("      </ssd:Component>")
     lines.append("    </ssd:Elements>")
@@ -368,6 +480,13 @@ def render_ssd(system, sets, interfaces) -> str:
         lines.append(f'      <ssd:Connection startElement="{se}" startConnector="{sc_}" endElement="{ee}" '
                      f'endConnector="{ec}"/>')
     lines.append("    </ssd:Connections>")
+    # the default run's pose (RIG_SPEC): read by our master and the reference engine, ignored
+    # by other hosts (they get a flattened copy from `dualcrane ssp`, without it)
+    lines += ["    <ssd:Annotations>",
+              f'      <ssc:Annotation type="{POSE_ANNOTATION}">',
+              f'        <dc:Pose xmlns:dc="{NS["dc"]}" source="parameters/{default_name}/pose.ssv"/>',
+              "      </ssc:Annotation>",
+              "    </ssd:Annotations>"]
     lines.append("  </ssd:System>")
     lines += _units_xml(units, 2, "ssd:Units")
     lines += [f'  <ssd:DefaultExperiment startTime="0.0" stopTime={quoteattr(_value(float(default_sc.duration)))}>',
@@ -401,18 +520,41 @@ def render_readme(system, sets) -> str:
           "| from | to |", "| --- | --- |"]
     for se, sc_, ee, ec in spec["connections"]:
         L.append(f"| `{se}.{sc_}` | `{ee}.{ec}` |")
-    unconnected = {"open_loop": "The actuators' `rate_command` and `rate_command_dot` are not connected (0): "
+    unconnected = {"open_loop": "The actuators' `rate_command` and `rate_command_dot` are not connected: "
+                                "`parameters/luff_commands.ssv` and `parameters/hoist_commands.ssv` give them 0, so "
                                 "the cranes hold their initial state.",
-                   "ik_compensation": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected "
-                                      "(0: hold the payload still).",
-                   "lab_model": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected "
-                                "(0: hold the payload still). The ship's motion-base outputs (`leg_stroke_k`, "
+                   "ik_compensation": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected: "
+                                      "every `ik.ssv` gives them 0 (hold the payload still).",
+                   "lab_model": "The IK's operator commands `x8_dot_cmd`, `z8_dot_cmd` are not connected: "
+                                "every `ik.ssv` gives them 0 (hold the payload still). The ship's motion-base outputs (`leg_stroke_k`, "
                                 "`leg_rate_k`, `leg_acceleration_k`, `hexapod_limit_exceeded`) are not connected: "
                                 "the master records them with the payload motion."}[system]
-    L += ["", unconnected, "", "## Parameter sets", "",
-          f"`parameters/<set>/<instance>.ssv`, one SSP 1.0 parameter set per instance, all named `<set>`. "
-          f"`SystemStructure.ssd` binds **`{default_name}`** (the default scenario); "
-          "`package_ssp(..., parameters=\"<set>\")` or the master's parameter option selects another.", "",
+    shared = SHARED_FILES[system]
+    files = system_files(system, sets)
+    L += ["", unconnected, "", "## Parameter files", "",
+          "The factored source form (`../README.md`): what every run shares is written once in `parameters/`, "
+          "each run's folder `parameters/<set>/` holds only what the run changes. The SSD binds, per component, "
+          "the shared files first, then the default run's own file; a run folder given to the master replaces "
+          "every binding of the same file name. Other hosts get a flattened copy (`dualcrane ssp`).", "",
+          "| file | bound to | what |", "| --- | --- | --- |"]
+    for stem, comps in shared.items():
+        L.append(f"| `parameters/{stem}.ssv` | {', '.join(f'`{c}`' for c in comps)} | "
+                 f"{_description(system, stem, stem, next(iter(sets.values())), True).split(';')[0]} |")
+    for stem, comps in RUN_FILES[system].items():
+        L.append(f"| `parameters/<set>/{stem}.ssv` | {', '.join(f'`{c}`' for c in comps) or 'no FMU'} | "
+                 f"{_description(system, '', stem, next(iter(sets.values())), True).split(';')[0]} |")
+    extra = {}
+    for rel in files:
+        if "/" in rel and rel.split("/")[1][:-4] in shared:
+            extra.setdefault(rel.split("/")[1], []).append(rel.split("/")[0])
+    if extra:
+        L += ["", "Runs with their own copy of a shared file (it replaces the shared one for that run): "
+              + "; ".join(f"`{f}`: {', '.join(f'`{n}`' for n in names)}" for f, names in sorted(extra.items()))
+              + "."]
+    L += ["", "## Parameter sets", "",
+          f"All files of a set are named `<set>`. `SystemStructure.ssd` binds **`{default_name}`** (the default "
+          "scenario) and names its `pose.ssv` in a `dualcrane.pose` annotation; "
+          "`dualcrane run --scenario <set>` or `--parameters parameters/<set>` selects another.", "",
           "| set | stop time (s) | description |", "| --- | --- | --- |"]
     for name, sc in sets.items():
         L.append(f"| `{name}` | {sc.duration:g} | {sc.description} |")
@@ -429,9 +571,10 @@ def render_readme(system, sets) -> str:
               "prints J_L+theta with the lever dp1 + dp2 of Chapter III; Table 6's values (and `dualcrane lab`) "
               "need half of it (`dualcrane.experiments.labmodel.metric_lever`, evidence in validation/report_lab.md)."]
     if system == "open_loop":
-        L += ["", "The control-off variant of a Table 4 run is this system with that run's parameter directory "
-              "`../ik_compensation/parameters/<run>/` (its `ik.ssv` is simply not used; the other instances' "
-              "files are the same as for the cranes-held run); likewise for the sets of `../lab_model/`."]
+        L += ["", "The control-off variant of a closed-loop set is this system with the closed-loop system's "
+              "shared folder and then the set's folder (`../ik_compensation/parameters/`, then "
+              "`../ik_compensation/parameters/<run>/`; likewise for `../lab_model/`): its `ik.ssv` is not used, "
+              "everything else is the same as for the controlled run."]
     return "\n".join(L) + "\n"
 
 
@@ -442,9 +585,9 @@ def generate(interfaces=None) -> dict:
     for system, sets in parameter_sets().items():
         files[f"{system}/SystemStructure.ssd"] = render_ssd(system, sets, interfaces)
         files[f"{system}/README.md"] = render_readme(system, sets)
-        for name, sc in sets.items():
-            for c in SYSTEMS[system]["components"]:
-                files[f"{system}/parameters/{name}/{c}.ssv"] = render_ssv(name, sc, c, interfaces)
+        for rel, (set_name, stem, sc) in system_files(system, sets).items():
+            files[f"{system}/parameters/{rel}"] = render_ssv(system, set_name, stem, sc, interfaces,
+                                                             shared="/" not in rel)
     return files
 
 

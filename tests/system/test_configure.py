@@ -133,3 +133,18 @@ def test_a_bad_rig_is_refused_naming_file_and_line(tmp_path, capsys):
     (tmp_path / "typo.ssv").write_text(text)
     with pytest.raises(DualCraneError, match=r"typo.ssv:\d+: 'dp3' is not a rig parameter"):
         run(capsys, "--rig", str(tmp_path / "typo.ssv"))
+
+
+def test_the_shipped_rigs_are_the_scenarios(capsys):
+    """No --rig: the shipped ik_compensation rig (the dissertation's); --system lab_model: the
+    1/32 rig."""
+    from dualcrane.experiments import labmodel
+    from dualcrane.experiments.runner import systems_dir
+    rc, out, err = run(capsys, "--height", "5")
+    assert rc == 0, err
+    assert "ik_compensation/parameters/rig.ssv" in out
+    assert printed(out, "beta1", "deg") == pytest.approx(45.0, rel=PRINT_PRECISION)
+    sc = labmodel.lab_scenario("Lab_surge")
+    rc, out, err = run(capsys, "--system", str(systems_dir() / "lab_model"), "--height", repr(sc.height))
+    assert rc == 0, err
+    assert printed(out, "L_h1", "m") == pytest.approx(sc.configuration().Lh1, rel=PRINT_PRECISION)

@@ -1,19 +1,21 @@
 """The reproduction's protocol for the combined-motion runs (issue #16): the dissertation's
 ship-translation convention, ship_translation_frame = "ship" (ERRATA.md).
 
-Default run: which runs and which shipped parameter sets use it (the others, Run37's set --
-the default `dualcrane run` -- the sea state, the lab model and the accuracy study keep
-"inertial"); the run log and the recorded parameters say so; the plant FMU declares and
+Default run: which runs and which shipped parameter sets use it (every combined run's set,
+Run37's included; the default run `Default` -- Run37's rig, pose and motion, the default
+`dualcrane run` --, the sea state, the asymmetric example, the lab model and the accuracy
+study keep "inertial"); the run log and the recorded parameters say so; the plant FMU declares and
 checks the parameter; the report flags the copy-error rows; and the Table 4/5 targets on
 the reference engine for a subset: Run30J, the run the convention changes most (-91 % ->
 -1.2 %), about 45 s on an idle core -- each combined run takes that long, so one run is
 what fits in a minute.  Slow: the targets through the FMUs, and for every combined run on
-the core (Run37, whose shipped set keeps "inertial", among them).
+the core.
 """
 
 import concurrent.futures as cf
 import math
 import multiprocessing as mp
+import os
 import sys
 from pathlib import Path
 
@@ -26,7 +28,7 @@ from dualcrane.experiments import paper
 from dualcrane.experiments import paper_data as pd
 
 ROOT = Path(__file__).resolve().parents[2]
-SYSTEMS = ROOT / "systems"
+SYSTEMS = Path(os.environ.get("DUALCRANE_SYSTEMS") or ROOT / "systems")
 
 #: the issue's target: J_L+theta of Run28J, Run30J, Run33-Run37 within 10 % of Table 5
 TARGET = paper.COMBINED_TARGET
@@ -67,8 +69,16 @@ def _peak_error(name, key, value):
 
 # --- which runs, which sets -------------------------------------------------------------------
 def _bound_frame(set_dir: Path):
+    """The frame a set binds: its own plant.ssv's (a run's copy of the shared file), else
+    None (the shared plant.ssv binds none: the FMU's default, "inertial")."""
+    if not (set_dir / "plant.ssv").is_file():
+        return None
     plant = {p.name: p.value for p in ssp.read_ssv(set_dir / "plant.ssv")}
     return plant.get("ship_translation_frame")
+
+
+def _sets(system):
+    return sorted(d for d in (SYSTEMS / system / "parameters").iterdir() if d.is_dir())
 
 
 def test_the_dissertations_convention_only_where_pitch_meets_a_translation():
@@ -78,16 +88,19 @@ def test_the_dissertations_convention_only_where_pitch_meets_a_translation():
     assert ship_runs == ["Run27J", "Run28J", "Run29J", "Run30J", "Run32", "Run33", "Run34", "Run35", "Run36",
                          "Run37", "Run38"]
     assert paper.paper_scenario("Run26J").ship_translation_frame == "inertial"  # surge + heave: no pitch
-    # the shipped sets: exactly those, minus Run37 (the default `dualcrane run` and the
-    # ik_compensation default), which stays physically consistent
-    for d in sorted((SYSTEMS / "ik_compensation" / "parameters").iterdir()):
-        want = "ship" if d.name in ship_runs and d.name not in paper.CONSISTENT_SHIPPED_RUNS else None
+    # the shipped sets: exactly those (Run37's too: it carries the dissertation's protocol,
+    # the default run is `Default`, which stays physically consistent)
+    for d in _sets("ik_compensation"):
+        want = "ship" if d.name in ship_runs else None
         assert _bound_frame(d) == want, d.name
         if d.name in pd.TABLE4:
             assert paper.run_scenario(d.name).ship_translation_frame == (want or "inertial"), d.name
-    assert "Run37" in paper.CONSISTENT_SHIPPED_RUNS and paper.run_scenario("Run37").ship_translation_frame == "inertial"
+    assert paper.run_scenario("Run37").ship_translation_frame == "ship"
+    assert paper.default_scenario().ship_translation_frame == "inertial"
+    assert {p.name: p.value for p in ssp.read_ssv(SYSTEMS / "ik_compensation" / "parameters" / "plant.ssv")}.get(
+        "ship_translation_frame") is None  # the shared plant file: the FMU's default, inertial
     for system in ("open_loop", "lab_model"):
-        for d in sorted((SYSTEMS / system / "parameters").iterdir()):
+        for d in _sets(system):
             assert _bound_frame(d) is None, (system, d.name)
     # the accuracy study's runs are single-axis: identical under both, bound to neither
     for name in accuracy.RUNS:
@@ -107,9 +120,11 @@ def test_a_run_under_ship_says_so_in_its_log_and_its_recorded_parameters():
     res, lines = run(scenario="Run30J")
     assert res.info["ship_translation_frame"] == "ship"
     assert any("plant.ship_translation_frame = ship" in ln and "dissertation" in ln for ln in lines), lines
-    res, lines = run(scenario="Run37")  # the default run's set: consistent
+    res, lines = run(scenario="Run37")  # Run37's own set: the dissertation's protocol
+    assert res.info["ship_translation_frame"] == "ship" and any("= ship" in ln for ln in lines)
+    res, lines = run(scenario="Default")  # the default run: consistent
     assert res.info["ship_translation_frame"] == "inertial" and not any("ship_translation_frame" in ln for ln in lines)
-    res, lines = run(scenario="Run37", overrides=["plant.ship_translation_frame=ship"])
+    res, lines = run(scenario="Default", overrides=["plant.ship_translation_frame=ship"])
     assert res.info["ship_translation_frame"] == "ship" and any("= ship" in ln for ln in lines)
     with pytest.raises(RunError, match=r"parameter 'plant.ship_translation_frame' = 'Ship' is invalid: must be "
                                        r"'inertial' or 'ship'"):

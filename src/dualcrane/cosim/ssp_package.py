@@ -1,16 +1,18 @@
-"""Package a system folder (``systems/<name>/``) as a self-contained SSP 1.0 archive.
+"""Package a system folder (``systems/<name>/``) as a self-contained, *flattened* SSP 1.0
+archive for other hosts (``dualcrane ssp``).
 
-The archive has ``SystemStructure.ssd`` at its root, the FMUs its components reference
-under ``resources/`` and the parameter sets they bind under ``parameters/<set>/`` -- the
-layout the folder itself has, so the SSD's relative ``source`` URIs stay valid and
-libcosim (``ssp_loader().load("x.ssp")``), Ecos and our own master read it unchanged.
+Our folders are the factored source form: a shared rig.ssv bound first to every component
+that has the rig, other shared files, per-run files and a pose from which our reader
+computes the initial positions (systems/README.md).  libcosim's ssp_loader applies only
+the first ParameterBinding of each component in its default set, and Ecos one named set;
+neither reads system-level connectors or our pose annotation.  So the archive has
+``SystemStructure.ssd`` at its root with exactly one binding per component,
+``parameters/<run>/<component>.ssv`` holding every value the component resolves to
+(`dualcrane.cosim.parameters.resolve`, ``res.flat``), all ParameterSets named after the
+run, the FMUs under ``resources/`` and the run's data files beside its .ssv files.  The
+same inputs give the same bytes.
 
-``package_ssp(system_dir, fmu_dir, out_path, parameters="Run24J")`` re-binds every
-component to ``parameters/Run24J/<component>.ssv`` instead of the SSD's default set and
-takes the default experiment (stop time, step) from the set's ``dualcrane.scenario``
-annotation, so that the archive runs that scenario by default.
-
-Standard library only (zipfile, xml.etree).
+Standard library only besides dualcrane's own reader (zipfile, xml.etree).
 """
 
 from __future__ import annotations
@@ -118,22 +120,6 @@ def _relative(uri: str, what: str) -> PurePosixPath:
     return PurePosixPath(*[p for p in path.parts if p != "."])
 
 
-def data_files(ssv_path, rel_dir: PurePosixPath) -> dict:
-    """{archive entry: file} of the data files an .ssv names relative to itself (String
-    parameters ``*_file``, e.g. ShipMotion's ``record_file``), so that they travel with it."""
-    from dualcrane.cosim.ssp import local_data_file
-    out = {}
-    for p in ET.parse(ssv_path).getroot().iter(_q("ssv", "Parameter")):
-        s = p.find(_q("ssv", "String"))
-        if s is None:
-            continue
-        f = local_data_file(p.get("name", ""), s.get("value", ""), Path(ssv_path).parent)
-        if f is not None:
-            rel = _relative(s.get("value"), f"{ssv_path}: parameter {p.get('name')!r}")
-            out[(rel_dir / rel).as_posix()] = f
-    return out
-
-
 def parameter_set_info(ssv_path) -> dict:
     """``name`` of an .ssv's ParameterSet and, if it has a ``dualcrane.scenario``
     annotation, its ``scenario``, ``component``, ``control``, ``startTime``, ``stopTime``,
@@ -159,121 +145,174 @@ def _register_namespaces() -> None:
         ET.register_namespace(prefix, uri)
 
 
-def _resolve_parameters(system_dir: Path, parameters) -> Path:
-    if isinstance(parameters, str) and (system_dir / "parameters" / parameters).is_dir():
-        return system_dir / "parameters" / parameters
-    path = Path(parameters)
-    if not path.is_dir():
-        known = sorted(p.name for p in (system_dir / "parameters").iterdir() if p.is_dir()) \
-            if (system_dir / "parameters").is_dir() else []
-        raise FileNotFoundError(f"parameter set {str(parameters)!r}: neither {system_dir / 'parameters' / str(parameters)} "
-                                f"nor a directory; sets of this system: {', '.join(known) or 'none'}")
-    return path
+def _parameter_folders(system_dir: Path, parameters) -> list:
+    """The parameter-set folders (and qualified files) ``parameters`` names: None -> none (the
+    SSD's own bindings and pose); a set name of this system; a path; or a list of these, in
+    order (e.g. [ik_compensation/parameters, ik_compensation/parameters/Run24J] for the
+    open-loop twin of Run24J)."""
+    if parameters is None:
+        return []
+    items = list(parameters) if isinstance(parameters, (list, tuple)) else [parameters]
+    out = []
+    for item in items:
+        if isinstance(item, str) and (system_dir / "parameters" / item).is_dir():
+            out.append(system_dir / "parameters" / item)
+            continue
+        path = Path(item)
+        if not path.exists():
+            pdir = system_dir / "parameters"
+            known = sorted(d.name for d in pdir.iterdir() if d.is_dir()) if pdir.is_dir() else []
+            raise FileNotFoundError(f"parameter set {str(item)!r}: neither {pdir / str(item)} nor a folder or file; "
+                                    f"sets of this system: {', '.join(known) or 'none'}")
+        out.append(path)
+    return out
 
 
-def package_ssp(system_dir, fmu_dir, out_path, parameters=None) -> Path:
-    """Write ``out_path`` (.ssp zip) for the system in ``system_dir``; return its path.
+def _run_info(folders, system) -> dict:
+    """The run's name and experiment: from the last folder's dualcrane.scenario annotations
+    (any of its files), else the default run's pose file, else the SSD."""
+    for d in reversed([f for f in folders if Path(f).is_dir()]):
+        for f in sorted(Path(d).glob("*.ssv")):
+            info = parameter_set_info(f)
+            if "stopTime" in info:
+                return {"name": Path(d).name, **info}
+        return {"name": Path(d).name}
+    pose = getattr(system, "pose", None)
+    if pose is not None:
+        return {"name": pose.parent.name, **{k: v for k, v in parameter_set_info(pose).items() if k != "name"}}
+    return {"name": system.name}
 
-    system_dir: folder with ``SystemStructure.ssd`` (component sources ``resources/<Model>.fmu``,
-        parameter bindings ``parameters/<set>/<component>.ssv``).
-    fmu_dir: folder with the built FMUs (``dualcrane build-fmus``); each component's FMU is
-        ``fmu_dir/<file name of its source>``. None: the sources next to the .ssd.
-    parameters: None -- the parameter files the SSD binds; a set name -- the directory
-        ``system_dir/parameters/<name>``; or a path to any directory of ``<component>.ssv``
-        files (e.g. ``systems/ik_compensation/parameters/Run24J`` for the open-loop system:
-        the control-off variant of that run; files of components the system does not
-        have are left out). Every component is then bound to its file in that set and
-        the DefaultExperiment takes the set's stop time and step.
 
-    Raises ValueError (a source or binding that is absolute or leaves the package, a set
-    that lacks a component or disagrees on its stop time) or FileNotFoundError (an FMU or
-    .ssv file that is not there), naming it.
+def package_ssp(system_dir, fmu_dir, out_path, parameters=None, overrides=()) -> Path:
+    """Write ``out_path`` (.ssp zip), the *flattened* form of a system for other hosts; return
+    its path.
+
+    Our system folders are the factored source form (shared rig.ssv, plant.ssv, drives.ssv,
+    per-run files, a pose; systems/README.md).  libcosim applies only the first binding of
+    each component and Ecos one named parameter set, and neither reads system-level
+    connectors, so the archive holds what every component resolves to
+    (`dualcrane.cosim.parameters.resolve`: bindings, ``parameters``, ``overrides``, Jp
+    following mp, the pose's initial positions and payload pose) as exactly **one**
+    ParameterBinding per component, ``parameters/<run>/<component>.ssv``, every
+    ParameterSet named after the run, and no pose annotation.
+
+    system_dir: folder with ``SystemStructure.ssd`` (component sources ``resources/<Model>.fmu``).
+    fmu_dir: folder with the built FMUs (``dualcrane build-fmus``). Each component's FMU is
+        found as `dualcrane run` finds it (`dualcrane.cosim.master.find_fmu`): its source
+        beside the .ssd, else ``fmu_dir/<file name of its source>``.
+    parameters: None -- the system's default run; a set name -- ``system_dir/parameters/<name>``;
+        a folder or qualified .ssv file; or a list of them, applied in order (a closed-loop
+        system's ``parameters/`` then a run folder: its control-off twin on ``open_loop``;
+        files of components the system does not have are then skipped).  The DefaultExperiment
+        takes the run's stop time and step (its files' ``dualcrane.scenario`` annotation).
+    overrides: ``--set`` texts (``inst.var=value``, ``rig.NAME=value``, ``pose.NAME=value``).
+
+    Raises ValueError (a source that is absolute or leaves the package), FileNotFoundError
+    (an FMU or parameter set that is not there) or `dualcrane.cosim.parameters.ParameterError`
+    (a value the reader refuses), naming it.
     """
+    from dualcrane.cosim import parameters as prm
+    from dualcrane.cosim import ssp
+
     system_dir = Path(system_dir)
     ssd_path = system_dir / SSD_NAME
     if not ssd_path.is_file():
         raise FileNotFoundError(f"{ssd_path} not found")
     _register_namespaces()
-    ssd_bytes = ssd_path.read_bytes()
-    tree = ET.ElementTree(ET.fromstring(ssd_bytes))
+    tree = ET.ElementTree(ET.fromstring(ssd_path.read_bytes()))
     root = tree.getroot()
-    system = root.find(_q("ssd", "System"))
-    if system is None:
+    system_el = root.find(_q("ssd", "System"))
+    if system_el is None:
         raise ValueError(f"{ssd_path}: no ssd:System")
-    components = system.findall(f"{_q('ssd', 'Elements')}/{_q('ssd', 'Component')}")
+    components = system_el.findall(f"{_q('ssd', 'Elements')}/{_q('ssd', 'Component')}")
 
-    entries: dict[str, Path] = {}  # zip entry -> file on disk
+    from dualcrane.cosim.master import find_fmu
+    system = ssp.load_system(system_dir)
+    entries: dict[str, object] = {}  # zip entry -> file on disk, or bytes
+    fmus = {}
     for comp in components:
         name, src = comp.get("name"), comp.get("source", "")
         rel = _relative(src, f"component {name!r} source")
-        fmu = (Path(fmu_dir) / rel.name) if fmu_dir is not None else system_dir.joinpath(*rel.parts)
-        if not fmu.is_file():
-            raise FileNotFoundError(f"component {name!r}: FMU {fmu} not found (build the FMUs with "
-                                    "`dualcrane build-fmus`)")
+        # as `dualcrane run` finds it: beside the system first (a user's controller in a
+        # copy's resources/), then the build folder
+        dirs = [Path(fmu_dir)] if fmu_dir is not None else []
+        fmu = find_fmu(system.components[name], dirs)
+        if fmu is None:
+            looked = [str(system_dir.joinpath(*rel.parts))] + [str(d / rel.name) for d in dirs]
+            raise FileNotFoundError(f"component {name!r}: FMU {' or '.join(looked)} not found (build the FMUs "
+                                    "with `dualcrane build-fmus`)")
         entries[rel.as_posix()] = fmu
+        fmus[name] = fmu
 
-    rewritten = False
-    if parameters is None:
-        for comp in components:
-            for b in comp.iter(_q("ssd", "ParameterBinding")):
-                if b.get("source") is None:
-                    continue
-                rel = _relative(b.get("source"), f"component {comp.get('name')!r} parameter binding")
-                path = system_dir.joinpath(*rel.parts)
-                if not path.is_file():
-                    raise FileNotFoundError(f"component {comp.get('name')!r}: parameter file {path} not found")
-                entries[rel.as_posix()] = path
-                entries.update(data_files(path, rel.parent))
-    else:
-        set_dir = _resolve_parameters(system_dir, parameters)
-        stop_times, steps = set(), set()
-        for comp in components:
-            name = comp.get("name")
-            ssv = set_dir / f"{name}.ssv"
-            if not ssv.is_file():
-                raise FileNotFoundError(f"parameter set {set_dir}: no {name}.ssv for component {name!r}")
-            info = parameter_set_info(ssv)
-            if "stopTime" in info:
-                stop_times.add(info["stopTime"])
-            if "stepSize" in info:
-                steps.add(info["stepSize"])
-            rel = PurePosixPath("parameters", set_dir.name, f"{name}.ssv")
-            _relative(rel.as_posix(), f"parameter set {set_dir.name!r}")
-            entries[rel.as_posix()] = ssv
-            entries.update(data_files(ssv, rel.parent))
-            bindings = comp.find(_q("ssd", "ParameterBindings"))
-            if bindings is None:
-                bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
-                # schema order: Connectors, ElementGeometry, ParameterBindings, Annotations
-                ann = comp.find(_q("ssd", "Annotations"))
-                if ann is not None:
-                    comp.remove(bindings)
-                    comp.insert(list(comp).index(ann), bindings)
-            tail = bindings.tail
-            for child in list(bindings):
-                bindings.remove(child)
-            binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=rel.as_posix())
-            binding.tail = tail
-        if len(stop_times) > 1 or len(steps) > 1:
-            raise ValueError(f"parameter set {set_dir}: the components disagree on the experiment "
-                             f"(stop times {sorted(stop_times)}, steps {sorted(steps)})")
-        experiment = root.find(_q("ssd", "DefaultExperiment"))
-        if experiment is not None and stop_times:
-            experiment.set("stopTime", repr(stop_times.pop()))
-        if experiment is not None and steps:
-            for alg in experiment.iter(_q("osp", "FixedStepAlgorithm")):
-                alg.set("baseStepSize", repr(next(iter(steps))))
-        rewritten = True
+    folders = _parameter_folders(system_dir, parameters)
+    variables = {name: prm.variables_of(fmus[name]) for name in system.components}
+    res = prm.resolve(system, variables, folders, list(overrides), skip_unknown_components=bool(folders))
+    info = _run_info(folders, system)
+    set_name = info["name"]
+    if info.get("control") == "ik" and "ik" not in system.components:
+        # a closed-loop run on a system without the controller: its control-off twin
+        set_name, info["control"] = f"{set_name}_off", "off"
+    _relative(f"parameters/{set_name}", f"parameter set {set_name!r}")
+    scenario = {k: info[k] for k in ("startTime", "stopTime", "stepSize") if k in info}
+
+    for comp in components:
+        name = comp.get("name")
+        rel = PurePosixPath("parameters", set_name, f"{name}.ssv")
+        params = []
+        for pname, typ, value, unit in res.flat(name):
+            if typ == "String" and pname.endswith(ssp.FILE_SUFFIX) and value and Path(str(value)).is_file():
+                # a data file travels with the .ssv and is named relative to it (systems/README.md rule 10)
+                f = Path(str(value))
+                entries[(rel.parent / f.name).as_posix()] = f
+                value = f.name
+            params.append((pname, typ, value, unit))
+        desc = (f"{name} of {set_name}: every value it resolves to in the factored source form "
+                f"{system_dir.name}/ (flattened by dualcrane.cosim.ssp_package.package_ssp)")
+        ann = dict(name=set_name, component=name, control=info.get("control", ""), **scenario) if scenario else None
+        entries[rel.as_posix()] = render_ssv(set_name, params, desc, ann, "dualcrane ssp").encode("utf-8")
+        bindings = comp.find(_q("ssd", "ParameterBindings"))
+        if bindings is None:
+            bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+            # schema order: Connectors, ElementGeometry, ParameterBindings, Annotations
+            ann_el = comp.find(_q("ssd", "Annotations"))
+            if ann_el is not None:
+                comp.remove(bindings)
+                comp.insert(list(comp).index(ann_el), bindings)
+            bindings.text = "\n          "
+            bindings.tail = "\n      "
+        tail = bindings[0].tail if len(bindings) else "\n        "
+        for child in list(bindings):
+            bindings.remove(child)
+        binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=rel.as_posix())
+        binding.tail = tail
+    # the system-level bindings are in the components' files now; the pose annotation is ours
+    for pbs in system_el.findall(_q("ssd", "ParameterBindings")):
+        system_el.remove(pbs)
+    anns = system_el.find(_q("ssd", "Annotations"))
+    if anns is not None:
+        for a in list(anns):
+            if a.get("type") == "dualcrane.pose":
+                anns.remove(a)
+        if not len(anns):
+            system_el.remove(anns)
+            if len(system_el):
+                system_el[-1].tail = "\n  "
+    experiment = root.find(_q("ssd", "DefaultExperiment"))
+    if experiment is not None and "stopTime" in scenario:
+        experiment.set("stopTime", repr(scenario["stopTime"]))
+    if experiment is not None and "stepSize" in scenario:
+        for alg in experiment.iter(_q("osp", "FixedStepAlgorithm")):
+            alg.set("baseStepSize", repr(scenario["stepSize"]))
 
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_name(out_path.name + ".tmp")
-    ssd_out = (('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n")
-               .encode("utf-8") if rewritten else ssd_bytes)
+    ssd_out = ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr(_info(SSD_NAME), ssd_out)
         for entry in sorted(entries, key=lambda e: (not e.startswith("resources/"), e)):
-            zf.writestr(_info(entry), entries[entry].read_bytes())
+            data = entries[entry]
+            zf.writestr(_info(entry), data if isinstance(data, bytes) else Path(data).read_bytes())
     os.replace(tmp, out_path)
     return out_path
 

@@ -1,4 +1,4 @@
-"""The 1/32 scale model of Chapter VII on its hexapod, and Table 6 (L1889-1904).
+"""The 1/32 scale model of Chapter VII on its hexapod, and Table 6.
 
 Chapter VII compares, for five forcing scenarios, J_L+theta (mm) of the MATLAB
 "Simulation", the measured "Model" and the "Input" (the ship motion itself, as if the
@@ -11,11 +11,11 @@ Simulation column; the study is summarized in `STUDY` and in the generated repor
 
 Facts (Chapter VII)
 -------------------
-* Froude scale lambda = 1/32 (L1614, Appendix E Table 7).  "The amplitudes of the input
-  forcing were scaled by 1/32 and the period by 1/sqrt(32)" (L1656).
-* Forcing (figure captions L1663-1861): surge 31.25 mm at 2.65 s, heave 31.25 mm at
+* Froude scale lambda = 1/32 (Chapter VII introduction, Appendix E Table 7).  "The amplitudes of the input
+  forcing were scaled by 1/32 and the period by 1/sqrt(32)" (Chapter VII, the description of the five scenarios).
+* Forcing (the captions of Figures 142-181): surge 31.25 mm at 2.65 s, heave 31.25 mm at
   2.65 s, pitch 5 deg at 2.12 s, and all three together ("the same amplitude and period as
-  in the single axis cases", L1801).  These are the Froude images of full-scale 1 m at
+  in the single axis cases", Chapter VII on Figures 174-177).  These are the Froude images of full-scale 1 m at
   15 s and 5 deg at 12 s (15 / sqrt(32) = 2.652 s, 12 / sqrt(32) = 2.121 s).
 * rho = 0, except the "Surge, rho=10" rows (rho = 10 deg; the second row's "rho=11" is a
   typo: the captions of Figures 154-157 say 10 deg).
@@ -23,25 +23,25 @@ Facts (Chapter VII)
 
 Assumptions (and the evidence for each)
 ---------------------------------------
-1. Geometry: the exact 1/32 image of the dissertation's full-scale rig (ERRATA.md):
+1. Geometry: the exact 1/32 image of the dissertation's full-scale rig (docs/errata.md#e25, #e1, #e2):
    ds = 36/32 = 1.125 m, Lb = 24 sqrt(2)/32 = 1.0607 m, dp1 = dp2 = 12/32 = 0.375 m,
    mp = 2000/32^3 = 61.0 g, Jp x lambda^5.  Evidence: the uncontrolled pitch and combined
    responses (Table 6: 243.1 and 230.3 mm) are driven by the pendulum near its resonance
    (12 s pitch, natural period 9.9 s) and need tall jib tips and long hoists: a payload
    with dp1 + dp2 = 0.375 m (dp = 6 m full scale) gives only 62-66 mm; the 1/32 rig gives
-   144-173 mm, and a 37 m jib (L1367; Appendix E's "1/36-scale jib of slightly more than
+   144-173 mm, and a 37 m jib (Section V.B.1, before Eq. V.11, docs/errata.md#e2; Appendix E's "1/36-scale jib of slightly more than
    1 m" also points to a ~37 m real jib) gives 280-400 mm: Table 6 lies between the two
    jib lengths, i.e. its simulation used dimensions the text does not give.  The 1/32
    rig is kept because it is the only choice without a fitted number, and because it
    reproduces the *measured* uncontrolled model (Model column) to within 2-11 % for
    surge, pitch and combined.
 2. Payload height: 12.7 mm *below* the jib hinges (Scenario.height = -12.7 mm; full scale
-   -0.4064 m).  The captions' P8/1,z is the listing's z-down coordinate: L1488 and
+   -0.4064 m).  The captions' P8/1,z is the listing's z-down coordinate (docs/errata.md#e3): Section VI.A's 99 % statement and
    Figures 64-68 write "P8/1,z = -5 m" for runs that Table 2/4 list as 5 m above the
    hinges (Lh = 19 m).  The other sign changes the uncontrolled pitch/combined J by
    5-10 % (see STUDY).
 3. Ship motion: sinusoids with the quintic ramp-in of `dualcrane.core.motion.sinusoids` over 5 s full scale
-   (0.884 s lab), the ramp of the paper's closed-loop runs (ERRATA.md); duration 200 s
+   (0.884 s lab), the ramp of the paper's closed-loop runs (docs/errata.md#e8, #e25); duration 200 s
    full scale (35.36 s lab).  Evidence: the Input column.  Surge and heave inputs of
    19.8 mm (steady state 2/pi x 31.25 = 19.89 mm) allow at most ~1 % ramp loss: 100 s
    with a 5 s ramp gives 19.37 mm (rounds to 19.4), 200 s gives 19.76 mm.
@@ -72,7 +72,7 @@ Known differences (see `write_report`): uncontrolled surge -7 %, pitch/combined 
 less than the input, which no rho in -10..20 deg and no geometry tried gives (a pendulum
 forced below its resonance moves more than its suspension; the measured model, 38.8 mm,
 agrees with our ~48 mm); controlled surge, pitch, combined: ours 2, 3.8 and 5 times lower
-(rho = 10: 1.2 times; ERRATA.md reports the same for the full-scale combined-motion runs;
+(rho = 10: 1.2 times; the full-scale combined-motion runs show the same under the default frame, docs/errata.md#e24;
 the text mentions a "non-zero mean drift" of the simulated controlled pitch that our
 engine does not show).
 
@@ -93,7 +93,7 @@ from dualcrane.engine.scaling import scale_scenario
 from dualcrane.engine.scenario import Scenario
 from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
 
-#: Froude scale of the laboratory model (L1614).
+#: Froude scale of the laboratory model (Chapter VII introduction).
 LAMBDA = 1.0 / 32.0
 _SQ = math.sqrt(LAMBDA)
 
@@ -102,7 +102,7 @@ CONTROLS = ("off", "ik")
 _TABLE_ROW = {"Lab_surge": "Surge", "Lab_surge_rho10": "Surge, rho=10", "Lab_heave": "Heave",
               "Lab_pitch": "Pitch", "Lab_combined": "Combined"}
 
-#: Table 6 (dissertation.md L1893-1902), mm and percent, as printed.  "reduction" is
+#: Table 6 (Chapter VII), mm and percent, as printed.  "reduction" is
 #: "Motion Reduction (%)": relative to input 100 (1 - J / J_input) (negative values are
 #: printed in parentheses), relative to uncontrolled 100 (1 - J_controlled / J_uncontrolled).
 TABLE6 = {

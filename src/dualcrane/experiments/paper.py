@@ -1,4 +1,4 @@
-"""The dissertation's runs as Scenarios (with the settings of ERRATA.md), and their
+"""The dissertation's runs as Scenarios (with the settings of docs/errata.md), and their
 comparison with Tables 2, 4 and 5.
 
 This module is the single table of scenario definitions: the `paper` command, the tests
@@ -7,7 +7,7 @@ and the generated parameter sets all build their runs from `table2_scenario` and
 
 Protocol: the combined-motion runs (pitch together with surge or heave) are reproduced
 under the dissertation's ship-translation convention, ship_translation_frame = "ship"
-(`dualcrane.core.plant.PlantParams`, ERRATA.md); every other run is identical under both
+(`dualcrane.core.plant.PlantParams`, docs/errata.md#e24); every other run is identical under both
 conventions and keeps "inertial".  `dualcrane paper` also runs the combined runs under
 "inertial", and the report shows both side by side.
 """
@@ -22,13 +22,13 @@ from dualcrane.core.plant import PlantParams
 from dualcrane.engine.scenario import Scenario
 from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
 
-#: Ramp-in of the ship motion (ERRATA.md: about 3 s open loop, about 5 s closed loop), s.
+#: Ramp-in of the ship motion (docs/errata.md#e8: 3 s open loop, 5 s closed loop, assumed), s.
 OPEN_LOOP_RAMP = 3.0
 CLOSED_LOOP_RAMP = 5.0
 OPEN_LOOP_DURATION = 1000.0
 CLOSED_LOOP_DURATION = 100.0
 
-#: Weighting of each Table 4 label (ERRATA.md "Weights").
+#: Weighting of each Table 4 label (docs/errata.md#e15).
 _W_BY_LABEL = {
     "Power": "constant_power_symmetric",
     "Coord. Balance": "coordinate_balance",
@@ -42,17 +42,25 @@ _W_BY_LABEL = {
 _TRUE_IDENTITY = {"Run06", "Run07"}
 
 
-#: Table 5 rows whose printed J_L+theta is most likely a copy of another row's (ERRATA.md):
+#: Table 5 rows whose printed J_L+theta is most likely a copy of another row's (docs/errata.md#e21):
 #: row -> the row copied from.
 JLT_COPIED_FROM = pd.TABLE5_JLT_COPIED_FROM
 #: The issue's J_L+theta target for the combined runs under the dissertation's convention.
 COMBINED_TARGET_RUNS = ("Run28J", "Run30J", "Run33", "Run34", "Run35", "Run36", "Run37")
 COMBINED_TARGET = 0.10
-#: The shipped parameter set of Run37 keeps the consistent convention although Run37 is a
-#: combined run: it is also the default `dualcrane run` (no arguments) and the default set
-#: of systems/ik_compensation, which stay physically consistent (issue #16).  `dualcrane
-#: paper` runs Run37 under the dissertation's convention all the same (`paper_scenario`).
-CONSISTENT_SHIPPED_RUNS = ("Run37",)
+#: The default run (`dualcrane run` without arguments, the default set of
+#: systems/ik_compensation): Run37's rig, pose and ship motion with the physically
+#: consistent settings -- the derived IK row 3 (docs/errata.md#e13) and the inertial
+#: ship-translation frame -- so that Run37's own set can carry the dissertation's protocol.
+DEFAULT_NAME = "Default"
+#: The run whose rig, pose and motion the default run takes.
+DEFAULT_BASE = "Run37"
+#: The shipped asymmetric example (systems/ik_compensation/parameters/Asym_example/): unequal
+#: hinge spacing, jib lengths and payload arms, in Run37's ship motion.
+ASYM_NAME = "Asym_example"
+ASYM_GEOMETRY = dict(ds1=30.0, ds2=40.0, Lb1=30.0, Lb2=36.0, dp1=10.0, dp2=14.0, mp=3000.0)
+#: its pose: payload 4 m above the hinges, theta_p 2 deg, rho_I1 5 deg (rho_I2 from Eq. IV.1)
+ASYM_POSE = dict(height=4.0, theta_p_deg=2.0, rho_I1_deg=5.0)
 
 
 def paper_plant(ship_translation_frame: str = "inertial") -> PlantParams:
@@ -73,7 +81,7 @@ def frame_matters(name: str) -> bool:
 
 def dissertation_frame(name: str) -> str:
     """The ship_translation_frame under which `dualcrane paper` reproduces a Table 4 run:
-    the dissertation's "ship" where it matters (ERRATA.md), else "inertial"."""
+    the dissertation's "ship" where it matters (docs/errata.md#e24), else "inertial"."""
     return "ship" if frame_matters(name) else "inertial"
 
 
@@ -108,26 +116,53 @@ def run_scenario(name: str, control: str = "ik", duration: float = CLOSED_LOOP_D
 
     ship_translation_frame: None = the shipped set's: the dissertation's convention
     (`dissertation_frame`) -- those sets reproduce Tables 4/5, and the two conventions
-    differ only where pitch acts together with surge or heave -- except the runs of
-    CONSISTENT_SHIPPED_RUNS (Run37, the default `dualcrane run`), which keep "inertial".
+    differ only where pitch acts together with surge or heave.  The consistent twin of
+    Run37 is `default_scenario`.
     """
     if name not in pd.TABLE4:
         raise KeyError(f"unknown run {name!r}; known: {', '.join(pd.TABLE4)}")
     if ship_translation_frame is None:
-        ship_translation_frame = "inertial" if name in CONSISTENT_SHIPPED_RUNS else dissertation_frame(name)
+        ship_translation_frame = dissertation_frame(name)
     label, rho, height, excitation, _ = pd.TABLE4[name]
-    bandwidth = 10.0 if name == "Run08A" else 500.0  # ERRATA.md: Run08A is a double pole at -10 rad/s
+    bandwidth = 10.0 if name == "Run08A" else 500.0  # Run08A: double pole at -10 rad/s (docs/errata.md#e10)
     desc = ", ".join(f"{d} {a:g}{' deg' if d == 'pitch' else ' m'} / {p:g} s" for d, a, p in excitation)
     return Scenario(
         name=name if control == "ik" else f"{name}_off", plant=paper_plant(ship_translation_frame),
         height=float(height),
         rho_I=math.radians(rho), ship=ShipMotion(_components(excitation), CLOSED_LOOP_RAMP),
         control=control, W=run_weighting(name), actuator_bandwidth=bandwidth,
-        # The tables were made with the listing's J55/J56 (see ERRATA.md): identical to the
+        # The tables were made with the listing's J55/J56 (docs/errata.md#e13): identical to the
         # derived row 3 for symmetric motion, but not for Runs 31-34 (one actuator held).
         ik_row3="listing",
         duration=duration, output_step=0.01,
         description=f"Table 4 {name}: W {label}, rho {rho} deg, payload {height:+g} m, {desc}")
+
+
+def default_scenario(control: str = "ik") -> Scenario:
+    """The default run `Default` (DEFAULT_NAME): Run37's rig, pose, weighting and ship motion
+    with the derived IK row 3 (right for any rig, docs/errata.md#e13) and the inertial
+    ship-translation frame (physically consistent); control 'off' gives `Default_off`."""
+    base = run_scenario(DEFAULT_BASE, control=control, ship_translation_frame="inertial")
+    return base.with_(name=DEFAULT_NAME if control == "ik" else f"{DEFAULT_NAME}_off", ik_row3="derived",
+                      description=f"the default run: {DEFAULT_BASE}'s rig, pose and ship motion "
+                                  f"({base.description.split(': ', 1)[1]}), derived IK row 3, inertial frame")
+
+
+def asym_scenario(control: str = "ik") -> Scenario:
+    """The shipped asymmetric example (ASYM_NAME): ASYM_GEOMETRY and ASYM_POSE (rho_I2 from
+    static equilibrium, Eq. IV.1) in Run37's ship motion and weighting, derived row 3,
+    inertial frame."""
+    base = default_scenario(control)
+    geom = CraneGeometry(**ASYM_GEOMETRY)
+    g = ASYM_GEOMETRY
+    return base.with_(
+        name=ASYM_NAME if control == "ik" else f"{ASYM_NAME}_off", plant=PlantParams(geom),
+        height=ASYM_POSE["height"], theta_p0=math.radians(ASYM_POSE["theta_p_deg"]),
+        rho_I=math.radians(ASYM_POSE["rho_I1_deg"]), rho_I2=None,
+        description=(f"asymmetric example: ds {g['ds1']:g}/{g['ds2']:g} m, Lb {g['Lb1']:g}/{g['Lb2']:g} m, "
+                     f"dp {g['dp1']:g}/{g['dp2']:g} m, mp {g['mp']:g} kg; payload {ASYM_POSE['height']:+g} m, "
+                     f"theta_p {ASYM_POSE['theta_p_deg']:g} deg, rho_I1 {ASYM_POSE['rho_I1_deg']:g} deg, rho_I2 "
+                     f"from equilibrium; Run37's ship motion, derived row 3"))
 
 
 def paper_scenario(name: str, control: str = "ik", ship_translation_frame: str | None = None) -> Scenario:
@@ -169,7 +204,7 @@ def paper_run_values(name: str) -> dict:
 
 def compare_value(paper, ours):
     """Relative error |ours - paper| / |paper|; per-crane values compare crane by crane,
-    a single table value with the larger of our two cranes (ERRATA.md)."""
+    a single table value with the larger of our two cranes (docs/errata.md#e5)."""
     if isinstance(paper, list):
         return [compare_value(p, o) for p, o in zip(paper, ours)]
     if isinstance(ours, list):
@@ -191,7 +226,7 @@ def _metrics(sc: Scenario, engine: str):
     from dualcrane.experiments.runner import run_one
     from dualcrane.experiments.request import RunRequest
     # a Table 4 run gets its protocol's frame explicitly: the reproduction does not depend
-    # on what the shipped set binds (Run37's keeps "inertial", CONSISTENT_SHIPPED_RUNS)
+    # on what the shipped set binds (today the same: paper_scenario = run_scenario)
     over = [f"plant.ship_translation_frame={sc.ship_translation_frame}"] if sc.control == "ik" else []
     res, m = run_one(RunRequest(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step, overrides=over))
     return (m if res.error is None else None), res.error, res.info.get("wall_time_s")
@@ -225,7 +260,7 @@ def reproduce_run(name: str, engine: str = "reference", ship_translation_frame: 
 
 
 def calibration_values() -> dict:
-    """J_L+theta of the ship motion itself (L1486) for the closed-loop heave and combined
+    """J_L+theta of the ship motion itself (Section VI.A, docs/errata.md#e22) for the closed-loop heave and combined
     inputs, computed like a closed-loop run (100 s, 5 s ramp, sampled every 0.01 s).
 
     The combined value is reproduced by the linear part only: the table's ship pitch
@@ -394,10 +429,10 @@ def combined_section(report: dict, cmp: dict) -> list:
          "J_L+theta is taken of the dissertation's inertial position R(theta_s) (P1 + P8/1). The two differ only "
          "where pitch acts together with surge or heave; every other run (all single-axis runs, Run26J, Run31) is "
          "identical under both, bit for bit (tests/core/test_ship_translation_frame.py). `dualcrane paper` "
-         "reproduces Tables 4/5 under `ship` where it matters; the shipped parameter sets of those runs bind it, "
-         "except Run37's, which is also the default `dualcrane run` and keeps `inertial` (the reproduction sets "
-         "the frame explicitly). Sea-state and lab-model sets, the accuracy study and every non-paper run keep "
-         "`inertial`.", "",
+         "reproduces Tables 4/5 under `ship` where it matters, and the shipped parameter sets of those runs bind it "
+         "(Run37's too: the default `dualcrane run` is the set `Default`, Run37's rig, pose and motion under "
+         "`inertial` with the derived IK row 3). Sea-state and lab-model sets, the accuracy study and every "
+         "non-paper run keep `inertial`.", "",
          f"### J_L+theta (m); target: within {100 * COMBINED_TARGET:.0f} % under `ship` for "
          + ", ".join(COMBINED_TARGET_RUNS), "",
          "| run | excitation | paper | ours, `ship` | ours, `inertial` | target | note |",
