@@ -105,11 +105,12 @@ FEEDTHROUGH_OUTPUTS = (  # name, unit, description, inputs it depends on directl
      INPUTS),
     ("residual1", "m", "cable 1 constraint residual |P4/6| - Lh1 (Eq. II.10)", _POSE + ("beta1", "Lh1")),
     ("residual2", "m", "cable 2 constraint residual |P5/7| - Lh2 (Eq. II.10)", _POSE + ("beta2", "Lh2")),
-    ("constraint_residual", "m", "cable-length constraint drift: the largest |residual| of the taut cables "
-     "(0 with none taut)", _POSE + ("beta1", "beta2", "Lh1", "Lh2")),
 )
 #: Outputs of the unilateral-cable state (no direct feedthrough): name, unit, description.
 CABLE_STATE_OUTPUTS = (
+    ("constraint_residual", "m", "cable-length constraint drift: the largest |cable-length residual| of the taut "
+     "cables after the last step, against the inputs it integrated to (their extrapolation to t + h; 0 with no "
+     "cable taut); residual1/2 are against the inputs at the communication point and include the coupling error"),
     ("cable1_slack", "1", "1 while hoist cable 1 is slack (cable_model = 'unilateral'), else 0"),
     ("cable2_slack", "1", "1 while hoist cable 2 is slack (cable_model = 'unilateral'), else 0"),
     ("peak_snap_impulse", "N.s", "largest cable impulse of a snap (re-engagement of a slack cable) since the "
@@ -254,10 +255,12 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
         return y0
 
     def _initial_engagement(self, params, y0, u):
-        """The taut cables of the initial state: both ('error'), or those the contact
-        problem keeps taut ('unilateral': PlantSimulator.initial_engagement)."""
+        """A simulator in the initial state: the taut cables both ('error'), or those the
+        contact problem keeps taut ('unilateral': PlantSimulator.initial_engagement), and the
+        initial constraint residual."""
         sim = core_plant.PlantSimulator(params, y0)
-        return sim.initial_engagement(*_unpack(u))
+        sim.initial_engagement(*_unpack(u))
+        return sim
 
     def _lazy_initial_state(self):
         """Initialization mode: the initial state for the current parameters and inputs."""
@@ -286,14 +289,15 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
         """cable1_slack, cable2_slack, peak_snap_impulse, peak_snap_tension of the simulator
         (before exitInitializationMode: the initial state's)."""
         if self._sim is not None:
-            engaged, P, F = self._sim.engaged, self._sim.peak_snap_impulse, self._sim.peak_snap_tension
+            sim = self._sim
         else:
             init = self._lazy_initial_state()
             if init is None:
                 return math.nan
-            engaged, P, F = init[2], 0.0, 0.0
-        return {"cable1_slack": 0.0 if engaged[0] else 1.0, "cable2_slack": 0.0 if engaged[1] else 1.0,
-                "peak_snap_impulse": P, "peak_snap_tension": F}[name]
+            sim = init[2]
+        return {"cable1_slack": 0.0 if sim.engaged[0] else 1.0, "cable2_slack": 0.0 if sim.engaged[1] else 1.0,
+                "peak_snap_impulse": sim.peak_snap_impulse, "peak_snap_tension": sim.peak_snap_tension,
+                "constraint_residual": sim.constraint_residual}[name]
 
     def _outputs(self):
         if self._sim is not None:
@@ -302,7 +306,8 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
             init = self._lazy_initial_state()
             if init is None:
                 return {n: math.nan for n, *_ in FEEDTHROUGH_OUTPUTS}
-            (params, y, engaged), u = init, self._actual_inputs()
+            (params, y, sim0), u = init, self._actual_inputs()
+            engaged = sim0.engaged
         key = (u, y, params, engaged)  # PlantParams is a frozen dataclass: compared by value
         if self._cache[0] != key:
             try:

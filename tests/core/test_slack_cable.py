@@ -293,3 +293,29 @@ def test_a_failed_step_leaves_the_state_and_the_events(monkeypatch):
             before = (sim.y, sim.engaged, sim.peak_snap_impulse, len(sim.events))
             k += 1
     assert (sim.y, sim.engaged, sim.peak_snap_impulse, len(sim.events)) == before
+
+
+def test_constraint_residual_is_the_drift_against_the_inputs_integrated_to():
+    # PlantSimulator.constraint_residual (the FMU's constraint_residual), both cable models:
+    # after each step the cable-length residuals of the state against the inputs at t + h
+    # the step extrapolated to, here computed from the test's own tip positions
+    c = configure(GEOM, 5.0, 0.0, math.radians(10))
+    ship = ShipMotion((Sinusoid("surge", 1.0, 8.75), Sinusoid("heave", 1.0, 10.0)), 3.0)
+    for params in (PlantParams(GEOM), _unilateral(0.5)):
+        sim = PlantSimulator(params, plant.project(GEOM, (c.x8, c.z8, c.theta_p, 0, 0, 0), ship.evaluate(0.0),
+                                                   _crane(c)))
+        sim.initial_engagement(ship.evaluate(0.0), _crane(c))
+        assert sim.constraint_residual < 1e-13
+        worst = 0.0
+        for k in range(300):
+            s0 = ship.evaluate(k * H)
+            sim.step(k * H, H, s0, _crane(c))
+            sh = sim.inputs_at(s0, _crane(c), H)[0]
+            ct, st = math.cos(sh.theta), math.sin(sh.theta)
+            res = []
+            for i, (px, pz) in enumerate(_tip_positions(c)):  # ship frame -> inertial
+                tip = (sh.x + px * ct + pz * st, sh.z - px * st + pz * ct)
+                res.append(abs(_cable(sim.y, tip, i)[1] - (c.Lh1, c.Lh2)[i]))
+            assert sim.constraint_residual == pytest.approx(max(res), abs=1e-14)
+            worst = max(worst, sim.constraint_residual)
+        assert sim.engaged == (True, True) and worst < 1e-13

@@ -26,7 +26,7 @@ MID = "DualCranePlant"
 #: tests/fmu/test_native.py: measured 0 (the same events at the same bisection points, bit
 #: for bit); held to the twin tolerance of test_native
 UNILATERAL_TWIN_RTOL = 1e-12
-#: constraint drift of the taut cables at the communication points: measured 3.6e-15 m
+#: constraint drift of the taut cables (against the inputs integrated to): measured 7.1e-15 m
 CONSTRAINT_TOL = 1e-13
 
 

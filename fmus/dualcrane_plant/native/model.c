@@ -35,7 +35,7 @@
 #define NIN 21
 #define NGEOM 9
 #define NPLANT 5
-#define NOUT 13 /* feedthrough outputs (pc_outputs_t) */
+#define NOUT 12 /* feedthrough outputs (the first 12 of pc_outputs_t) */
 #define NKEYX 2 /* cable_model, cable_restitution in the cache keys */
 #define MSG 2048
 
@@ -165,10 +165,10 @@ static const fmi2ValueReference STATE_VRS[6] = {VR_payload_x, VR_payload_z, VR_p
 /* in pc_outputs_t order */
 static const fmi2ValueReference OUT_VRS[NOUT] = {VR_payload_x_ddot, VR_payload_z_ddot, VR_payload_theta_ddot,
                                                 VR_F1, VR_F2, VR_rho_I1, VR_rho_I2, VR_tau1, VR_tau2,
-                                                VR_power, VR_residual1, VR_residual2, VR_constraint_residual};
-/* the unilateral-cable state outputs (no feedthrough) */
-static const fmi2ValueReference CABLE_VRS[4] = {VR_cable1_slack, VR_cable2_slack, VR_peak_snap_impulse,
-                                               VR_peak_snap_tension};
+                                                VR_power, VR_residual1, VR_residual2};
+/* the plant-state outputs of pc_cables (no feedthrough) */
+static const fmi2ValueReference CABLE_VRS[5] = {VR_cable1_slack, VR_cable2_slack, VR_peak_snap_impulse,
+                                               VR_peak_snap_tension, VR_constraint_residual};
 static const fmi2ValueReference GEOM_VRS[NGEOM] = {VR_ds1, VR_ds2, VR_Lb1, VR_Lb2, VR_dp1,
                                                    VR_dp2, VR_mp, VR_Jp, VR_g};
 static const fmi2ValueReference PLANT_VRS[NPLANT] = {VR_c_x, VR_c_z, VR_c_theta, VR_Ib1, VR_Ib2};
@@ -392,7 +392,7 @@ static fmi2Status get_real(ModelInstance *inst, void *p, fmi2ValueReference vr, 
         *value = feedthrough(inst, m)[i];
         return fmi2OK;
     }
-    if ((i = index_of(CABLE_VRS, 4, vr)) >= 0) { /* the adapter's _cable_output */
+    if ((i = index_of(CABLE_VRS, 5, vr)) >= 0) { /* the adapter's _cable_output */
         const pc_cables *c = &m->cables;
         if (!m->initialized) {
             pc_params *ip;
@@ -404,7 +404,7 @@ static fmi2Status get_real(ModelInstance *inst, void *p, fmi2ValueReference vr, 
             c = &m->init_cables;
         }
         *value = i == 0 ? (c->engaged[0] ? 0.0 : 1.0) : i == 1 ? (c->engaged[1] ? 0.0 : 1.0)
-               : i == 2 ? (m->initialized ? c->peak_impulse : 0.0) : (m->initialized ? c->peak_tension : 0.0);
+               : i == 2 ? c->peak_impulse : i == 3 ? c->peak_tension : c->residual;
         return fmi2OK;
     }
     return model_error(inst, "no Real variable with value reference %u", vr);

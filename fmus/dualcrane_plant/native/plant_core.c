@@ -69,6 +69,16 @@ void pc_cables_init(pc_cables *c)
     c->engaged[1] = 1;
     c->peak_impulse = 0.0;
     c->peak_tension = 0.0;
+    c->residual = 0.0;
+}
+
+/* PlantSimulator._residual */
+static double pc_residual(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+                          const int engaged[2], int *err)
+{
+    double r[2];
+    pc_constraint_residuals(p, y, ship, crane, r, err);
+    return pmax(engaged[0] ? fabs(r[0]) : 0.0, engaged[1] ? fabs(r[1]) : 0.0);
 }
 
 int pc_ship_frame_from_name(const char *name)
@@ -817,11 +827,14 @@ void pc_initial_engagement(const pc_params *p, const double y[6], const pc_ship 
 {
     double gp[2][6];
     int cand[2], i;
-    if (p->cable_model != PC_CABLE_UNILATERAL) return;
-    pc_gaps(p, y, ship, crane, gp, err);
-    if (*err) return;
-    for (i = 0; i < 2; i++) cand[i] = gp[i][0] > -PC_SIMULTANEOUS_GAP && gp[i][1] > -PC_REST_VELOCITY;
-    pc_tension_lcp(p, y, ship, crane, cand, c->engaged, err);
+    if (p->cable_model == PC_CABLE_UNILATERAL) {
+        pc_gaps(p, y, ship, crane, gp, err);
+        if (*err) return;
+        for (i = 0; i < 2; i++) cand[i] = gp[i][0] > -PC_SIMULTANEOUS_GAP && gp[i][1] > -PC_REST_VELOCITY;
+        pc_tension_lcp(p, y, ship, crane, cand, c->engaged, err);
+        if (*err) return;
+    }
+    c->residual = pc_residual(p, y, ship, crane, c->engaged, err);
 }
 
 /* PlantSimulator.rk4_substep */
@@ -995,6 +1008,11 @@ static int pc_step_unilateral(const pc_params *p, double y_io[6], pc_cables *cab
             snprintf(msg, msg_len, "plant state became non-finite at t=%.6f s", t + h);
             return PC_SIMULATION;
         }
+    {
+        double res = pc_residual(p, ynew, &sh, cr, engaged, &err);
+        if (err) goto pyerr;
+        cables->residual = res;
+    }
     memcpy(y_io, ynew, sizeof ynew);
     cables->engaged[0] = engaged[0];
     cables->engaged[1] = engaged[1];
@@ -1058,6 +1076,7 @@ int pc_step_cables(const pc_params *p, double y[6], pc_cables *cables, double t,
         return PC_SLACK;
     }
     memcpy(y, ynew, sizeof ynew);
+    cables->residual = o.constraint_residual;
     return PC_OK;
 pyerr:
     snprintf(msg, msg_len, "%s", err == PC_ZERODIV ? "float division by zero" : "math domain error");

@@ -80,6 +80,7 @@ typedef struct {
     int engaged[2];      /* 1 = taut */
     double peak_impulse; /* N s */
     double peak_tension; /* N: impulse / substep */
+    double residual;     /* m: PlantSimulator.constraint_residual (both cable models) */
 } pc_cables;
 
 /* ship.ShipState */
@@ -136,7 +137,7 @@ void pc_snap_impulse(const pc_params *p, const double y[6], const pc_ship *ship,
                      double w1[2], int *err);
 void pc_project_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
                        const int engaged[2], double tol, int max_iter, double yout[6], int *err);
-/* PlantSimulator.initial_engagement: sets c->engaged (both for cable_model = error). */
+/* PlantSimulator.initial_engagement: sets c->engaged (both for cable_model = error) and c->residual. */
 void pc_initial_engagement(const pc_params *p, const double y[6], const pc_ship *ship,
                            const double crane[PC_NCRANE], pc_cables *c, int *err);
 /* plant.taylor */

@@ -603,6 +603,10 @@ class PlantSimulator:
         #: unilateral mode: the largest snap impulse so far (N s) and it over its substep (N)
         self.peak_snap_impulse = 0.0
         self.peak_snap_tension = 0.0
+        #: the constraint drift: the largest |cable-length residual| of the taut cables at the
+        #: end of the last step, against the inputs it integrated to (m; set by
+        #: `initial_engagement` for the initial state)
+        self.constraint_residual = 0.0
         #: unilateral mode, diagnostics: with ``record_events`` every event is appended to
         #: ``events`` as a dict (see `_apply_events`)
         self.record_events = record_events
@@ -655,7 +659,12 @@ class PlantSimulator:
             gp = gaps(self.params.geom, self.y, ship, crane)
             cand = tuple(gp[i][0] > -SIMULTANEOUS_GAP and gp[i][1] > -REST_VELOCITY for i in range(2))
             self.engaged = tension_lcp(self.params, self.y, ship, crane, cand)
+        self.constraint_residual = self._residual(self.y, ship, crane, self.engaged)
         return self.engaged
+
+    def _residual(self, y, ship, crane, engaged):
+        r = constraint_residuals(self.params.geom, y, ship, crane)
+        return max(abs(r[0]) if engaged[0] else 0.0, abs(r[1]) if engaged[1] else 0.0)
 
     def rk4_substep(self, y, tau: float, hs: float, ship0, crane0, engaged):
         """One classical RK4 step of length hs from tau seconds into the macro step with the
@@ -807,8 +816,10 @@ class PlantSimulator:
             if not all(math.isfinite(v) for v in y_new):
                 del self.events[n_events:]
                 raise SimulationError(f"plant state became non-finite at t={t + h:.6f} s", t + h)
+            res = self._residual(y_new, sh, cr, engaged)
             self.y, self.engaged = y_new, engaged
             self.peak_snap_impulse, self.peak_snap_tension = peak_P, peak_F
+            self.constraint_residual = res
             return y_new
         y_end = self.rk4_integrate(self.y, h, ship0, crane0)
         sh, cr = self.inputs_at(ship0, crane0, h)
@@ -820,6 +831,7 @@ class PlantSimulator:
             if o[key] <= 0.0:
                 raise SlackCableError(i, t + h, o[key])
         self.y = y_new
+        self.constraint_residual = o["constraint_residual"]
         return y_new
 
     def get_state(self):
