@@ -281,6 +281,7 @@ def test_a_unit_of_the_same_dimension_is_converted(fmu_dir, tmp_path):
                           "parameters and inputs can be set"),
     ("crane.mp=1", "--set 'crane.mp=1': no instance 'crane'"),
     ("pose.z8=1", "--set pose.z8=1: pose has no variable 'z8'"),
+    ("plant.beta1=0.3", "--set plant.beta1=0.3: input plant.beta1 is connected ("),
 ])
 def test_bad_overrides_are_refused_naming_the_text(fmu_dir, tmp_path, override, needle):
     msg = _refused(new_layout_system(tmp_path), overrides=[override])

@@ -60,6 +60,8 @@ CATALOGUE = [
      "but plant.Lb1 = 30 m (--set plant.Lb1=30); the rig must be the same on ik, plant: set rig.Lb1"),
     ("an unreachable pose", lambda t: dict(system=str(new_layout_system(t)), overrides=["pose.x8=200"]),
      "the pose cannot be reached: crane 1: no real hoist length reaches the payload"),
+    ("a value for a connected input", lambda t: dict(scenario="Run37", overrides=["plant.beta1=0.3"]),
+     "--set plant.beta1=0.3: input plant.beta1 is connected ("),
     ("an input left unconnected", lambda t: dict(system=str(new_layout_system(t, commands=False))),
      "component 'luff1': input 'rate_command' is neither connected nor given a value"),
 ]

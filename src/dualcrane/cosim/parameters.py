@@ -201,14 +201,15 @@ class Value:
     type: str
     unit: str | None
     origin: str
+    factor: float = 1.0  # the variable's unit to SI (its UnitDefinition)
+    offset: float = 0.0
 
     @property
     def value_SI(self):
         """The value in SI units (``value`` itself unless the variable's unit is not SI)."""
-        if self.type != "Real" or not self.unit:
+        if self.type != "Real":
             return self.value
-        u = ssp.KNOWN_UNITS.get(self.unit)
-        return u.factor * self.value + u.offset if u is not None else self.value
+        return self.factor * self.value + self.offset
 
 
 @dataclass
@@ -427,7 +428,7 @@ class _Reader:
             old = self.effective(inst, p.name)[0]
             if old is None or old != value:
                 self.changed[inst] = max(self.changed[inst], index)
-        self.state[inst][p.name] = (Value(value, var.type, var.unit, p.origin), index)
+        self.state[inst][p.name] = (Value(value, var.type, var.unit, p.origin, var.factor, var.offset), index)
 
     def assign_pose(self, p: ssp.Parameter):
         var = _POSE_VARIABLES.get(p.name)
@@ -579,8 +580,7 @@ def resolve(system: ssp.System, variables: dict, parameter_sets=(), overrides=()
     _apply_pose(reader, res)
     if strict_inputs is None:
         strict_inputs = pose_file is not None
-    if strict_inputs:
-        _check_inputs(reader)
+    _check_inputs(reader, strict_inputs)
     res.values = {name: {k: v for k, (v, _) in reader.state[name].items()} for name in reader.comps}
     return res
 
@@ -678,13 +678,23 @@ def _apply_pose(reader, res):
         reader.state[comp][var] = (Value(value, "Real", v.unit, f"{label}: {attr}"), 10 ** 9)
 
 
-def _check_inputs(reader):
-    """An input of dualcrane's own FMUs that nothing connects or sets is refused."""
-    connected = set()
+def _check_inputs(reader, strict):
+    """A value for a connected input is refused (the connection overwrites it before the
+    first step); with ``strict``, so is an input of dualcrane's own FMUs that nothing
+    connects or sets."""
+    connected = {}
     for c in reader.system.connections:
-        connected.add((c.end_element, c.end_connector))
+        connected[(c.end_element, c.end_connector)] = c.origin
         if getattr(c, "unordered", False):
-            connected.add((c.start_element, c.start_connector))
+            connected.setdefault((c.start_element, c.start_connector), c.origin)
+    for name in reader.comps:
+        for var, (value, _) in reader.state[name].items():
+            v = reader.variables[name].get(var)
+            if v is not None and v.causality == "input" and (name, var) in connected:
+                raise ParameterError(f"{value.origin}: input {name}.{var} is connected ({connected[(name, var)]}), "
+                                     "so a value for it would be overwritten by the connection; remove it")
+    if not strict:
+        return
     for name in reader.comps:
         if not reader.own(name):
             continue
