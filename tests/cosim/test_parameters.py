@@ -319,3 +319,31 @@ def test_flat_lists_every_resolved_value_of_an_instance(fmu_dir, tmp_path):
     rows = {n: (t, v, u) for n, t, v, u in r.flat("plant")}
     assert rows["mp"] == ("Real", 2000.0, "kg") and rows["start_in_equilibrium"][:2] == ("Boolean", True)
     assert rows["payload_z0"] == ("Real", -5.0, "m")  # from the pose
+
+
+def test_every_shipped_run_resolves_in_both_control_modes(fmu_dir):
+    """The shipped parameter sets satisfy the strict reader (one rig on plant and IK, known
+    names and units), with control on and on the open-loop twin."""
+    n = 0
+    for name in runner.shipped_scenarios():
+        for control in ("on", "off"):
+            system_dir, sets = runner.scenario_parameter_sets(name, control)
+            res = runner.resolve_values(ssp.load_system(system_dir), sets, skip_unknown_components=True)
+            assert res.rig["mp"] > 0 and res.values["luff1"]["position0"].value > 0, (name, control)
+            n += 1
+    assert n >= 100
+
+
+def test_a_closed_loop_run_on_the_open_loop_takes_its_own_shared_files(fmu_dir, tmp_path, monkeypatch):
+    """Control off maps a closed-loop run onto open_loop with [its system's parameters/, its
+    run folder] (RIG_SPEC rule 2): the closed loop's rig replaces the open loop's."""
+    new_layout_system(tmp_path, closed=True, rig=ASYM, pose=(4.0, 0.0, 0.0), name="ik_compensation")
+    new_layout_system(tmp_path, closed=False, name="open_loop")
+    monkeypatch.setenv("DUALCRANE_SYSTEMS", str(tmp_path))
+    system_dir, sets = runner.scenario_parameter_sets(RUN, "off")
+    assert Path(system_dir).name == "open_loop"
+    assert sets == [tmp_path / "ik_compensation" / "parameters", tmp_path / "ik_compensation" / "parameters" / RUN]
+    r = runner.resolve_values(ssp.load_system(system_dir), sets, skip_unknown_components=True)
+    assert r.rig == ASYM and r.values["plant"]["Lb2"].origin.startswith(str(sets[0] / "rig.ssv"))
+    assert r.values["luff1"]["rate_command"].value == 0.0  # the open loop's own command file stays
+    assert r.pose["height"] == 4.0
