@@ -210,3 +210,72 @@ def test_a_scenario_whose_drives_were_not_changed_with_its_bandwidth_is_refused(
     with pytest.raises(ParameterError, match="drives must be four Drive objects"):
         Scenario(drives=(Drive(),) * 3)
     assert scale_scenario(Scenario(), 1 / 32).drives is None  # without drives: as before
+
+
+# --------------------------------------------------------------------------------------
+# The reference engine's other hybrid part: the plant's unilateral cables (issue 15,
+# PlantParams.cable_model = "unilateral"), integrated with the event machinery the faults
+# use (DOP853 stopped and restarted).  Reference: the plant FMU's own stepped simulator
+# (core.plant.PlantSimulator: RK4 substeps, events by bisection of the substep) at
+# h = 0.5 ms -- another integrator and another event search on the same event rule.
+# --------------------------------------------------------------------------------------
+#: payload (x8, z8, L_p theta) against the simulator: measured 3.9e-6 m (e = 0), 1.35e-5 m (e = 0.5)
+SLACK_PAYLOAD_TOL = 1e-4
+#: snap times: measured 8.9e-6 s; a slackening the simulator finds at a communication point (its
+#: ship inputs are extrapolated from the step's start, so the tension it sees jumps there): <= h
+SNAP_TIME_TOL = 1e-4
+#: snap impulses, relative to the largest: measured 1.5e-6
+SNAP_IMPULSE_RTOL = 1e-4
+
+
+@pytest.mark.parametrize("e", [0.0, 0.5])
+def test_reference_engine_lets_cables_slacken_and_snap_like_the_plant(e):
+    from dualcrane.core import plant
+    from dualcrane.core.configurator import configure
+    from dualcrane.core.geometry import CraneGeometry
+    from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
+    from dualcrane.core.plant import PlantParams, PlantSimulator
+    from dualcrane.engine import reference
+    from dualcrane.engine.scenario import Scenario
+    g = CraneGeometry()
+    ship = ShipMotion((Sinusoid("heave", 4.0, 2.0),), 5.0)  # 39 m/s^2 > g: free flights and snaps
+    p = PlantParams(g, cable_model="unilateral", cable_restitution=e)
+    r = reference.simulate(Scenario(plant=p, height=5.0, ship=ship, control="off", duration=6.0, output_step=0.01))
+    assert r.ok, r.error
+    assert np.min(r["F1"]) >= 0.0 and np.min(r["F2"]) >= 0.0
+    assert np.all(r["F1"][r["cable1_slack"] == 1.0] == 0.0) and np.all(r["F2"][r["cable2_slack"] == 1.0] == 0.0)
+    assert np.count_nonzero(r["cable1_slack"]) > 50 and np.max(r["constraint_residual"]) < 1e-12
+    c = configure(g, 5.0, 0.0, 0.0)
+    crane = (c.beta1, 0, 0, c.beta2, 0, 0, c.Lh1, 0, 0, c.Lh2, 0, 0)
+    h = 0.0005
+    sim = PlantSimulator(p, plant.project(g, (c.x8, c.z8, c.theta_p, 0, 0, 0), ship.evaluate(0.0), crane),
+                         record_events=True)
+    sim.initial_engagement(ship.evaluate(0.0), crane)
+    X = [sim.y]
+    for k in range(int(round(6.0 / h))):
+        sim.step(k * h, h, ship.evaluate(k * h), crane)
+        if (k + 1) % 20 == 0:
+            X.append(sim.y)
+    X = np.array(X)
+    log = r.info["cable_event_log"]
+    assert len(log) == len(sim.events) >= 5
+    peak = max(ev[3] for ev in log)
+    assert peak == r.info["peak_snap_impulse"] == r["peak_snap_impulse"][-1] > 1e4
+    for (t, before, after, P), ev in zip(log, sim.events):
+        assert (before, after) == (ev["engaged_before"], ev["engaged_after"])
+        assert abs(t - ev["time"]) <= (SNAP_TIME_TOL if P > 0.0 else h + 1e-9), (t, ev["time"], P)
+        assert abs(P - max(ev["impulse"])) <= SNAP_IMPULSE_RTOL * peak
+    got = np.c_[r["payload_x"], r["payload_z"], r["payload_theta"] * g.payload_length]
+    assert np.max(np.abs(X[:, :3] * (1.0, 1.0, g.payload_length) - got)) < SLACK_PAYLOAD_TOL
+
+
+def test_reference_engine_unilateral_without_slack_is_the_error_mode_bit_for_bit():
+    from dualcrane.core.plant import PlantParams
+    from dualcrane.engine import reference
+    from dualcrane.experiments.paper import run_scenario
+    sc = run_scenario("Run37", duration=2.0)
+    a = reference.simulate(sc)
+    kw = {k: getattr(sc.plant, k) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2", "ship_translation_frame")}
+    b = reference.simulate(sc.with_(plant=PlantParams(sc.plant.geom, cable_model="unilateral", **kw)))
+    assert b.info["cable_events"] == 0 and all(np.array_equal(a[k], b[k]) for k in a.columns)
+    assert np.all(b["cable1_slack"] == 0.0) and np.all(b["peak_snap_impulse"] == 0.0)

@@ -13,7 +13,7 @@ Tolerances:
 * ``COSIM_CLOSED_LOOP = 6.5e-4`` m: FMU engine against the reference engine, max of |dx|,
   |dz|, L_p |dtheta| over a closed-loop run at h = 0.01 s: the co-simulation tolerance of
   tests/system/test_systems.py (JACOBI_CLOSED_LOOP, 4 s of the Default run).  Measured
-  here over 3 s of Run37 with a 1 s ramp: cubic 1.9e-4 m (quintic 1.4e-4 m).
+  here over 3 s of the Default run with a 1 s ramp: cubic 1.9e-4 m (quintic 1.4e-4 m).
 * ``COSIM_ZOH = 2e-2`` m and ``ZOH_ORDER = 1.5``: a fault makes the payload swing (0.67 m
   in L_p theta within 1.5 s when luff1 sticks), and the engines' difference is the ZOH
   coupling's first-order error of that motion: the bound of the seven-instance check in
@@ -85,8 +85,15 @@ def built(fmu_dir, tmp_path_factory):
     return {m: (py[m], nat[m]) for m in mids}
 
 
+#: the operating point of the cases (Run37's: jibs at 45 deg, hoists 19 m); the shipped sets give the
+#: initial positions by pose (computed by the configurator), not as position0
+POSITION0 = {"LuffActuator": math.pi / 4, "HoistActuator": 19.0}
+
+
 def _case(mid, params, steps=300):
     case = H.make_case(mid, "Run37", steps, 20261215)
+    if mid in POSITION0:
+        case.params.setdefault("position0", POSITION0[mid])
     case.params.update(params)
     return case
 
@@ -145,14 +152,19 @@ def test_the_fmus_outputs_are_the_core_drive(built):
     assert np.max(np.abs(run.rows[:, run.outputs.index("rate")])) <= 0.03 * (1 + 1e-15)
 
 
+#: the engines' comparisons run the Default scenario (Run37's rig, pose and motion; derived IK row 3,
+#: inertial frame): the run behind COSIM_CLOSED_LOOP
+SCENARIO = "Default"
+
+
 def _both_engines(overrides, stop, h=0.01):
-    """Run37 with ``overrides`` on both engines, as `dualcrane run --engine fmpy|reference`
+    """SCENARIO with ``overrides`` on both engines, as `dualcrane run --engine fmpy|reference`
     does (experiments.runner.run_one); columns 'instance.variable' in both."""
     from dualcrane.experiments.request import RunRequest
     from dualcrane.experiments.runner import run_one
     out = []
     for engine in ("fmpy", "reference"):
-        res, _ = run_one(RunRequest(engine, scenario="Run37", overrides=overrides, engine=engine, stop_time=stop,
+        res, _ = run_one(RunRequest(engine, scenario=SCENARIO, overrides=overrides, engine=engine, stop_time=stop,
                                     step=h))
         out.append(res)
     return out

@@ -17,6 +17,19 @@ stopped and restarted: the end of a cubic ship ramp (its acceleration jumps, see
 `dualcrane.core.motion.sinusoids`) and the drives' fault times.  The run is integrated
 over [0, t_1], [t_1, t_2], ..., [t_n, T]; a sample at a breakpoint is the left limit.
 
+Slack cables (``sc.plant.cable_model``, `dualcrane.core.plant`): "error" (default) stops
+the run when a tension reaches 0, as before; "unilateral" integrates with the taut set
+``engaged`` (`plant.derivatives_active`, `plant.project_active`) and stops DOP853 at each
+cable event -- a taut cable's tension below 0 or a slack cable's gap above
+`plant.GAP_TOL`, checked at the end of every step and located by bisection on the step's
+dense output to `plant.EVENT_TIME_TOL` -- applies the plant's event rule there with the
+exact inputs (the snap impulse with restitution ``cable_restitution``, the contact
+problem for the new taut set, the projection; the plant FMU's `PlantSimulator` rule) and
+restarts.  A graze shorter than one integrator step is not seen (as in the FMU, within a
+substep).  Columns: F = 0 on a slack cable, residual = its (negative) gap, and
+cable1_slack, cable2_slack (1 while slack), peak_snap_impulse (N s, the largest so far),
+constraint_residual (m).
+
 The plant's protocol option ``sc.plant.ship_translation_frame`` ("inertial" | "ship", see
 `dualcrane.core.plant.PlantParams`) acts inside ``plant.derivatives``; the result records
 it in ``info["ship_translation_frame"]`` and ``Result.metrics`` follows it.
@@ -45,6 +58,9 @@ from dualcrane.engine.scenario import Result, Scenario
 RTOL = 1e-10
 ATOL_STATE = 1e-10
 ATOL_ACTUATOR_ACCELERATION = 1e-6
+#: unilateral cables: more events than this in one run is taken as chattering (a run of
+#: bounces converging to rest, Zeno-like, would otherwise never end)
+MAX_CABLE_EVENTS = 10000
 
 SHIP_COLUMNS = ("x_s", "x_s_dot", "x_s_ddot", "z_s", "z_s_dot", "z_s_ddot", "theta_s", "theta_s_dot", "theta_s_ddot")
 PAYLOAD_COLUMNS = ("payload_x", "payload_z", "payload_theta", "payload_x_dot", "payload_z_dot", "payload_theta_dot")
@@ -52,6 +68,8 @@ CRANE_COLUMNS = ("beta1", "beta1_dot", "beta1_ddot", "beta2", "beta2_dot", "beta
                  "Lh1", "Lh1_dot", "Lh1_ddot", "Lh2", "Lh2_dot", "Lh2_ddot")
 PLANT_COLUMNS = ("F1", "F2", "rho_I1", "rho_I2", "tau1", "tau2", "power", "residual1", "residual2")
 CMD_COLUMNS = ("beta1_dot_cmd", "beta2_dot_cmd", "Lh1_dot_cmd", "Lh2_dot_cmd", "cond")
+#: recorded in the unilateral cable mode only (the plant FMU's outputs of the same names)
+CABLE_COLUMNS = ("cable1_slack", "cable2_slack", "peak_snap_impulse", "constraint_residual")
 
 
 class _Model:
@@ -65,6 +83,54 @@ class _Model:
         c = self.config
         self.payload0 = (c.x8, c.z8, c.theta_p, 0.0, 0.0, 0.0)
         self.columns = ("time",) + SHIP_COLUMNS + PAYLOAD_COLUMNS + CRANE_COLUMNS + PLANT_COLUMNS + CMD_COLUMNS
+        #: unilateral cable mode: the taut set and the largest snap impulse so far (N s)
+        self.unilateral = self.params.cable_model == "unilateral"
+        self.engaged = (True, True)
+        self.peak_snap_impulse = 0.0
+        self.events = 0
+        self.event_log = []  # (time, taut set before, after, largest impulse N s)
+        if self.unilateral:
+            self.columns = self.columns + CABLE_COLUMNS
+
+    def plant_derivatives(self, y6, ship, crane):
+        if self.unilateral:
+            return plant.derivatives_active(self.params, y6, ship, crane, self.engaged)
+        return plant.derivatives(self.params, y6, ship, crane)
+
+    def initial_engagement(self, y) -> None:
+        """Unilateral mode: the taut cables at t = 0 (`plant.PlantSimulator.initial_engagement`)."""
+        if self.unilateral:
+            sim = plant.PlantSimulator(self.params, y[:6])
+            self.engaged = sim.initial_engagement(self.sc.ship.evaluate(0.0), self.crane(0.0, y))
+
+    def cable_event(self, t, y) -> bool:
+        """Unilateral mode: a taut cable's tension < 0 or a slack cable's gap > GAP_TOL at (t, y)."""
+        ship, crane = self.sc.ship.evaluate(t), self.crane(t, y)
+        e = self.engaged
+        if e[0] or e[1]:
+            o = plant.solve_active(self.params, y[:6], ship, crane, e)
+            if (e[0] and o[3] < 0.0) or (e[1] and o[4] < 0.0):
+                return True
+        if not (e[0] and e[1]):
+            gp = plant.gaps(self.geom, y[:6], ship, crane)
+            if (not e[0] and gp[0][0] > plant.GAP_TOL) or (not e[1] and gp[1][0] > plant.GAP_TOL):
+                return True
+        return False
+
+    def apply_cable_events(self, t, y):
+        """The plant's event rule at t with the exact inputs: the snap, the new taut set, the
+        projection (PlantSimulator._apply_events with held inputs at tau = 0, which then are
+        the exact ones).  Returns the new state."""
+        ship, crane = self.sc.ship.evaluate(t), self.crane(t, y)
+        sim = plant.PlantSimulator(self.params, y[:6], extrapolation="hold")
+        before = self.engaged
+        y6, self.engaged, P = sim._apply_events(tuple(float(v) for v in y[:6]), t, 0.0, ship, crane, self.engaged)
+        self.peak_snap_impulse = max(self.peak_snap_impulse, P)
+        self.events += 1
+        self.event_log.append((float(t), before, self.engaged, float(P)))
+        out = np.array(y, dtype=float)
+        out[:6] = y6
+        return out
 
     def enter_segment(self, t, y=None):
         """The model's modes in the integration segment that starts at t (none here)."""
@@ -73,7 +139,10 @@ class _Model:
     def project(self, t, y):
         ship = self.sc.ship.evaluate(t)
         crane = self.crane(t, y)
-        yp = plant.project(self.geom, y[:6], ship, crane)
+        if self.unilateral:
+            yp = plant.project_active(self.geom, y[:6], ship, crane, self.engaged)
+        else:
+            yp = plant.project(self.geom, y[:6], ship, crane)
         out = np.array(y, dtype=float)
         out[:6] = yp
         return out
@@ -81,11 +150,14 @@ class _Model:
     def record(self, t, y):
         ship = self.sc.ship.evaluate(t)
         crane = self.crane(t, y)
-        o = plant.outputs(self.params, y[:6], ship, crane)
+        o = plant.outputs(self.params, y[:6], ship, crane, self.engaged)
         cmd = self.command(t, y, ship, exact_cond=True) if self.sc.control == "ik" else ((0.0, 0.0, 0.0, 0.0), math.nan)
         row = ((t, ship.x, ship.x_dot, ship.x_ddot, ship.z, ship.z_dot, ship.z_ddot,
                 ship.theta, ship.theta_dot, ship.theta_ddot) + tuple(y[:6]) + tuple(crane)
                + tuple(o[k] for k in PLANT_COLUMNS) + tuple(cmd[0]) + (cmd[1],))
+        if self.unilateral:
+            row = row + (0.0 if self.engaged[0] else 1.0, 0.0 if self.engaged[1] else 1.0, self.peak_snap_impulse,
+                         o["constraint_residual"])
         return row, o
 
 
@@ -103,7 +175,7 @@ class OpenLoopModel(_Model):
         return self.crane_fn(t)
 
     def rhs(self, t, y):
-        return np.array(plant.derivatives(self.params, y, self.sc.ship.evaluate(t), self.crane_fn(t)))
+        return np.array(self.plant_derivatives(y, self.sc.ship.evaluate(t), self.crane_fn(t)))
 
 
 class ClosedLoopModel(_Model):
@@ -161,7 +233,7 @@ class ClosedLoopModel(_Model):
         ship = self.sc.ship.evaluate(t)
         crane = tuple(y[6:18])
         d = np.empty(18)
-        d[:6] = plant.derivatives(self.params, y[:6], ship, crane)
+        d[:6] = self.plant_derivatives(y[:6], ship, crane)
         u, _ = self.command(t, y, ship)
         for j in range(4):
             k = 6 + 3 * j
@@ -209,6 +281,7 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
     error = None
     wall0 = _time.perf_counter()
     n_steps = 0
+    model.initial_engagement(model.y0)
     y = model.project(0.0, model.y0) if project else model.y0
     if atol is None:
         atol = np.full(y.size, ATOL_STATE)
@@ -216,7 +289,8 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
     edges = [0.0] + breakpoints(sc, model) + [t_end]
     try:
         row, o = model.record(0.0, y)
-        _check_slack(o, 0.0)
+        if not model.unilateral:
+            _check_slack(o, 0.0)
         rows.append(row)
         k = 1
         next_progress = 1.0
@@ -224,38 +298,61 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
             t_a, t_b = edges[seg], edges[seg + 1]
             if seg > 0:  # restart at a breakpoint: the new segment's modes (and a stuck drive's stop)
                 y = model.enter_segment(t_a, y)
-            solver = DOP853(model.rhs, t_a, y, t_b, rtol=rtol, atol=atol, max_step=max(sc.output_step * 10, 0.05))
-            while k < n_out:
-                if solver.status != "running":
-                    if seg < len(edges) - 2 and solver.status == "finished":
-                        break  # at the breakpoint t_b: on with the next segment
-                    raise SimulationError(f"integrator stopped at t={solver.t:.6f} s: {solver.status}", solver.t)
-                msg = solver.step()
-                n_steps += 1
-                if solver.status == "failed":
-                    raise SimulationError(f"integrator failed at t={solver.t:.6f} s: {msg}", solver.t)
-                dense = solver.dense_output()
-                t_prev = rows[-1][0]
-                while k < n_out and grid[k] <= solver.t + 1e-12:
-                    tk = grid[k]
-                    yk = dense(tk)
+            restart = True
+            while restart:  # a piece of the segment: up to t_b, or to a cable event (then from there)
+                restart = False
+                solver = DOP853(model.rhs, t_a, y, t_b, rtol=rtol, atol=atol,
+                                max_step=max(sc.output_step * 10, 0.05))
+                while k < n_out:
+                    if solver.status != "running":
+                        if seg < len(edges) - 2 and solver.status == "finished":
+                            break  # at the breakpoint t_b: on with the next segment
+                        raise SimulationError(f"integrator stopped at t={solver.t:.6f} s: {solver.status}", solver.t)
+                    msg = solver.step()
+                    n_steps += 1
+                    if solver.status == "failed":
+                        raise SimulationError(f"integrator failed at t={solver.t:.6f} s: {msg}", solver.t)
+                    dense = solver.dense_output()
+                    t_event = None
+                    if model.unilateral and model.cable_event(solver.t, solver.y):
+                        lo, hi = solver.t_old, solver.t
+                        while hi - lo > plant.EVENT_TIME_TOL:
+                            mid = lo + 0.5 * (hi - lo)
+                            if model.cable_event(mid, dense(mid)):
+                                hi = mid
+                            else:
+                                lo = mid
+                        t_event = hi
+                    t_stop = solver.t if t_event is None else t_event
+                    t_prev = rows[-1][0]
+                    while k < n_out and grid[k] <= t_stop + (1e-12 if t_event is None else 0.0):
+                        tk = grid[k]
+                        yk = dense(tk)
+                        if project:
+                            yk = model.project(tk, yk)
+                        row, o = model.record(tk, yk)
+                        if not np.all(np.isfinite(yk)):
+                            raise SimulationError(f"state became non-finite at t={tk:.6f} s", tk)
+                        if not model.unilateral and (o["F1"] <= 0.0 or o["F2"] <= 0.0):
+                            _raise_slack(model, dense, t_prev, tk, o)
+                        rows.append(row)
+                        t_prev = tk
+                        k += 1
+                    if t_event is not None:  # the event: apply the plant's rule there and integrate on from it
+                        if model.events > MAX_CABLE_EVENTS:
+                            raise SimulationError(f"more than {MAX_CABLE_EVENTS} cable events by t={t_event:.6f} s "
+                                                  "(cables chattering)", t_event)
+                        y = model.apply_cable_events(t_event, dense(t_event))
+                        t_a = t_event
+                        restart = True
+                        break
                     if project:
-                        yk = model.project(tk, yk)
-                    row, o = model.record(tk, yk)
-                    if not np.all(np.isfinite(yk)):
-                        raise SimulationError(f"state became non-finite at t={tk:.6f} s", tk)
-                    if o["F1"] <= 0.0 or o["F2"] <= 0.0:
-                        _raise_slack(model, dense, t_prev, tk, o)
-                    rows.append(row)
-                    t_prev = tk
-                    k += 1
-                if project:
-                    yp = model.project(solver.t, solver.y)
-                    solver.y = yp
-                    solver.f = model.rhs(solver.t, yp)
-                if progress is not None and solver.t >= next_progress:
-                    progress(solver.t, t_end)
-                    next_progress = math.floor(solver.t) + 1.0
+                        yp = model.project(solver.t, solver.y)
+                        solver.y = yp
+                        solver.f = model.rhs(solver.t, yp)
+                    if progress is not None and solver.t >= next_progress:
+                        progress(solver.t, t_end)
+                        next_progress = math.floor(solver.t) + 1.0
             y = solver.y
     except DualCraneError as exc:
         error = exc
@@ -264,7 +361,12 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
     if sc.control != "ik":
         for name in CMD_COLUMNS:
             cols.pop(name)
-    info = {"steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config,
+    if model.unilateral:
+        info_extra = {"cable_events": model.events, "peak_snap_impulse": model.peak_snap_impulse,
+                      "cable_event_log": list(model.event_log)}
+    else:
+        info_extra = {}
+    info = {**info_extra, "steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config,
             "breakpoints": edges[1:-1],
             "ship_translation_frame": sc.plant.ship_translation_frame}
     return Result(sc, cols, error, info)
