@@ -207,12 +207,13 @@ def test_no_traceback_from_the_command_itself(good, tmp_path):
 
 
 def test_plant_mp_zero_is_reported_as_the_plants_parameter(fmu_dir, tmp_path, monkeypatch):
-    """Our own system: plant.mp = 0 makes the plant's initialization outputs NaN, which the IK
-    controller would refuse as NaN inputs; the error is the plant's, with the binding."""
+    """Our own system: rig.mp = 0 (the one rig of plant and ik) is refused by the reader
+    before any FMU starts (the configurator needs the rig to place the pose), naming the
+    parameter and the --set that gave it."""
     monkeypatch.setenv("DUALCRANE_FMU_DIR", str(fmu_dir))
-    code, out, err = cli(["run", "--scenario", "Run37", "--control", "on", "--stop-time", "1", "--set", "plant.mp=0",
+    code, out, err = cli(["run", "--scenario", "Run37", "--control", "on", "--stop-time", "1", "--set", "rig.mp=0",
                           "--out", tmp_path, "--plots", "none", "--quiet"])
     assert code == 2, out + err
-    assert re.search(r"plant: fmi2ExitInitializationMode returned fmi2Error at t=0 s: .*'mp' = 0\.0 is invalid", err), err
-    assert "[set by: plant.mp = 0 (--set plant.mp=0)]" in err and "ik:" not in err and "Traceback" not in err
+    assert re.search(r"mp ?= ?0(\.0)? .*must be > 0", err), err
+    assert "--set rig.mp=0" in err and "Traceback" not in err
     assert not (tmp_path / "Run37.csv").exists()  # nothing was simulated, nothing written

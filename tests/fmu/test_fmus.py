@@ -83,6 +83,7 @@ def test_validate_fmu_reports_no_problem(fmus):
 
 
 EXPECTED_BASE = {  # independent dimensional analysis of every unit the FMUs may use
+    "N.s": {"kg": 1, "m": 1, "s": -1},  # the plant's snap impulse (peak_snap_impulse, #15)
     "1": {}, "m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "kg": {"kg": 1},
     "m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
     "rad/s2": {"rad": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},

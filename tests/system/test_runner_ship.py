@@ -37,18 +37,22 @@ def test_boolean_set_values_mean_the_same_in_both_engines(fmu_dir, text, on):
 
 
 def test_a_boolean_that_is_not_one_is_refused_naming_it(fmu_dir):
-    """One Boolean parser (errors.parse_boolean) for .ssv files, the master's --set and the
-    reference engine: the master used to read 'maybe' as false."""
+    """One Boolean parser (errors.parse_boolean) for .ssv files and --set, and one parameter
+    reader for both engines: the master used to read 'maybe' as false, and the reference
+    engine had a message of its own."""
     from dualcrane.cosim.ssp import SystemFileError
-    with pytest.raises(runner.RunError, match=r"'hexapod' = 'maybe' is invalid: must be true or false"):
-        run("reference", scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
-    with pytest.raises(SystemFileError, match=r"--set 'ship.hexapod=maybe': 'maybe' is not a valid Boolean"):
-        run("fmpy", scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
+    for engine in ("reference", "fmpy"):
+        with pytest.raises(SystemFileError, match=r"--set 'ship.hexapod=maybe': 'maybe' is not a valid Boolean"):
+            run(engine, scenario="Lab_heave", stop_time=0.1, overrides=["ship.hexapod=maybe"])
 
 
-def test_bad_motion_base_parameters_are_refused_before_the_run_with_the_fmu_names():
-    for text, needle in (("ship.hexapod_limit_stroke=abc", "'hexapod_limit_stroke' = 'abc'"),
-                         ("ship.hexapod_base_radius=-1", "'hexapod_base_radius' = -1.0"),
+def test_bad_motion_base_parameters_are_refused_before_the_run_with_the_fmu_names(fmu_dir):
+    """A value of the wrong type is the reader's refusal; a well-typed but invalid value is
+    the motion base's, named with the FMU's parameter."""
+    from dualcrane.cosim.ssp import SystemFileError
+    with pytest.raises(SystemFileError, match=r"--set 'ship.hexapod_limit_stroke=abc': 'abc' is not a valid Real"):
+        run("reference", scenario="Lab_heave", stop_time=100.0, overrides=["ship.hexapod_limit_stroke=abc"])
+    for text, needle in (("ship.hexapod_base_radius=-1", "'hexapod_base_radius' = -1.0"),
                          ("ship.hexapod_limits=bogus", "'hexapod_limits' = 'bogus'")):
         with pytest.raises(runner.RunError, match="ship: invalid motion-base parameters") as info:
             run("reference", scenario="Lab_heave", stop_time=100.0, overrides=[text])

@@ -12,7 +12,8 @@ from dualcrane.core.datafile import DataFileError, read_table
 _SHIP = {f"{d}_s{s}": f"ship.{d}{s}" for d in ("x", "z", "theta") for s in ("", "_dot", "_ddot")}
 _PLANT = {k: f"plant.{k}" for k in (
     "payload_x", "payload_z", "payload_theta", "payload_x_dot", "payload_z_dot", "payload_theta_dot",
-    "F1", "F2", "rho_I1", "rho_I2", "tau1", "tau2", "power", "residual1", "residual2")}
+    "F1", "F2", "rho_I1", "rho_I2", "tau1", "tau2", "power", "residual1", "residual2",
+    "cable1_slack", "cable2_slack", "peak_snap_impulse", "constraint_residual")}
 _ACT = {}
 for _core, _inst in (("beta1", "luff1"), ("beta2", "luff2"), ("Lh1", "hoist1"), ("Lh2", "hoist2")):
     _ACT[_core] = f"{_inst}.position"
