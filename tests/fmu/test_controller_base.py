@@ -353,3 +353,66 @@ def test_the_readme_native_port_is_bit_identical_with_the_python_variant(variant
     finally:
         a.free()
         b.free()
+
+
+# --------------------------------------------------------------------------------------
+# RATE_LIMITS (issue #15): a controller that knows its drives' rate limits
+# --------------------------------------------------------------------------------------
+LIMITED = '''
+"""A test variant with RATE_LIMITS: the base scales its commands to the drives' limits."""
+from dualcrane.fmu import runtime as fmuvars
+
+fmuvars.bootstrap(__file__)
+
+from dualcrane.fmu.controller import ControllerBase  # noqa: E402
+
+
+class Limited(ControllerBase):
+    """beta1' = x_s, beta2' = 2 x_s, Lh1' = z_s, Lh2' = -z_s before the rate limits."""
+
+    description = "test variant of ControllerBase with RATE_LIMITS"
+    RATE_LIMITS = True
+
+    def commands(self, u):
+        return u.x_s, 2.0 * u.x_s, u.z_s, -u.z_s
+'''
+#: d/dtau of z_s / (2 x_s(tau)) by the base's central difference: round-off (DERIVATIVE_ROUNDOFF)
+#: plus the truncation eps^2/6 |f'''| = 2.5e-12 of this case; 4x the sum
+LIMITED_DERIVATIVE_TOL = 2e-11
+
+
+@pytest.fixture(scope="module")
+def limited_fmu(tmp_path_factory):
+    from dualcrane.fmu.build import build_paths
+    src = tmp_path_factory.mktemp("limited") / "cb_limited"
+    src.mkdir()
+    (src / "cb_limited.py").write_text(LIMITED, encoding="utf-8")
+    (rec,) = build_paths([src], tmp_path_factory.mktemp("limited_fmu"))
+    return rec["fmu"]
+
+
+def test_rate_limits_scale_the_command_vector_keeping_its_direction(limited_fmu, shipped_controllers):
+    i = Instance(limited_fmu, name="lim")
+    try:
+        i.init(x_s=1.0, z_s=0.5, x_s_dot=0.1)
+        assert i.get_many(CMD) == [1.0, 2.0, 0.5, -0.5] and i.get("compensation_factor") == 1.0  # no limits: as is
+        i.set("rate_limit_beta2", 1.0)  # tunable: beta2' = 2 exceeds it -> k = 1/2 on all four
+        assert i.get_many(CMD) == [0.5, 1.0, 0.25, -0.25] and i.get("compensation_factor") == 0.5
+        i.set("rate_limit_Lh1", 0.1)  # the tighter one wins: k = 0.1 / 0.5
+        assert i.get("compensation_factor") == 0.1 / 0.5
+        i.set("rate_limit_Lh1", 0.0)
+        # derivatives of the SCALED commands: beta1', beta2' stay 0.5 and 1 (k = 1/(2 x_s)), Lh1' = z_s/(2 x_s)
+        d = dict(zip(DCMD, i.get_many(DCMD)))
+        assert abs(d["beta1_ddot_cmd"]) < LIMITED_DERIVATIVE_TOL and abs(d["beta2_ddot_cmd"]) < LIMITED_DERIVATIVE_TOL
+        assert abs(d["Lh1_ddot_cmd"] - (-0.5 * 0.1 / 2.0)) < LIMITED_DERIVATIVE_TOL
+        i.set("rate_limit_beta1", -1.0)
+        assert i.try_step(0.0, 0.01) == DISCARD
+        assert any("tunable parameter 'rate_limit_beta1' = -1.0 is invalid: must be finite and >= 0" in m
+                   for m in i.messages(DISCARD))
+    finally:
+        i.free()
+    md, mi = read_model_description(str(limited_fmu)), read_model_description(str(shipped_controllers["IKController"]))
+    names = [v.name for v in md.modelVariables]
+    assert names[:len(mi.modelVariables)] == [v.name for v in mi.modelVariables]
+    assert names[len(mi.modelVariables):] == ["rate_limit_beta1", "rate_limit_beta2", "rate_limit_Lh1",
+                                              "rate_limit_Lh2", "compensation_factor"]

@@ -5,7 +5,7 @@ how to rebuild a user's FMU.
 
 References: the built FMU's modelDescription (the README's table must list exactly its
 variables, in value-reference order), the files in the FMU zip, and the generated test
-itself (run with pytest in a fresh interpreter: it builds, runs 3 s of Run37 and checks
+itself (run with pytest in a fresh interpreter: it builds, runs 3 s of the default run and checks
 J_L+theta against the hold controller's)."""
 
 import argparse

@@ -17,7 +17,7 @@ from dualcrane.cosim import libcosim_host
 from .conftest import SYSTEMS, copy_system, metrics_of
 
 STOP = 20.0
-#: what the IK leaves of the payload motion with the cranes held (J_L+theta, Run37, 20 s):
+#: what the IK leaves of the payload motion with the cranes held (J_L+theta, the default run, 20 s):
 #: measured 0.33 % (a 99.67 % reduction); 3x that
 IK_RESIDUAL = 0.01
 IK_SOURCE = 'source="resources/IKController.fmu"'
@@ -39,12 +39,15 @@ def runs(fmu_dir, tmp_path_factory):
     ik_sys = copy_system("ik_compensation", base / "ik")
     hold_sys = copy_system("ik_compensation", base / "hold")
     swap_controller(hold_sys / "SystemStructure.ssd")
-    # the control-off twin of Run37: the open_loop system with the Run37 parameter directory
-    off_params = SYSTEMS / "ik_compensation" / "parameters" / "Run37"
+    # the control-off twin of the default run: the open_loop system with ik_compensation's shared
+    # files and its Default run folder (experiments.runner.scenario_parameter_sets, as `dualcrane run
+    # --control off` resolves it)
+    from dualcrane.experiments.runner import scenario_parameter_sets
+    off_system, off_sets = scenario_parameter_sets("Default", "off")
     out = {
         "ik": simulate_system(ik_sys, stop_time=STOP, fmu_dirs=[fmu_dir]),
         "hold": simulate_system(hold_sys, stop_time=STOP, fmu_dirs=[fmu_dir]),
-        "open_loop": simulate_system(SYSTEMS / "open_loop", parameter_sets=[off_params], stop_time=STOP,
+        "open_loop": simulate_system(off_system, parameter_sets=off_sets, stop_time=STOP,
                                      fmu_dirs=[fmu_dir], skip_unknown_components=True),
     }
     for name, res in out.items():

@@ -164,8 +164,8 @@ def add_parser(sub) -> None:
         "new-controller", help="write a working controller variant folder (adapter, README, test)",
         description="A controller variant on dualcrane.fmu.controller.ControllerBase: NAME/NAME.py (one method, "
                     "commands(u), and a tunable gain k as the example), README.md with its variable table, and "
-                    "test_NAME.py, which builds it, runs 3 s of Run37 with it and checks one number. Build it with "
-                    "`dualcrane build-fmus NAME/`.")
+                    "test_NAME.py, which builds it, runs 3 s of the default run with it and checks one number. "
+                    "Build it with `dualcrane build-fmus NAME/`.")
     n.add_argument("name", help="lower-case Python identifier, e.g. scaled_ik (module scaled_ik, class ScaledIk)")
     n.add_argument("--from", dest="source", choices=tuple(SOURCES), default="ik",
                    help="ik (default): subclass the shipped IK controller (k = 1 is the IK); hold: subclass the "

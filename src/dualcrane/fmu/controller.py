@@ -59,6 +59,9 @@ Optional hooks for variants that need more (the shipped IK uses them): ``check_p
 report ``rho_I1``, ``rho_I2``, ``cond`` there; missing ones are the base's: the hoist-fall
 angles of ``u.pose``, cond = 1).  ``PASSIVE = True`` (the hold controller): no checks, no
 reference pose, no prediction -- a controller that must never fail, whatever it is given.
+``RATE_LIMITS = True`` (#15): parameters rate_limit_beta1 ... rate_limit_Lh2 (0 = none) and
+the output compensation_factor; the base scales the commands by one factor k <= 1 so that
+none exceeds its limit (core.actuators.scale_to_rate_limits), derivatives included.
 """
 
 from __future__ import annotations
@@ -70,6 +73,7 @@ import operator
 import numpy as np
 from pythonfmu import Fmi2Slave
 
+from dualcrane.core.actuators import scale_to_rate_limits
 from dualcrane.core.configurator import configure
 from dualcrane.core.errors import DualCraneError
 from dualcrane.core.geometry import CraneGeometry, hoist_fall_angles
@@ -191,6 +195,18 @@ def parameter(name: str, start, unit: str | None, description: str, *, tunable: 
             "requirement": requirement or "valid"}
 
 
+#: ``RATE_LIMITS = True``: the drives' rate limits, each 0 = none (what the actuators'
+#: rate_limit says), and the factor the base scales the commands by (issue #15).
+RATE_LIMIT_PARAMETERS = tuple(
+    parameter(f"rate_limit_{ch}", 0.0, unit, f"rate limit of the {what} drive ({unit}; 0 = none): the base scales "
+                                             "all four rate commands by one factor k <= 1 so that none exceeds its "
+                                             "limit (direction kept, core.actuators.scale_to_rate_limits); tunable",
+              tunable=True, check=lambda v: math.isfinite(v) and v >= 0.0, requirement="finite and >= 0")
+    for ch, unit, what in (("beta1", "rad/s", "luff 1"), ("beta2", "rad/s", "luff 2"), ("Lh1", "m/s", "hoist 1"),
+                           ("Lh2", "m/s", "hoist 2")))
+RATE_LIMIT_NAMES = tuple(spec["name"] for spec in RATE_LIMIT_PARAMETERS)
+
+
 class Inputs:
     """The controller inputs at one instant, as ``commands`` sees them: one attribute per
     input (``u.x_s``, ``u.beta1_dot``, ...), plus
@@ -260,7 +276,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
     inputs the commands depend on, for ModelStructure; default all 25), ``DEPENDENCIES``
     ({output: inputs}), ``DESCRIPTIONS`` ({variable: description}), ``GEOMETRY_NOTES``
     ({geometry parameter: text appended}), ``STATE_ATTRS`` (own attributes of the FMU
-    state), ``PASSIVE``.  See the module docstring and fmus/README.md."""
+    state), ``PASSIVE``, ``RATE_LIMITS``.  See the module docstring and fmus/README.md."""
 
     description = "dualcrane controller on dualcrane.fmu.controller.ControllerBase"
     author = "dualcrane"
@@ -271,6 +287,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
     GEOMETRY_NOTES: dict = {}
     STATE_ATTRS: tuple = ()
     PASSIVE = False
+    RATE_LIMITS = False
     _BASE_STATE = ("_t", "_initialized", "_ref", "_fresh", "_u_step", "_h")
 
     def __init__(self, **kwargs):
@@ -326,6 +343,14 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
                                  "t + h (positions by their rates, ship also by its accelerations), so that a Jacobi "
                                  "master reading the outputs right after the step gets the commands for t + h"),
             False, kind="Boolean")
+        if self.RATE_LIMITS:  # the drives' limits and the factor they cost (#15), before the variant's own
+            for spec in RATE_LIMIT_PARAMETERS:
+                reg(self, spec["name"], "parameter", "tunable", spec["unit"], spec["description"], spec["start"])
+            reg(self, "compensation_factor", "output", "continuous", "1",
+                d("compensation_factor", "k in (0, 1]: the factor the rate commands were scaled by to respect the "
+                                         "rate limits (1: none binds; 1 - k is the share of the compensation given "
+                                         "up)"),
+                getter=lambda: self._evaluate()[0][len(COMMANDS) + len(DIAGNOSTICS)], depends_on=command_deps)
         seen = set()
         for cls in reversed(type(self).__mro__):  # the parent's parameters first: their value references stay
             for spec in cls.__dict__.get("PARAMETERS", ()):
@@ -334,7 +359,8 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
                 seen.add(spec["name"])
                 reg(self, spec["name"], "parameter", "tunable" if spec["tunable"] else "fixed", spec["unit"],
                     spec["description"], spec["start"], kind=spec["kind"])
-        self._extra = [s for cls in reversed(type(self).__mro__) for s in cls.__dict__.get("PARAMETERS", ())]
+        self._extra = ([*RATE_LIMIT_PARAMETERS] if self.RATE_LIMITS else []) + [
+            s for cls in reversed(type(self).__mro__) for s in cls.__dict__.get("PARAMETERS", ())]
 
     # --- what a variant overrides ---------------------------------------------------------
     @abc.abstractmethod
@@ -413,10 +439,16 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
                                      v["beta1"], v["beta2"], v["Lh1"], v["Lh2"]))
 
     def _commands(self, u):
+        """(the 4 rate commands, the rate-limit factor k): ``commands(u)``, scaled by k <= 1
+        with RATE_LIMITS (k = 1 otherwise)."""
         cmd = self.commands(u)
         if len(cmd) != 4:
             raise TypeError(f"{type(self).__name__}.commands returned {len(cmd)} values, not the 4 rate commands")
-        return tuple(float(c) for c in cmd)
+        cmd = tuple(float(c) for c in cmd)
+        if not self.RATE_LIMITS:
+            return cmd, 1.0
+        scaled, k = scale_to_rate_limits(cmd, [float(getattr(self, n)) for n in RATE_LIMIT_NAMES])
+        return tuple(scaled), k
 
     def _default_rho(self, u):
         try:
@@ -427,15 +459,15 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
             return math.nan, math.nan
 
     def _compute(self, values):
-        """The 10 outputs (commands, then DIAGNOSTICS) for the inputs ``values``; raises."""
+        """The outputs (commands, DIAGNOSTICS, the rate-limit factor) for the inputs ``values``; raises."""
         u = Inputs(values, self._pose(values), self._t)
-        cmd = self._commands(u)
+        cmd, k = self._commands(u)
         diag = u.diagnostics
         if "rho_I1" in diag and "rho_I2" in diag:
             rho = (float(diag["rho_I1"]), float(diag["rho_I2"]))
         else:
             rho = self._default_rho(u)
-        return cmd + rho + (float(diag.get("cond", 1.0)),) + tuple(float(p) for p in u.pose)
+        return cmd + rho + (float(diag.get("cond", 1.0)),) + tuple(float(p) for p in u.pose) + (k,)
 
     def _compute_derivatives(self, values):
         """The 4 command derivatives: central difference of ``commands`` along the rates."""
@@ -444,7 +476,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
         probes = []
         for tau in (DERIVATIVE_EPS, -DERIVATIVE_EPS):
             vals, moved = _at(values, pose, tau, sensing)
-            probes.append(self._commands(Inputs(vals, moved, self._t + tau, probe=True)))
+            probes.append(self._commands(Inputs(vals, moved, self._t + tau, probe=True))[0])
         (xp, xm), eps = probes, DERIVATIVE_EPS
         return tuple(float((a - b) / (2.0 * eps)) for a, b in zip(xp, xm))
 
@@ -457,7 +489,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
             try:
                 value = (self._compute(values), None)
             except NOT_COMPUTABLE as exc:
-                value = ((math.nan,) * (len(COMMANDS) + len(DIAGNOSTICS)), f"{type(exc).__name__}: {exc}")
+                value = ((math.nan,) * (len(COMMANDS) + len(DIAGNOSTICS) + 1), f"{type(exc).__name__}: {exc}")
                 if self._reported != key:
                     self._reported = key
                     fmuvars.report(self, f"outputs not computable, they are NaN: {value[1]}", status="warning",
