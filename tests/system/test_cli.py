@@ -145,3 +145,77 @@ def test_a_sea_state_file_replays_as_recorded_motion_through_the_fmus(fmu_dir, t
     assert "sea.csv" in p.stderr and "past the end of the record (it ends at t=40 s)" in p.stderr
     n = len((tmp_path / "Run37_off.csv").read_text().splitlines()) - 1
     assert n == 4001  # 0 ... 40 s at 0.01 s: the rows up to the record's end are kept
+
+
+def _host_prerequisite(name):
+    from dualcrane.cosim import ecos_host, libcosim_host
+    host = {"libcosim": libcosim_host, "ecos": ecos_host}[name]
+    fix = {"libcosim": "pip install libcosimpy", "ecos": "pip install ecospy; apt-get install -y libtbb12"}[name]
+    return pytest.mark.prerequisite(name, host.available(), fix)
+
+
+def _csv(path):
+    import numpy as np
+    lines = Path(path).read_text().splitlines()
+    return lines[0].split(","), np.array([[float(x) for x in r.split(",")] for r in lines[1:]])
+
+
+#: libcosim against our Jacobi master: the host round-off bound of tests/interop/conftest.py
+#: (RTOL of the signal's peak + ATOL; the accelerations' scale is g), measured there at 12x
+#: below the bound; Ecos (which samples after its transfer) against our master: metrics to
+#: HOST_METRICS_TOL of tests/interop (J_L+theta 1.1 %, J_rate 0.025 %, J_power 2 %)
+RTOL, ATOL = 1e-9, 1e-12
+SCALE = {"plant.payload_x_ddot": 9.81, "plant.payload_z_ddot": 9.81, "plant.payload_theta_ddot": 9.81}
+HOST_METRICS_TOL = {"J_l_theta": 1.1e-2, "J_rate": 2.5e-4, "J_power": 2e-2}
+
+
+#: a 4 m heave at 2 s on Run21J: the IK pays the hoists out at up to 12 m/s and keeps the
+#: payload still (the --set values must reach the host through the flattened archive: with
+#: the set's own 1 m / 10 s heave J_rate would be 0.26 m/s, not 2.3)
+HEAVY = ["--set", "ship.heave_amplitude_1=4.0", "--set", "ship.heave_period_1=2.0"]
+
+
+@pytest.mark.parametrize("host", [pytest.param("libcosim", marks=_host_prerequisite("libcosim")),
+                                  pytest.param("ecos", marks=_host_prerequisite("ecos"))])
+def test_run_on_a_cpp_host_writes_the_same_csv(fmu_dir, tmp_path, host):
+    """`dualcrane run --engine libcosim|ecos` takes the same --set values and writes the
+    CSV our master writes (same header, t = 0 row included): libcosim equals our master in
+    Jacobi mode to the host round-off of tests/interop; Ecos samples its outputs after the
+    transfer, so there the metrics agree to the Jacobi hosts' tolerance."""
+    import numpy as np
+
+    common = ["run", "--scenario", "Run21J", *HEAVY, "--stop-time", "3", "--plots", "none", "--quiet"]
+    _cli(common + ["--algorithm", "jacobi", "--out", str(tmp_path / "ours")], tmp_path, fmu_dir)
+    p = _cli(common + ["--engine", host, "--out", str(tmp_path / host)], tmp_path, fmu_dir)
+    assert "3 s simulated" in p.stdout
+    h0, ours = _csv(tmp_path / "ours" / "Run21J.csv")
+    h1, theirs = _csv(tmp_path / host / "Run21J.csv")
+    assert h0 == h1 and ours.shape == theirs.shape == (301, len(h0))
+    assert theirs[0, 0] == 0.0 and abs(theirs[-1, 0] - 3.0) < 1e-12
+    rec = json.loads((tmp_path / host / "Run21J.run.json").read_text())
+    assert rec["engine"] == host and rec["completed"] and rec["overrides"] == HEAVY[1::2]
+    m0 = json.loads(_cli(["metrics", str(tmp_path / "ours" / "Run21J.csv"), "--json"], tmp_path, fmu_dir).stdout)
+    m1 = json.loads(_cli(["metrics", str(tmp_path / host / "Run21J.csv"), "--json"], tmp_path, fmu_dir).stdout)
+    assert m0["J_rate"] > 2.0  # the heavy heave reached the host
+    if host == "libcosim":
+        for j, name in enumerate(h0):
+            scale = max(float(np.max(np.abs(ours[:, j]))), SCALE.get(name, 0.0))
+            assert np.max(np.abs(theirs[:, j] - ours[:, j])) <= RTOL * scale + ATOL, name
+    else:
+        for k, tol in HOST_METRICS_TOL.items():
+            assert m1[k] == pytest.approx(m0[k], rel=tol), k
+
+
+@pytest.mark.parametrize("host", [pytest.param("libcosim", marks=_host_prerequisite("libcosim")),
+                                  pytest.param("ecos", marks=_host_prerequisite("ecos"))])
+def test_a_run_a_cpp_host_stops_is_marked_with_its_rows(fmu_dir, tmp_path, host):
+    """The held cranes under the 4 m heave: cable 1 goes slack at 1.66 s in every host; the
+    rows up to 1.65 s are kept (166, as our master keeps) and the run says it stopped."""
+    p = _cli(["run", str(ROOT / "systems" / "open_loop"), *HEAVY, "--stop-time", "3", "--engine", host, "--output",
+              str(tmp_path / "ol.csv"), "--out", str(tmp_path), "--plots", "none", "--quiet"], tmp_path, fmu_dir,
+             check=False)
+    assert p.returncode == 1
+    assert "stopped at t = 1.65 s (cable 1 slack)" in p.stdout and "3 s simulated" not in p.stdout
+    assert len((tmp_path / "ol.csv").read_text().splitlines()) == 1 + 166
+    rec = json.loads((tmp_path / "ol.run.json").read_text())
+    assert (rec["completed"], rec["reason"]) == (False, "cable 1 slack")

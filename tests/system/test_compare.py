@@ -145,3 +145,28 @@ def test_swap_controller_refuses_an_fmu_without_a_connected_input(fmu_dir, tmp_p
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert "Blind.fmu cannot replace ik: it has no variable 'payload_theta', which the system connects" in p.stderr
     assert not (tmp_path / "sys").exists()
+
+
+def test_compare_a_new_controller_variant(fmu_dir, tmp_path):
+    """A variant from `dualcrane new-controller` (the IK scaled by a tunable k, default 1)
+    built with `dualcrane build-fmus PATH`: in compare it runs the IK's numbers bit for bit;
+    with --set ik.k=0 (left out for the IK, which has no k) it runs the hold controller's
+    payload motion bit for bit."""
+    _cli(["new-controller", "scaled_ik", "--out", str(tmp_path)], tmp_path, fmu_dir)
+    _cli(["build-fmus", str(tmp_path / "scaled_ik"), "--out", str(tmp_path / "fmus")], tmp_path, fmu_dir)
+    fmu = tmp_path / "fmus" / "ScaledIk.fmu"
+    out = tmp_path / "cmp"
+    p = _cli(["compare", "--controllers", f"ik,{fmu}", "--stop-time", "3", "--out", str(out), "--quiet", "--plots",
+              "none"], tmp_path, fmu_dir)
+    assert "exposed 1 parameters of ScaledIk.fmu" in p.stdout and "k = 1.0 1" in p.stdout
+    assert (out / "ik.csv").read_text() == (out / "ScaledIk.csv").read_text()
+    out0 = tmp_path / "cmp0"
+    p = _cli(["compare", "--controllers", f"hold,{fmu}", "--stop-time", "3", "--set", "ik.k=0", "--out", str(out0),
+              "--quiet", "--plots", "none"], tmp_path, fmu_dir)
+    assert "hold: --set ik.k=0 left out (HoldController.fmu has no 'k')" in p.stdout
+    rows = _table(out0 / "compare.csv")
+    assert rows["ScaledIk"]["overrides"] == "ik.k=0" and rows["hold"]["overrides"] == ""
+    hold = list(csv.DictReader(open(out0 / "hold.csv")))
+    var = list(csv.DictReader(open(out0 / "ScaledIk.csv")))
+    for col in ("plant.payload_x", "plant.payload_z", "plant.payload_theta", "plant.F1", "hoist1.position"):
+        assert [r[col] for r in var] == [r[col] for r in hold], col

@@ -28,26 +28,24 @@ def _cli(args, cwd, fmu_dir, check=True):
     return p
 
 
-def _asymmetric_overrides():
-    """--set texts giving plant and IK the same rig and the actuators the configurator's
-    initial positions of that rig (Eq. III.2-III.5)."""
+#: the rig given once (`rig.*` reaches plant and IK alike) and the derived IK row 3 (the
+#: listing's is wrong on an asymmetric rig); Run21J's pose (5 m, theta_p = 0, rho_I1 = 0)
+#: gives the actuators' initial positions on this rig (the reader's configurator)
+OVERRIDES = [f"rig.Lb1={LB1!r}", f"rig.dp2={DP2!r}", "ik.row3=derived"]
+
+
+def _configuration():
+    """The initial crane state of the asymmetric rig, computed here (Eq. III.2-III.5)."""
     from dualcrane.core.configurator import configure
     from dualcrane.core.geometry import CraneGeometry
-    c = configure(CraneGeometry(Lb1=LB1, dp2=DP2, Jp=96500.0), height=HEIGHT, theta_p=0.0, rho_I1=0.0)
-    out = []
-    for inst in ("plant", "ik"):
-        out += [f"{inst}.Lb1={LB1!r}", f"{inst}.dp2={DP2!r}"]
-    out += ["ik.row3=derived", f"luff1.position0={c.beta1!r}", f"luff2.position0={c.beta2!r}",
-            f"hoist1.position0={c.Lh1!r}", f"hoist2.position0={c.Lh2!r}", f"plant.payload_x0={c.x8!r}",
-            f"plant.payload_z0={c.z8!r}", f"plant.payload_theta0={c.theta_p!r}"]
-    return out
+    return configure(CraneGeometry(Lb1=LB1, dp2=DP2), height=HEIGHT, theta_p=0.0, rho_I1=0.0)
 
 
 @pytest.fixture(scope="module")
 def asymmetric(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("asym")
     args = ["run", "--scenario", "Run21J", "--stop-time", str(STOP), "--out", str(out), "--quiet", "--plots", "none"]
-    for s in _asymmetric_overrides():
+    for s in OVERRIDES:
         args += ["--set", s]
     p = _cli(args, out, fmu_dir)
     return out, p.stdout
@@ -58,12 +56,22 @@ def test_the_record_holds_the_run(asymmetric):
     rec = json.loads((out / "Run21J.run.json").read_text())
     assert rec["completed"] is True and rec["stopped_at"] is None and rec["reason"] is None
     assert (rec["scenario"], rec["engine"], rec["step"], rec["stop_time"]) == ("Run21J", "fmpy", 0.01, STOP)
-    assert rec["overrides"] == _asymmetric_overrides()
+    assert rec["overrides"] == OVERRIDES
     assert rec["parameter_sets"][0].endswith("ik_compensation/parameters/Run21J")
     # the rig is the plant's resolved values, not the dissertation's
     assert (rec["rig"]["Lb1"], rec["rig"]["dp2"]) == (LB1, DP2)
     assert rec["rig"]["Lb2"] == pytest.approx(24 * math.sqrt(2), rel=1e-15) and rec["rig"]["dp1"] == 12.0
     assert rec["ship_translation_frame"] == "inertial"
+    # Jp followed the payload arm (uniform bar, Eq. III.1), and the record says so
+    assert rec["rig"]["Jp"] == pytest.approx(2000.0 / 12 * (3 + (12.0 + DP2) ** 2), rel=1e-12)
+    assert any("Jp follows" in n for n in rec["parameter_notes"])
+    assert rec["pose"]["height"] == HEIGHT
+    # the run started where the configurator puts the cranes on this rig
+    first = next(csv.DictReader(open(out / "Run21J.csv")))
+    c = _configuration()
+    for col, want in (("luff1.position", c.beta1), ("luff2.position", c.beta2), ("hoist1.position", c.Lh1),
+                      ("hoist2.position", c.Lh2), ("plant.payload_z", c.z8)):
+        assert float(first[col]) == pytest.approx(want, abs=1e-9), col
     from dualcrane import __version__
     assert rec["version"]["dualcrane"] == __version__
     assert len(rec["version"]["fmu_core_sha256"]) == 64  # one core hash: all FMUs run the same core
@@ -177,3 +185,38 @@ def test_completion_of_a_run_ended_by_an_fmu():
     assert completion(res, 5.0, 0.03).completed
     res = SimpleNamespace(columns={"time": np.arange(0, 4.97, 0.03)}, error=None, info={})
     assert not completion(res, 5.0, 0.03).completed
+
+
+def test_a_single_fmu_run_that_keeps_no_signal_in_memory_is_complete(fmu_dir, tmp_path):
+    """`dualcrane run X.fmu` streams its rows and keeps none of the metrics' signals: its
+    completion comes from the CSV's last row."""
+    p = _cli(["run", str(fmu_dir / "ShipMotion.fmu"), "--stop-time", "1", "--set", "heave_amplitude_1=2", "--out",
+              str(tmp_path), "--quiet", "--plots", "none"], tmp_path, fmu_dir)
+    assert "1 s simulated" in p.stdout
+    rec = json.loads((tmp_path / "ShipMotion.run.json").read_text())
+    assert rec["completed"] and rec["end_time"] == 1.0 and rec["rows"] == 101
+
+
+def test_pose_option_sets_the_initial_state(fmu_dir, tmp_path):
+    """`--pose height=8,theta_p=2,rho_I1=5` (m, deg) on the asymmetric example: the record
+    holds the pose in SI, and the first row is the configurator's state on the record's rig
+    (rho_I2 from static equilibrium, Eq. IV.1)."""
+    from dualcrane.core.configurator import configure
+    from dualcrane.core.geometry import CraneGeometry
+    p = _cli(["run", "--scenario", "Asym_example", "--pose", "height=8,theta_p=2,rho_I1=5", "--stop-time", "0.1",
+              "--out", str(tmp_path), "--quiet", "--plots", "none"], tmp_path, fmu_dir)
+    assert "from static equilibrium (Eq. IV.1)" in p.stdout
+    rec = json.loads((tmp_path / "Asym_example.run.json").read_text())
+    assert rec["pose"]["height"] == 8.0 and rec["pose"]["theta_p"] == math.radians(2)
+    assert rec["overrides"][:3] == ["pose.height=8.0", f"pose.theta_p={math.radians(2)!r}",
+                                    f"pose.rho_I1={math.radians(5)!r}"]
+    c = configure(CraneGeometry(**rec["rig"]), height=8.0, theta_p=math.radians(2), rho_I1=math.radians(5))
+    first = next(csv.DictReader(open(tmp_path / "Asym_example.csv")))
+    for col, want in (("luff1.position", c.beta1), ("luff2.position", c.beta2), ("hoist1.position", c.Lh1),
+                      ("hoist2.position", c.Lh2), ("plant.payload_theta", c.theta_p)):
+        assert float(first[col]) == pytest.approx(want, abs=1e-9), col
+
+
+def test_a_bad_pose_is_a_usage_error(fmu_dir, tmp_path):
+    p = _cli(["run", "--pose", "height=5,tilt=3", "--out", str(tmp_path), "--quiet"], tmp_path, fmu_dir, check=False)
+    assert p.returncode == 2 and "'tilt=3' is not NAME=VALUE" in p.stderr and "Traceback" not in p.stderr

@@ -229,12 +229,14 @@ def swap_controller(system_dir, out_dir, controller: Controller, *, instance: st
         if src and Path(src).stem != instance and (system_dir / src).is_file():
             shared |= {p.name for p in ssp.read_ssv(system_dir / src)}
     params = {n: v for n, v in fvars.items() if v[0] == "parameter" and v[1] != "constant"}
+    # what a parameter file may set: parameters and inputs (the operator commands x8_dot_cmd, ...)
+    settable = {n for n, v in fvars.items() if v[0] in ("parameter", "input") and v[1] != "constant"}
     exposed, dropped, files = [], set(), 0
     ssvs = sorted((out_dir / "parameters").rglob(f"{instance}.ssv")) if (out_dir / "parameters").is_dir() else []
     for ssv in ssvs:
         have = ssp.read_ssv(ssv)
-        keep = [p for p in have if p.name in params]
-        dropped |= {p.name for p in have if p.name not in params}
+        keep = [p for p in have if p.name in settable]
+        dropped |= {p.name for p in have if p.name not in settable}
         rows = [(p.name, p.type, p.value, p.unit) for p in keep]
         names = {p.name for p in keep}
         add = []
@@ -266,7 +268,7 @@ def swap_controller(system_dir, out_dir, controller: Controller, *, instance: st
                      "edit them there or --set " + instance + ".NAME=VALUE): " + "; ".join(exposed))
     if dropped:
         notes.append(f"removed {', '.join(sorted(dropped))} from the {instance}.ssv files ({fmu.name} has no such "
-                     "parameters)")
+                     "parameters or inputs)")
     return notes
 
 
@@ -296,16 +298,35 @@ def _controller_parameters(system_dir: Path, psets, overrides) -> str:
     """'name=value; ...' of the controller instance's resolved parameters (the table's
     record of what each controller ran with)."""
     from dualcrane.cosim import ssp
-    from dualcrane.experiments.runner import collect_values
+    from dualcrane.experiments.record import resolved_values
     try:
         system = ssp.load_system(system_dir)
         try:
-            values = collect_values(system, psets, overrides).get(INSTANCE, {})
+            values = resolved_values(system, psets, overrides).get(INSTANCE, {})
         finally:
             ssp.release(system)
     except DualCraneError:
         return ""
     return "; ".join(f"{k}={v!r}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items())
+
+
+def _overrides_for(controller: Controller, overrides: list) -> list:
+    """The --set values of one controller's run: a controller parameter (``ik.NAME``) that
+    this controller's FMU does not have is left out for it, with a note (a variant's gain
+    applies to the variant only); everything else applies to every run."""
+    out = []
+    names = None
+    for text in overrides:
+        lhs = text.partition("=")[0].strip()
+        inst, _, var = lhs.partition(".")
+        if inst == INSTANCE and var:
+            if names is None:
+                names = set(_fmu_variables(_locate(controller, None)))
+            if var not in names:
+                print(f"  {controller.label}: --set {text} left out ({controller.fmu_name} has no {var!r})")
+                continue
+        out.append(text)
+    return out
 
 
 def run_compare(args) -> int:
@@ -314,12 +335,12 @@ def run_compare(args) -> int:
     from dualcrane.core.results import FROM_CSV, TO_CSV
     from dualcrane.cosim.output import check_output_folder
     from dualcrane.experiments import runner
-    from dualcrane.experiments.record import Completion, build_record, write_record
+    from dualcrane.experiments.record import Completion, build_record, scenario_sets, write_record
     from dualcrane.experiments.request import RunRequest
+    from dualcrane.experiments.request import run as run_request
     controllers = parse_controllers(args.controllers)
     scenario = args.scenario
-    system_dir, pdir = runner.resolve(scenario, "on")
-    system_dir = Path(system_dir)
+    system_dir, sets = scenario_sets(scenario, "on")
     probe = RunRequest(scenario, scenario=scenario, stop_time=args.stop_time, step=args.step)
     from dualcrane.cosim import ssp
     system = ssp.load_system(system_dir)
@@ -327,8 +348,8 @@ def run_compare(args) -> int:
         if INSTANCE not in system.components:
             raise UsageError(f"--scenario {scenario}: its system {system_dir.name} has no controller component "
                              f"{INSTANCE!r} (a closed-loop scenario is needed, e.g. Run37)")
-        stop = runner.stop_time(probe, system, [pdir])
-        step = runner.step_size(probe, system, [pdir])
+        stop = runner.stop_time(probe, system, sets)
+        step = runner.step_size(probe, system, sets)
     finally:
         ssp.release(system)
     out = Path(args.out)
@@ -341,13 +362,14 @@ def run_compare(args) -> int:
         copy = out / "systems" / c.label
         for note in swap_controller(system_dir, copy, c, replace=True):
             print(f"  {c.label}: {note}")
-        psets = [_copied(pdir, system_dir, copy)] + list(args.parameters or [])
-        case = RunRequest(c.label, system=str(copy), parameters=psets, overrides=list(args.set or []),
+        psets = [_copied(p, system_dir, copy) for p in sets] + list(args.parameters or [])
+        overrides = _overrides_for(c, list(args.set or []))
+        case = RunRequest(c.label, system=str(copy), parameters=psets, overrides=overrides,
                           engine=args.engine, stop_time=stop, step=step, algorithm=args.algorithm)
         csv_path = out / f"{c.label}.csv"
         prog = Progress(c.label, enabled=not args.quiet)
-        options = dict(output=csv_path, keep=keep, end="partial") if args.engine == "fmpy" else {}
-        res, m = runner.run_one(case, progress=prog, log=lambda msg: None, **options)
+        options = dict(output=csv_path, keep=keep, end="partial") if args.engine == "fmpy" else dict(output=csv_path)
+        res, m = run_request(case, progress=prog, log=lambda msg: None, **options)
         prog.close()
         if args.engine != "fmpy" and not res.info.get("csv"):
             res.to_csv(csv_path)
@@ -360,8 +382,8 @@ def run_compare(args) -> int:
                "stopped_at": "" if done.completed else done.end, "reason": done.reason, "error": done.error,
                "scenario": scenario, "engine": args.engine, "step": step, "stop_time": stop,
                "fmu": fmu.get("file", ""), "fmu_core_sha256": fmu.get("core_sha256") or "",
-               "overrides": " ".join(args.set or []),
-               "parameters": _controller_parameters(copy, psets, list(args.set or []))}
+               "overrides": " ".join(overrides),
+               "parameters": _controller_parameters(copy, psets, overrides)}
         for k in TABLE_KEYS:
             row[k] = m.get(k, math.nan)
         for k in PER_CRANE_KEYS:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from dualcrane.core.errors import DualCraneError as DualCraneErrorBase
 
-DEFAULT_RUN = "Run37"
+DEFAULT_RUN = "Default"
 
 
 class Progress:
@@ -212,7 +212,8 @@ def _run(args) -> int:
     from dualcrane.cosim import interrupt
     from dualcrane.cosim.output import check_output_folder, check_output_path
     from dualcrane.experiments.record import Completion, build_record, record_path, write_record
-    from dualcrane.experiments.runner import run_one
+    from dualcrane.experiments.request import HOSTS
+    from dualcrane.experiments.request import run as run_one
     cases = _cases(args)
     # every output path is checked before anything is loaded or run
     out_dir = Path(args.out)
@@ -242,6 +243,8 @@ def _run(args) -> int:
         options = {}
         if case.engine == "fmpy":
             options = dict(output=csv, keep=keep, max_steps=None if args.force else MAX_STEPS, end="partial")
+        elif case.engine in HOSTS:
+            options = dict(output=csv)
         try:
             res, m = run_one(case, progress=prog if case.engine == "fmpy" else _stop_on(prog),
                              log=_run_log, **options)
@@ -251,7 +254,7 @@ def _run(args) -> int:
                   "rows); nothing written", file=sys.stderr)
             return exc.exit_code
         prog.close()
-        if case.engine != "fmpy":
+        if case.engine == "reference":
             try:
                 res.to_csv(csv)
             except OSError as exc:
@@ -347,9 +350,13 @@ def _lab_fmpy_run(results_dir):
     def run(sc):
         control = "on" if sc.control == "ik" else "off"
         label = sc.name if control == "on" else f"{sc.name}_off"
-        res, _ = run_one(RunRequest(label, scenario=sc.name, control=control, engine="fmpy"))
+        case = RunRequest(label, scenario=sc.name, control=control, engine="fmpy")
+        res, _ = run_one(case)
         if results_dir is not None:
-            res.to_csv(Path(results_dir) / f"{label}.csv")
+            from dualcrane.experiments.record import build_record, write_record
+            path = Path(results_dir) / f"{label}.csv"
+            res.to_csv(path)
+            write_record(path, build_record(case, res, csv=path))
         return SimpleNamespace(columns={FROM_CSV.get(k, k): v for k, v in res.columns.items()}, error=res.error)
     return run
 
@@ -605,10 +612,13 @@ def cmd_ssp(args) -> int:
     from dualcrane.cosim.ssp_package import package_ssp
     fmu_dir = Path(args.fmus) if args.fmus else default_fmu_dir()
     _ensure_fmus(args.system, fmu_dir, "ssp")
-    out = Path(args.out or f"build/{Path(args.system).resolve().name}{'_' + args.parameters if args.parameters else ''}.ssp")
+    sets = list(args.parameters or [])
+    tag = "_" + Path(sets[-1]).name if sets else ""
+    out = Path(args.out or f"build/{Path(args.system).resolve().name}{tag}.ssp")
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        path = package_ssp(Path(args.system), fmu_dir, out, parameters=args.parameters)
+        path = package_ssp(Path(args.system), fmu_dir, out, parameters=(sets[0] if len(sets) == 1 else sets) or None,
+                           overrides=list(args.set or []))
     except (OSError, ValueError) as exc:
         raise SystemExit(f"dualcrane ssp: {exc}")
     print(path)
@@ -654,9 +664,12 @@ def cmd_build_fmus(args) -> int:
     native_out = Path(args.native_out) if args.native_out else out.with_name(out.name + "-native")
     kw = {"fmus_dir": Path(args.fmus_dir)} if args.fmus_dir else {}
 
+    from dualcrane.cli import controllers
+
     def python_fmus(where):
-        if args.adapters:
-            return [fmubuild.build_fmu(p, where, version=args.version, wrapper=args.wrapper) for p in args.adapters]
+        if args.adapters:  # a user's variants: their helpers packed, the source folders said (#17)
+            return controllers.build_user_fmus(args.adapters, where, version=args.version, wrapper=args.wrapper)
+        controllers.announce_shipped(kw.get("fmus_dir"))
         return fmubuild.build_all(where, version=args.version, wrapper=args.wrapper, **kw)
 
     paths = []
@@ -751,11 +764,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"dualcrane {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run a system or a shipped scenario (default: Run37, control on and off)",
+    r = sub.add_parser("run", help="run a system or a shipped scenario (default: Default, control on and off)",
                        description="Run a system (an SSP folder or .ssp) or a shipped scenario through the FMUs, or on "
                                    "the monolithic core, write the results as CSV and plots and print the metrics. With "
-                                   "no arguments: the default scenario (Run37: combined surge, heave and pitch, rho = 0, "
-                                   "payload 5 m above the hinges) with the IK control on and off, and the motion reduction.")
+                                   "no arguments: the default scenario (Default: Run37's rig, pose and motion -- combined surge, heave "
+                                   "and pitch, rho = 0, payload 5 m above the hinges -- with the derived IK row 3 and the "
+                                   "inertial frame; Run37 itself is the dissertation's protocol) with the IK control on "
+                                   "and off, and the motion reduction.")
     r.add_argument("system", nargs="?", help="system folder (with SystemStructure.ssd), .ssd file, .ssp archive, "
                                             "OspSystemStructure.xml, or a single .fmu (its variables set with --set "
                                             "VAR=VALUE)")
@@ -787,8 +802,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "the plant's and actuators' outputs")
     r.add_argument("--out", default="results/default", help="output folder (default results/default)")
     r.add_argument("--plots", help="folder for PNG plots (default OUT/plots; 'none' to skip)")
-    r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
-                   help="fmpy: the FMU co-simulation (default); reference: the same scenario on the monolithic core")
+    r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference", "libcosim", "ecos"),
+                   help="fmpy: the FMU co-simulation in our master (default); reference: the same scenario on the "
+                        "monolithic core; libcosim, ecos: the FMUs in that C++ host (Jacobi), from a flattened .ssp "
+                        "of the same parameters and --set values, the same CSV (t = 0 row included)")
     _algorithm_option(r)
     _quiet_option(r)
     r.set_defaults(func=cmd_run)
@@ -847,7 +864,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a sweep axis (repeat for a grid), e.g. --vary ik.W_11=1,1e3,1e6")
     sw.add_argument("--control", choices=("on", "off"), default="on",
                     help="for shipped closed-loop runs: IK control on (default) or off (cranes held)")
-    sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference"),
+    sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference", "libcosim", "ecos"),
                     help="fmpy: the FMU co-simulation (default); reference: the monolithic core")
     _algorithm_option(sw)
     sw.add_argument("--stop-time", type=_seconds, help="simulated time, s (default: each run's own)")
@@ -869,13 +886,19 @@ def build_parser() -> argparse.ArgumentParser:
     _quiet_option(ac)
     ac.set_defaults(func=cmd_accuracy)
 
-    sp = sub.add_parser("ssp", help="package a system folder as a self-contained .ssp archive (FMUs inside)",
-                        description="Write an SSP 1.0 archive with SystemStructure.ssd at its root, the FMUs under "
-                                    "resources/ and the parameter sets under parameters/, for libcosim, Ecos and "
-                                    "other SSP hosts.")
+    sp = sub.add_parser("ssp", help="package a system as a self-contained .ssp archive (FMUs inside), flattened",
+                        description="Write an SSP 1.0 archive with SystemStructure.ssd at its root and the FMUs under "
+                                    "resources/: the flattened form for other hosts (libcosim, Ecos): one binding per "
+                                    "component holding every resolved value (the system's bindings, the parameter "
+                                    "sets, --set values, the pose's initial positions). FMUs are found as `dualcrane "
+                                    "run` finds them: beside the system, then --fmus.")
     sp.add_argument("system", help="system folder, e.g. systems/ik_compensation")
-    sp.add_argument("--parameters", help="parameter set to bind by default (e.g. Run24J; default: the system's)")
-    sp.add_argument("--fmus", help="folder with the built FMUs (default build/fmus; built if empty)")
+    sp.add_argument("--parameters", action="append", metavar="SET",
+                    help="a parameter set: a set name of the system (e.g. Run24J) or a folder; repeat to apply several "
+                         "in order (default: the system's default run)")
+    sp.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE",
+                    help="override one value (repeatable; rig.NAME and pose.NAME too)")
+    sp.add_argument("--fmus", help="folder with the built FMUs (default build/fmus; dualcrane's own built if missing)")
     sp.add_argument("--out", help="archive path (default build/<system>[_<set>].ssp)")
     sp.set_defaults(func=cmd_ssp)
 
@@ -899,7 +922,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("build-fmus", help="build the six FMUs (core and FMU runtime vendored, version stamped)")
     b.add_argument("--out", default="build/fmus", help="output folder (default build/fmus)")
-    b.add_argument("adapters", nargs="*", type=Path, help="adapter scripts to build (default: all under fmus/)")
+    b.add_argument("adapters", nargs="*", type=Path, metavar="PATH",
+                   help="adapter files or folders to build (default: the shipped fmus/ of this dualcrane)")
     b.add_argument("--fmus-dir", default=None, help="folder of FMU adapter folders (default: the checkout's fmus/)")
     b.add_argument("--version", default=None, help="override the version stamp")
     b.add_argument("--flavor", choices=("python", "native", "both"), default="python",
@@ -925,6 +949,8 @@ def build_parser() -> argparse.ArgumentParser:
     configure.add_parser(sub)
     from dualcrane.cli import compare
     compare.add_parser(sub)
+    from dualcrane.cli import controllers
+    controllers.add_parser(sub)
     return p
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -36,7 +37,12 @@ from dualcrane.core.errors import DualCraneError
 
 
 class EcosError(DualCraneError, RuntimeError):
-    """Ecos refused the system or failed while running it."""
+    """Ecos refused the system or failed while running it; ``columns``: the samples up to
+    the communication point before the failing step (None if there are none)."""
+
+    def __init__(self, message, columns=None):
+        super().__init__(message)
+        self.columns = columns
 
 
 def available() -> str | None:
@@ -177,19 +183,63 @@ def run_ecos(path, *, stop_time: float, step: float = 0.01, record=None, paramet
         res = json.loads(op.read_text())
     if "error" in res:
         raise EcosError(f"{res['error']}\nhost log:\n{log}")
-    fmu_errors = [ln.strip() for ln in log.splitlines() if "] fmi2Error " in ln or "] fmi2Fatal " in ln]
-    if fmu_errors:
-        first = fmu_errors[0].split("] fmi2", 1)[1]
-        raise EcosError(f"Ecos: FMU error (Ecos ignored it and went on): fmi2{first}"
-                        f"\n{len(fmu_errors)} FMU error message(s); host log:\n{_excerpt(log)}")
     cols = {"time": np.asarray(res["time"], dtype=float)}
     dtypes = {"Real": float, "Integer": np.int64, "Boolean": bool, "String": object}
     cols.update({k: np.asarray(v, dtype=dtypes[types[k]]) for k, v in res["columns"].items()})
+    fmu_errors = [ln.strip() for ln in log.splitlines() if "] fmi2Error " in ln or "] fmi2Fatal " in ln]
+    if fmu_errors:
+        first = fmu_errors[0].split("] fmi2", 1)[1]
+        # the rows up to the communication point whose step failed (as our master keeps them),
+        # when the FMU's message names its time ("... at t=1.65: ..."); else none
+        m = re.search(r"\bat t ?= ?([-+0-9.eE]+)", first)
+        keep = None
+        if m:
+            try:
+                t_err = float(m.group(1))
+                n = int(np.searchsorted(cols["time"], t_err + 1e-9 * max(1.0, abs(t_err)), side="right"))
+                keep = {k: v[:n] for k, v in cols.items()}
+            except ValueError:
+                keep = None
+        raise EcosError(f"Ecos: FMU error (Ecos ignored it and went on): fmi2{first}"
+                        f"\n{len(fmu_errors)} FMU error message(s); host log:\n{_excerpt(log)}", columns=keep)
     bad = [(k, float(cols["time"][np.argmax(~np.isfinite(v))])) for k, v in cols.items()
            if v.dtype.kind == "f" and not np.all(np.isfinite(v))]
     if bad:
         k, t = min(bad, key=lambda b: b[1])
+        n = int(np.argmax(cols["time"] >= t))
         raise EcosError(f"Ecos reported no error, but {k} is not finite from t = {t} s "
-                        f"({len(bad)} signal(s) non-finite); host log:\n{_excerpt(log)}")
+                        f"({len(bad)} signal(s) non-finite); host log:\n{_excerpt(log)}",
+                        columns={c: v[:n] for c, v in cols.items()})
     cols["_log"] = log
     return cols
+
+
+def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None, record=None,
+                    fmu_dirs=None, output=None, log=None, **_master_options):
+    """Run a system in Ecos as `dualcrane.cosim.master.simulate_system` runs it in our
+    master: the same parameter sets and --set overrides (through the flattened archive of
+    `dualcrane.cosim.libcosim_host.flattened_archive`, whose ParameterSets are all named
+    after the run: the set Ecos applies), and the same result (every output, t = 0 row
+    included, the CSV written with ``output``); an FMU error Ecos went on after is
+    ``result.error`` with the rows up to the step that failed."""
+    from dualcrane.cosim import tempfiles
+    from dualcrane.cosim.libcosim_host import flattened_archive, host_result
+    tmp = tempfiles.make("dualcrane-ecos-run-")
+    try:
+        archive, rec, kinds = flattened_archive(location, tmp, parameter_sets=parameter_sets, overrides=overrides,
+                                                fmu_dirs=fmu_dirs)
+        rec = list(record) if record is not None else rec
+        h = float(step if step is not None else 0.01)
+        if log is not None:
+            log(f"Ecos: {archive.name} (flattened), step {h:g} s")
+        error = None
+        try:
+            cols = run_ecos(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h,
+                            record=rec)
+        except EcosError as exc:
+            if exc.columns is None:
+                raise
+            cols, error = exc.columns, EcosError(str(exc).split("\n", 1)[0])
+        return host_result(cols, error, rec, kinds, step=h, output=output, host="ecos")
+    finally:
+        tempfiles.remove(tmp)

@@ -46,7 +46,12 @@ NS = 1_000_000_000
 
 
 class LibcosimError(DualCraneError, RuntimeError):
-    """libcosim refused the system or failed while running it."""
+    """libcosim refused the system or failed while running it; ``columns``: the samples
+    recorded before it stopped (None if it stopped before the first)."""
+
+    def __init__(self, message, columns=None):
+        super().__init__(message)
+        self.columns = columns
 
 
 def available() -> str | None:
@@ -130,9 +135,12 @@ def _child(spec: dict) -> dict:
         fobs = CosimObserver.create_to_dir(file_dir)
         if not ex.add_observer(fobs):
             fail("adding the file observer")
+    stopped = None
     if not ex.simulate_until(stop_ns):
+        # keep the samples of the steps done: the caller gets the rows up to the stop with the error
         st = ex.status()
-        fail(f"simulate_until({stop_ns} ns) stopped at t = {st.current_time / NS} s (error code {st.error_code})")
+        stopped = (f"libcosim: simulate_until({stop_ns} ns) stopped at t = {st.current_time / NS} s (error code "
+                   f"{st.error_code}): {get_last_error_message() or '(no error message)'}")
     getters = {}
     for kind, fname, ctype in (("Real", "cosim_observer_slave_get_real_samples", c_double),
                                ("Integer", "cosim_observer_slave_get_integer_samples", c_int)):
@@ -165,7 +173,10 @@ def _child(spec: dict) -> dict:
             times = file_cols.pop("_time_ns")
         file_cols.pop("_time_ns", None)
         out.update(file_cols)
-    return {"time_ns": times or [], "columns": out, "kinds": kinds}
+    res = {"time_ns": times or [], "columns": out, "kinds": kinds}
+    if stopped:
+        res["stopped"] = stopped
+    return res
 
 
 def _read_file_observer(folder, columns) -> dict:
@@ -253,6 +264,15 @@ def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=No
         res = json.loads(op.read_text())
     if "error" in res:
         raise LibcosimError(f"{res['error']}\nhost log:\n{log}")
+    cols = _columns(res)
+    cols["_log"] = log
+    if res.get("stopped"):
+        # libcosim's last error holds the FMU's own message (e.g. the plant's slack cable)
+        raise LibcosimError(f"{res['stopped']}\nhost log:\n{log}", columns=cols)
+    return cols
+
+
+def _columns(res: dict) -> dict:
     cols = {"time": np.asarray(res["time_ns"], dtype=np.int64) / NS}
     for k, v in res["columns"].items():
         kind = res.get("kinds", {}).get(k, "Real")
@@ -264,5 +284,112 @@ def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=No
             cols[k] = np.asarray([str(x).strip() in ("1", "true", "True") for x in v], dtype=bool)
         else:
             cols[k] = np.asarray(v, dtype=object)
-    cols["_log"] = log
     return cols
+
+
+# --------------------------------------------------------------------------------------
+# `dualcrane run --engine libcosim | ecos`: the same parameters in, the same CSV out
+# --------------------------------------------------------------------------------------
+def flattened_archive(location, tmp, *, parameter_sets=(), overrides=(), fmu_dirs=None):
+    """(archive, record, kinds) for running a system in a C++ host with exactly the values
+    our master would give it: the flattened .ssp of `dualcrane.cosim.ssp_package.package_ssp`
+    (one binding per component holding every resolved value: bindings, parameter sets,
+    overrides, the pose's initial positions), its FMUs found as the master finds them
+    (beside the system, then the build folder: `dualcrane.cosim.master.find_fmu`); record:
+    every output of every FMU in the master's order (component order, then modelDescription
+    order); kinds: {column: FMI type}."""
+    from dualcrane.cosim import ssp
+    from dualcrane.cosim.master import default_fmu_dir, find_fmu
+    from dualcrane.cosim.ssp_package import package_ssp
+    tmp = Path(tmp)
+    loc = Path(location)
+    system_dir = ssp.extract_archive(loc) if loc.suffix.lower() == ".ssp" else (
+        loc.parent if loc.suffix.lower() == ".ssd" else loc)
+    dirs = [Path(d) for d in (fmu_dirs or [default_fmu_dir()])]
+    system = ssp.load_system(system_dir)
+    fmus = tmp / "fmus"
+    fmus.mkdir(parents=True, exist_ok=True)
+    record, kinds = [], {}
+    try:
+        for name, comp in system.components.items():
+            p = find_fmu(comp, dirs)
+            if p is None:
+                raise LibcosimError(f"{comp.origin}: component {name!r}: FMU {comp.source!r} not found beside the "
+                                    f"system nor in {', '.join(map(str, dirs))} (`dualcrane build-fmus`)")
+            link = fmus / Path(comp.source).name
+            if not link.exists():
+                link.symlink_to(Path(p).resolve())
+            root = ssp.read_fmu_model_description(p)
+            for sv in root.iter("ScalarVariable"):
+                if sv.get("causality") != "output":
+                    continue
+                typ = next((c.tag for c in sv if isinstance(c.tag, str)), "Real")
+                key = f"{name}.{sv.get('name')}"
+                record.append(key)
+                kinds[key] = "Integer" if typ == "Enumeration" else typ
+    finally:
+        ssp.release(system)
+    archive = package_ssp(system_dir, fmus, tmp / "run.ssp", parameters=list(parameter_sets) or None,
+                          overrides=list(overrides))
+    return archive, record, kinds
+
+
+def host_result(cols: dict, error, record, kinds, *, step, output=None, host: str = "libcosim"):
+    """A `dualcrane.cosim.master.CoSimResult` of a host's samples (``cols``: time and
+    'instance.variable' arrays, possibly cut short with ``error``); with ``output`` the rows
+    are written as our master writes them (`dualcrane.cosim.output.CsvSink`)."""
+    from dualcrane.cosim.master import CoSimResult
+    from dualcrane.cosim.output import CsvSink
+    names = ["time"] + [k for k in record if k in cols]
+    kinds_list = ["Real"] + [kinds.get(k, "Real") for k in names[1:]]
+    columns = {k: cols[k] for k in names}
+    n = len(columns["time"])
+    info = {"rows": n, "steps": max(n - 1, 0), "step": float(step), "engine": host, "columns": names,
+            "kinds": kinds_list}
+    if cols.get("_log"):
+        info["host_log"] = cols["_log"]
+    if output is not None:
+        sink = CsvSink(output, names, kinds_list)
+        try:
+            if n:
+                num = [j for j, k in enumerate(kinds_list) if k != "String"]
+                block = np.zeros((n, len(names)))
+                for j in num:
+                    block[:, j] = np.asarray(columns[names[j]], dtype=float)
+                strings = None
+                if len(num) < len(names):
+                    strs = [j for j in range(len(names)) if j not in num]
+                    strings = [[str(columns[names[j]][i]) for j in strs] for i in range(n)]
+                sink.write(block, strings)
+        finally:
+            sink.close()
+        info["csv"] = str(output)
+    return CoSimResult(columns, error, info)
+
+
+def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None, record=None,
+                    fmu_dirs=None, output=None, log=None, **_master_options):
+    """Run a system in libcosim as `dualcrane.cosim.master.simulate_system` runs it in our
+    master: the same parameter sets and --set overrides (through the flattened archive),
+    and the same result (every output, t = 0 row included, the CSV written with
+    ``output``); a run libcosim stops early is ``result.error`` with the rows before."""
+    from dualcrane.cosim import tempfiles
+    tmp = tempfiles.make("dualcrane-libcosim-run-")
+    try:
+        archive, rec, kinds = flattened_archive(location, tmp, parameter_sets=parameter_sets, overrides=overrides,
+                                                fmu_dirs=fmu_dirs)
+        rec = list(record) if record is not None else rec
+        h = float(step if step is not None else 0.01)
+        if log is not None:
+            log(f"libcosim: {archive.name} (flattened), step {h:g} s")
+        error = None
+        try:
+            cols = run_libcosim(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h,
+                                record=rec)
+        except LibcosimError as exc:
+            if exc.columns is None:
+                raise
+            cols, error = exc.columns, LibcosimError(str(exc).split("\nhost log:", 1)[0])
+        return host_result(cols, error, rec, kinds, step=h, output=output, host="libcosim")
+    finally:
+        tempfiles.remove(tmp)

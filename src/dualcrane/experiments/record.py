@@ -104,13 +104,30 @@ class Completion:
                 "reason": self.reason or None, "error": self.error or None}
 
 
+def _last_time(info: dict) -> float:
+    """The last row's time of a run that kept no time column in memory (a streamed run
+    whose kept signals it does not have): the CSV's last line, else 0."""
+    path = info.get("csv")
+    if not path or not info.get("rows"):
+        return 0.0
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, 2)
+            size = f.tell()
+            f.seek(max(0, size - 65536))
+            last = f.read().splitlines()[-1].decode("utf-8", "replace")
+        return float(last.split(",", 1)[0])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 def completion(res, stop_time: float, step: float | None = None) -> Completion:
     """The Completion of a result (``CoSimResult`` or the reference engine's result: a
     ``time`` column, ``error`` and ``info``) run to ``stop_time`` with ``step``."""
     t = res.columns.get("time")
-    end = float(t[-1]) if t is not None and len(t) else 0.0
     error = getattr(res, "error", None)
     info = getattr(res, "info", {}) or {}
+    end = float(t[-1]) if t is not None and len(t) else _last_time(info)
     h = float(step if step is not None else info.get("step") or 0.0)
     stop = float(stop_time)
     reached = stop - end < max(h * (1.0 - 1e-9), 1e-9 * max(1.0, abs(stop)))
@@ -128,11 +145,25 @@ def completion(res, stop_time: float, step: float | None = None) -> Completion:
 # --------------------------------------------------------------------------------------
 def _resolved(case):
     """(system location, parameter sets) of a RunRequest as the runner resolves them."""
-    from dualcrane.experiments import runner
     if case.scenario:
-        system, pdir = runner.resolve(case.scenario, case.control)
-        return Path(system), [Path(pdir)] + [Path(p) for p in case.parameters]
+        system, sets = scenario_sets(case.scenario, case.control)
+        return system, sets + [Path(p) for p in case.parameters]
     return Path(case.system), [Path(p) for p in case.parameters]
+
+
+def scenario_sets(name: str, control: str = "on"):
+    """(system folder, [parameter folders]) of a shipped run, as the runner runs it (with
+    control off on open_loop: the closed-loop system's shared folder, then the run's)."""
+    from dualcrane.experiments import runner
+    system, sets = runner.scenario_parameter_sets(name, control)
+    return Path(system), [Path(p) for p in sets]
+
+
+def resolved_values(system, parameter_sets, overrides, skip_unknown_components=False) -> dict:
+    """{instance: {variable: SI value}} by the one parameter reader (the runner's)."""
+    from dualcrane.experiments import runner
+    return runner.collect_values(system, list(parameter_sets), list(overrides),
+                                 skip_unknown_components=skip_unknown_components)
 
 
 def limits(case, res) -> tuple:
@@ -157,13 +188,12 @@ def _values(case, system_loc, parameter_sets):
     """{instance: {variable: SI value}} of the run (the runner's reader), or None if the
     system cannot be read again (an FMU given alone, a foreign file)."""
     from dualcrane.cosim import ssp
-    from dualcrane.experiments import runner
     try:
         system = ssp.load_system(system_loc)
     except DualCraneError:
         return None, None
     try:
-        return runner.collect_values(system, parameter_sets, list(case.overrides)), system
+        return resolved_values(system, parameter_sets, case.overrides, bool(case.scenario)), system
     except DualCraneError:
         return None, system
 
@@ -260,6 +290,7 @@ def build_record(case, res, *, stop_time=None, step=None, csv=None, fmu_dirs=Non
         "fmus": fmus,
         "rig": dict(info["rig"]) if info.get("rig") else rig_of_values(values),
         "ship_translation_frame": info.get("ship_translation_frame", "inertial"),
+        "pose": info.get("pose"),
         "parameter_notes": list(info.get("parameter_notes", [])),
         "rows": int(info.get("rows", len(res.columns.get("time", [])))),
         **done.as_dict(),

@@ -26,3 +26,76 @@ class RunRequest:
     step: float | None = None
     algorithm: str = "gauss-seidel"
     record: list | None = None
+
+
+#: engines that run a request in another co-simulation host (a flattened .ssp of the same
+#: parameters: `dualcrane.cosim.libcosim_host.flattened_archive`)
+HOSTS = ("libcosim", "ecos")
+ENGINES = ("fmpy", "reference") + HOSTS
+
+
+def run(case: RunRequest, progress=None, log=None, **options):
+    """Run a request on its engine; returns (result, metrics) as
+    `dualcrane.experiments.runner.run_one` does, for the C++ hosts too (options: ``output``
+    the CSV; the fmpy engine takes every option of `dualcrane.cosim.master.simulate_system`)."""
+    from dualcrane.experiments import runner
+    if case.engine not in HOSTS:
+        return runner.run_one(case, progress=progress, log=log, **options)
+    return _run_on_host(case, log=log, output=options.get("output"))
+
+
+def _run_on_host(case: RunRequest, log=None, output=None):
+    """run_one's steps for a C++ host: the same resolution (the one reader, its notes and
+    the run's info), the host's run of the flattened archive, the same metrics."""
+    from pathlib import Path
+
+    from dualcrane.core.metrics import all_metrics
+    from dualcrane.core.results import FROM_CSV
+    from dualcrane.cosim import ecos_host, libcosim_host, ssp
+    from dualcrane.experiments import runner
+    from dualcrane.experiments.record import rig_of_values
+    host = libcosim_host if case.engine == "libcosim" else ecos_host
+    why = host.available()
+    if why is not None:
+        raise runner.RunError(f"--engine {case.engine}: {why}")
+    if case.scenario:
+        system_dir, own_sets = runner.scenario_parameter_sets(case.scenario, case.control)
+        parameter_sets = list(own_sets) + list(case.parameters)
+    else:
+        if not case.system:
+            raise runner.RunError("give a scenario name or a system")
+        system_dir, parameter_sets = Path(case.system), list(case.parameters)
+        own_sets = parameter_sets
+    system = ssp.load_system(system_dir)
+    try:
+        stop = runner.stop_time(case, system, own_sets)
+        step = runner.step_size(case, system, own_sets)
+        if log is not None:
+            log(f"to t = {stop:g} s, step {step:.6g} s")
+        resolution = runner.resolve_values(system, parameter_sets, list(case.overrides),
+                                           skip_unknown_components=bool(case.scenario), log=log)
+    finally:
+        ssp.release(system)
+    values = runner.values_of(resolution)
+    notes = list(resolution.notes)
+    warning = runner.listing_warning(values)
+    if warning:
+        notes.append(warning)
+    if log is not None:
+        for note in notes:
+            log(note)
+    frame = runner.ship_translation_frame(values)
+    res = host.simulate_system(system_dir, parameter_sets=parameter_sets, overrides=list(case.overrides),
+                               stop_time=stop, step=step, record=case.record, output=output, log=log)
+    rig = dict(resolution.rig) or rig_of_values(values)
+    res.info.update(stop_time=float(stop), step=float(step), system=str(system_dir), ship_translation_frame=frame,
+                    parameter_sets=[str(p) for p in parameter_sets], rig=rig, parameter_notes=notes)
+    if resolution.pose is not None:
+        res.info["pose"] = dict(resolution.pose)
+    core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
+    try:
+        metrics = (all_metrics(core, rig["Lb1"], rig["Lb2"], rig["dp1"] + rig["dp2"], ship_translation_frame=frame)
+                   if len(core.get("time", [])) > 1 else {})
+    except KeyError:
+        metrics = {}
+    return res, metrics

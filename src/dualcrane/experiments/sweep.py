@@ -35,7 +35,7 @@ def grid(overrides: list[str]) -> list[list[str]]:
 def run_case(case: RunRequest) -> dict:
     """Run one case; never raises: errors land in the row."""
     from dualcrane.experiments.record import completion, limits
-    from dualcrane.experiments.runner import run_one
+    from dualcrane.experiments.request import run as run_one
     row = {"label": case.label, "completed": False, "status": "failed", "stopped_at": "", "reason": "", "error": ""}
     try:
         res, metrics = run_one(case)
