@@ -24,7 +24,8 @@ The base owns everything else (fmus/README.md, "Controller variants"):
   that any parameter set of the ik component fits), the 15 inputs (ship pose and
   velocities, crane positions, measured payload pose, operator commands), the 10 outputs
   (4 rate commands, rho_I1, rho_I2, cond, the payload pose the controller used), the 10
-  rate inputs, the 4 command derivatives and predict_outputs; then the variant's own
+  rate inputs, the 4 command derivatives and predict_outputs; then, with RATE_LIMITS, the
+  rate limits and compensation_factor; then the variant's own
   ``PARAMETERS`` (after all of them: a variant keeps its parent's value references).
   Units (core/units) and a description for every variable; ``DESCRIPTIONS`` replaces a
   description, ``GEOMETRY_NOTES`` appends to a geometry parameter's.
@@ -82,7 +83,8 @@ from dualcrane.core.statics import equilibrium_pose
 from dualcrane.fmu import runtime as fmuvars
 
 __all__ = ["ControllerBase", "Inputs", "parameter", "INPUTS", "RATE_INPUTS", "ALL_INPUTS", "COMMANDS",
-           "DIAGNOSTICS", "DERIVATIVE_OUTPUTS", "DERIVATIVE_EPS", "PREDICTION"]
+           "DIAGNOSTICS", "DERIVATIVE_OUTPUTS", "DERIVATIVE_EPS", "PREDICTION", "RATE_LIMIT_PARAMETERS",
+           "RATE_LIMIT_NAMES", "NOT_COMPUTABLE"]
 
 _C0 = configure(CraneGeometry(), 5.0, 0.0, 0.0)  # default inputs: Table 4 "+5 m", theta_p = 0, rho_I = 0
 
