@@ -159,7 +159,10 @@ def test_variable_names_causality_and_dependencies_follow_the_contract(fmus):
         assert (v["rate_command_dot"].causality, v["rate_command_dot"].start) == ("input", "0.0")
         assert float(v["bandwidth"].start) == 500.0 and float(v["damping"].start) == 1.0
         assert v["position0"].unit == units[0]
-        assert deps == {"position": [], "rate": [], "acceleration": []}  # no direct feedthrough
+        # no direct feedthrough; the drive-limit and fault flags (#15) are states of the step taken
+        assert deps == {"position": [], "rate": [], "acceleration": [], "limit_active": [], "time_in_limits": [],
+                        "fault_active": []}
+        assert (v["time_in_limits"].unit, v["limit_active"].unit, v["fault_active"].unit) == ("s", "1", "1")
 
     v, deps = table("DualCranePlant")
     assert all(v[n].causality == "input" for n in SHIP_IN + CRANE_IN)
