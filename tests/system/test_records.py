@@ -8,6 +8,7 @@ import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,8 +161,8 @@ def test_a_plot_marks_a_stopped_run(slack, fmu_dir, tmp_path):
 def test_a_sweep_row_says_stopped(fmu_dir, tmp_path):
     out = tmp_path / "sweep.csv"
     p = _cli(["sweep", "--scenarios", "Run21J", "--control", "off", "--vary", "ship.heave_amplitude_1=0.5,4.0", "--set",
-              "ship.heave_period_1=2.0", "--stop-time", "3", "--output", str(out), "--quiet", "--jobs", "1"],
-             tmp_path, fmu_dir, check=False)
+              "ship.heave_period_1=2.0", "--stop-time", "3", "--output", str(out), "--results", str(tmp_path / "cases"),
+              "--quiet", "--jobs", "1"], tmp_path, fmu_dir, check=False)
     assert p.returncode == 1 and "1 cases completed, 1 stopped" in p.stdout
     rows = {r["label"]: r for r in csv.DictReader(out.open())}
     ok, bad = rows["Run21J[ship.heave_amplitude_1=0.5]"], rows["Run21J[ship.heave_amplitude_1=4.0]"]
@@ -169,6 +170,12 @@ def test_a_sweep_row_says_stopped(fmu_dir, tmp_path):
     assert (bad["completed"], bad["status"], bad["reason"]) == ("False", "stopped at t = 1.65 s (cable 1 slack)",
                                                                 "cable 1 slack")
     assert float(bad["stopped_at"]) == pytest.approx(1.65, abs=1e-12)
+    # --results: each case's CSV with its record; `metrics --strict` knows the stopped one
+    for row, completed in ((ok, True), (bad, False)):
+        rec = json.loads(Path(row["csv"][:-4] + ".run.json").read_text())
+        assert rec["completed"] is completed and rec["label"] == row["label"]
+        p = _cli(["metrics", row["csv"], "--strict"], tmp_path, fmu_dir, check=False)
+        assert p.returncode == (0 if completed else 1)
 
 
 def test_completion_of_a_run_ended_by_an_fmu():

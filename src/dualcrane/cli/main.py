@@ -502,8 +502,16 @@ def cmd_sweep(args) -> int:
                 cases.append(RunRequest(n + ("" if not combo else "[" + ";".join(combo) + "]"), scenario=n,
                                   control=args.control, overrides=list(args.set or []) + combo, **common))
     from dualcrane.cosim import interrupt, tempfiles
-    from dualcrane.cosim.output import check_output_path
+    from dualcrane.cosim.output import check_output_folder, check_output_path
     check_output_path(args.output, "--output")
+    if args.results:
+        from dualcrane.experiments.sweep import case_file_name
+        results = check_output_folder(Path(args.results), "--results folder")
+        names = [case_file_name(c.label) for c in cases]
+        if len(set(names)) < len(names):
+            raise UsageError("--results: two cases would write the same file name; give distinct --vary values")
+        for c, n in zip(cases, names):
+            c.output = str(Path(results).resolve() / n)
     sched = _scheduler(args)
     before = tempfiles.registered()
     print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine")
@@ -871,6 +879,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--step", type=_seconds, help="communication / output step, s (default: each run's own, else 0.01)")
     _scheduler_option(sw)
     sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
+    sw.add_argument("--results", metavar="DIR",
+                    help="also write each case's CSV with its run record (<case>.run.json) into DIR (column csv of "
+                         "the summary)")
     _quiet_option(sw)
     sw.set_defaults(func=cmd_sweep)
 

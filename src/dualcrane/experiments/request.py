@@ -13,7 +13,8 @@ class RunRequest:
     ``parameters`` and ``overrides`` ('instance.variable=value'); engine: 'fmpy' or
     'reference'; control: 'on' or 'off' (a shipped run's open-loop twin); stop_time and
     step (s): None = the run's own; algorithm of the master; record: 'instance.variable'
-    names to record (fmpy engine; default all)."""
+    names to record (fmpy engine; default all); output: a CSV file a sweep's case writes
+    with its run record beside it (None: the summary row only)."""
 
     label: str
     scenario: str | None = None
@@ -26,6 +27,7 @@ class RunRequest:
     step: float | None = None
     algorithm: str = "gauss-seidel"
     record: list | None = None
+    output: str | None = None
 
 
 #: engines that run a request in another co-simulation host (a flattened .ssp of the same

@@ -38,7 +38,14 @@ def run_case(case: RunRequest) -> dict:
     from dualcrane.experiments.request import run as run_one
     row = {"label": case.label, "completed": False, "status": "failed", "stopped_at": "", "reason": "", "error": ""}
     try:
-        res, metrics = run_one(case)
+        options = {"output": case.output} if case.output and case.engine != "reference" else {}
+        res, metrics = run_one(case, **options)
+        if case.output:
+            from dualcrane.experiments.record import build_record, write_record
+            if not res.info.get("csv"):
+                res.to_csv(case.output)
+            write_record(case.output, build_record(case, res, csv=case.output))
+            row["csv"] = case.output
         done = completion(res, *limits(case, res))
         row["completed"] = done.completed
         row["status"] = "completed" if done.completed else done.describe()
@@ -61,7 +68,14 @@ def run_case(case: RunRequest) -> dict:
 #: "stopped at t = ... s (reason)" (its metrics cover the rows up to there) or "failed: ..."
 #: (no rows: the case could not start)
 SWEEP_KEYS = ["label", "completed", "status", "stopped_at", "reason", "error", *SUMMARY_KEYS] + [
-    f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)]
+    f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)] + ["csv"]
+
+
+def case_file_name(label: str) -> str:
+    """A case's CSV file name from its label ('Run21J[ship.heave_amplitude_1=0.5]' ->
+    'Run21J_ship.heave_amplitude_1=0.5_.csv'): letters, digits and ._=+- kept."""
+    import re
+    return re.sub(r"[^A-Za-z0-9._=+-]", "_", label) + ".csv"
 
 
 def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None, scheduler=None) -> list[dict]:
