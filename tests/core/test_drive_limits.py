@@ -279,3 +279,28 @@ def test_reference_engine_unilateral_without_slack_is_the_error_mode_bit_for_bit
     b = reference.simulate(sc.with_(plant=PlantParams(sc.plant.geom, cable_model="unilateral", **kw)))
     assert b.info["cable_events"] == 0 and all(np.array_equal(a[k], b[k]) for k in a.columns)
     assert np.all(b["cable1_slack"] == 0.0) and np.all(b["peak_snap_impulse"] == 0.0)
+
+
+def test_reference_engine_ik_that_knows_the_rate_limits_scales_its_commands():
+    """Scenario.ik_rate_limits: the IK's command vector times one factor k (the IK FMU's
+    RATE_LIMITS rule): every command within its limit, the tightest one at it while k < 1,
+    and the drives' rates within the limits (the lag of Eq. IV.12 does not overshoot)."""
+    from dualcrane.engine import reference
+    from dualcrane.experiments.paper import run_scenario
+    sc = run_scenario("Run37", duration=3.0)
+    free = reference.simulate(sc)
+    peak = [float(np.max(np.abs(free[f"{n}_dot_cmd"]))) for n in ("beta1", "beta2", "Lh1", "Lh2")]
+    lim = (0.5 * peak[0], 0.0, 0.0, 0.6 * peak[3])  # luff1 and hoist2 limited, the others free
+    r = reference.simulate(sc.with_(ik_rate_limits=lim))
+    assert r.ok
+    k = r["compensation_factor"]
+    cmd = np.c_[r["beta1_dot_cmd"], r["beta2_dot_cmd"], r["Lh1_dot_cmd"], r["Lh2_dot_cmd"]]
+    assert np.min(k) < 0.6 and np.max(k) == 1.0
+    for i in (0, 3):
+        assert np.max(np.abs(cmd[:, i])) <= lim[i] * (1 + RATE_RTOL)
+        assert np.max(np.abs(r[("beta1_dot", "", "", "Lh2_dot")[i]])) <= lim[i] * (1 + REF_RATE_RTOL)
+    at = k < 1.0  # scaled: the tightest limited channel is at its limit
+    tight = np.maximum(np.abs(cmd[at, 0]) / lim[0], np.abs(cmd[at, 3]) / lim[3])
+    assert np.max(np.abs(tight - 1.0)) < 1e-12
+    with pytest.raises(ParameterError, match="ik_rate_limits must be four finite values >= 0"):
+        sc.with_(ik_rate_limits=(0.1, -1.0, 0.0, 0.0))

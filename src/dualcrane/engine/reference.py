@@ -30,6 +30,10 @@ substep).  Columns: F = 0 on a slack cable, residual = its (negative) gap, and
 cable1_slack, cable2_slack (1 while slack), peak_snap_impulse (N s, the largest so far),
 constraint_residual (m).
 
+IK rate limits (``sc.ik_rate_limits``): the controller scales its command vector by one
+factor k to stay within them (`dualcrane.core.actuators.scale_to_rate_limits`, as the IK
+FMU with RATE_LIMITS); the column compensation_factor records k.
+
 The plant's protocol option ``sc.plant.ship_translation_frame`` ("inertial" | "ship", see
 `dualcrane.core.plant.PlantParams`) acts inside ``plant.derivatives``; the result records
 it in ``info["ship_translation_frame"]`` and ``Result.metrics`` follows it.
@@ -45,6 +49,7 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from dualcrane.core import plant
+from dualcrane.core.actuators import scale_to_rate_limits
 from dualcrane.core.errors import DualCraneError, SimulationError, SlackCableError
 from dualcrane.core.ik import IKController
 from dualcrane.engine.scenario import Result, Scenario
@@ -89,6 +94,9 @@ class _Model:
         self.peak_snap_impulse = 0.0
         self.events = 0
         self.event_log = []  # (time, taut set before, after, largest impulse N s)
+        self.compensation_factor = 1.0
+        if sc.control == "ik" and sc.ik_rate_limits is not None:
+            self.columns = self.columns + ("compensation_factor",)
         if self.unilateral:
             self.columns = self.columns + CABLE_COLUMNS
 
@@ -155,6 +163,8 @@ class _Model:
         row = ((t, ship.x, ship.x_dot, ship.x_ddot, ship.z, ship.z_dot, ship.z_ddot,
                 ship.theta, ship.theta_dot, ship.theta_ddot) + tuple(y[:6]) + tuple(crane)
                + tuple(o[k] for k in PLANT_COLUMNS) + tuple(cmd[0]) + (cmd[1],))
+        if self.sc.control == "ik" and self.sc.ik_rate_limits is not None:
+            row = row + (self.compensation_factor,)  # of the command just computed for this sample
         if self.unilateral:
             row = row + (0.0 if self.engaged[0] else 1.0, 0.0 if self.engaged[1] else 1.0, self.peak_snap_impulse,
                          o["constraint_residual"])
@@ -227,6 +237,8 @@ class ClosedLoopModel(_Model):
             kw = dict(torques=(o["tau1"], o["tau2"]), tensions=(o["F1"], o["F2"]))
         x, _, _, cond = self.ik.rates(t, ship, (y[6], y[9], y[12], y[15]), pose,
                                       self.sc.x8_dot, self.sc.z8_dot, exact_cond=exact_cond, **kw)
+        if self.sc.ik_rate_limits is not None:  # the IK knows the drives' rate limits: one factor, direction kept
+            x, self.compensation_factor = scale_to_rate_limits(x, self.sc.ik_rate_limits)
         return x, cond
 
     def rhs(self, t, y):

@@ -39,6 +39,10 @@ class Scenario:
     Drive(actuator_bandwidth, actuator_damping) without limits or faults
     (`dualcrane.fmu.interface.drives_from_values` reads them from a system's parameters).
     With drives, actuator_bandwidth and actuator_damping must be the first drive's.
+    ik_rate_limits: optional (beta1, beta2, Lh1, Lh2) rate limits the IK controller knows
+    (rad/s, m/s; 0 = none): it scales its command vector by one factor to stay within them
+    (`dualcrane.core.actuators.scale_to_rate_limits`; the IK FMU's rate_limit_* parameters
+    of a controller with RATE_LIMITS on).
     """
 
     name: str = "custom"
@@ -62,6 +66,7 @@ class Scenario:
     description: str = ""
     initial_crane: tuple | None = None
     drives: tuple | None = None
+    ik_rate_limits: tuple | None = None
 
     def __post_init__(self):
         if self.control not in ("off", "ik"):
@@ -72,6 +77,12 @@ class Scenario:
         check_positive("actuator_damping", self.actuator_damping)
         for n in ("height", "theta_p0", "rho_I", "x8_dot", "z8_dot"):
             check_finite(n, getattr(self, n))
+        if self.ik_rate_limits is not None:
+            lim = tuple(self.ik_rate_limits)
+            if len(lim) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in lim):
+                raise ParameterError(f"scenario {self.name}: ik_rate_limits must be four finite values >= 0 (beta1, "
+                                     f"beta2, Lh1, Lh2; 0 = none), not {self.ik_rate_limits!r}")
+            object.__setattr__(self, "ik_rate_limits", tuple(float(v) for v in lim))
         if self.drives is not None:
             drives = tuple(self.drives)
             if len(drives) != 4 or not all(isinstance(d, Drive) for d in drives):
