@@ -225,6 +225,7 @@ class Resolution:
     pose_origin: dict = field(default_factory=dict)
     configuration: object = None
     rig: dict = field(default_factory=dict)
+    rig_origin: dict = field(default_factory=dict)
     rig_components: list = field(default_factory=list)
     notes: list = field(default_factory=list)
     variables: dict = field(default_factory=dict)
@@ -576,7 +577,7 @@ def resolve(system: ssp.System, variables: dict, parameter_sets=(), overrides=()
                 reader.assign_pose(p)
     res = Resolution(variables=reader.variables, notes=reader.notes, rig_components=rig_comps)
     _jp_follows(reader, rig_comps)
-    res.rig = _check_rig(reader, rig_comps)
+    res.rig, res.rig_origin = _check_rig(reader, rig_comps)
     _apply_pose(reader, res)
     if strict_inputs is None:
         strict_inputs = pose_file is not None
@@ -606,9 +607,10 @@ def _jp_follows(reader, rig_comps):
                             f"{', '.join(comps)}; give Jp to keep another value")
 
 
-def _check_rig(reader, rig_comps) -> dict:
-    """Rule 5: the rig is the same on every component that takes it."""
-    rig = {}
+def _check_rig(reader, rig_comps):
+    """Rule 5: the rig is the same on every component that takes it.  Returns ({name: value},
+    {name: origin})."""
+    rig, origin = {}, {}
     for name in RIG:
         have = [c for c in rig_comps if name in reader.variables[c]]
         if not have:
@@ -624,7 +626,8 @@ def _check_rig(reader, rig_comps) -> dict:
                     f"be the same on {', '.join(have)}: set rig.{name} to change the rig for every component")
         if v0 is not None:
             rig[name] = float(v0)
-    return rig
+            origin[name] = o0
+    return rig, origin
 
 
 #: pose -> the variables it sets: (component, variable, configuration attribute)
@@ -654,8 +657,11 @@ def _apply_pose(reader, res):
                          pose.get("x8", 0.0))
     except ConfigurationError as exc:
         raise ParameterError(f"the pose cannot be reached: {exc} (pose: {where})") from None
-    except DualCraneError as exc:
-        raise ParameterError(f"the pose on this rig: {exc} (pose: {where})") from None
+    except DualCraneError as exc:  # a rig value the geometry refuses (mp = 0, ...): name where it came from
+        bad = [f"{k} = {_fmt(v)} ({res.rig_origin.get(k, '?')})" for k, v in res.rig.items()
+               if not (math.isfinite(v) and v > 0)]
+        raise ParameterError(f"the rig: {exc}" + (f" ({'; '.join(bad)})" if bad else "")
+                             + f"; the pose ({where}) needs a valid rig") from None
     res.pose = {"height": pose["height"], "theta_p": pose["theta_p"], "rho_I1": pose["rho_I1"],
                 "rho_I2": conf.rho_I2, "x8": pose.get("x8", 0.0)}
     res.pose_origin = origins
