@@ -9,6 +9,10 @@ Thin adapter (see README.md for the equations and the I/O table):
   guess) or the given pose -- and ``plant.project`` onto the cable constraints;
 * ``doStep(t, h)``: ``PlantSimulator.step(t, h, ship(t), crane(t))`` with the input
   values as set before the call (the values at t);
+* ``cable_model`` (String parameter, "error" | "unilateral") and ``cable_restitution``: a
+  slack cable stops the run (default) or goes slack and snaps back (PlantParams, README.md
+  "Slack cables"); the taut set, the snap peaks and the constraint drift are outputs of
+  the simulator's state (no direct feedthrough);
 * ``ship_translation_frame`` (String parameter, "inertial" | "ship"): the protocol option
   of ``PlantParams`` -- with "ship" the payload responds to the ship acceleration rotated
   by the pitch, as in the dissertation (see README.md);

@@ -37,6 +37,10 @@ SNAP_LOSS_ABS = 1e-9
 #: e = 1 with moving tips: E - E0 against the tips' work sum P_i c_i (c_i from the test's
 #: own tip kinematics): measured 2.9e-10 J of the 8.4e4 J of work done (89 snaps)
 TIP_WORK_TOL = 3e-9
+#: the first snap's impulse with 1 and 2 substeps per step (RK4 paths of the flight
+#: differ by the truncation error; the flight is a parabola, so only the event location):
+#: measured 1.1e-12 relative
+SNAP_STEP_RTOL = 1e-11
 #: a cable re-engages at its length: the gap at the snap, measured 2.8e-10 m (w x 1e-10 s)
 SNAP_GAP_TOL = 1e-9
 
@@ -319,3 +323,21 @@ def test_constraint_residual_is_the_drift_against_the_inputs_integrated_to():
             assert sim.constraint_residual == pytest.approx(max(res), abs=1e-14)
             worst = max(worst, sim.constraint_residual)
         assert sim.engaged == (True, True) and worst < 1e-13
+
+
+def test_peak_snap_tension_is_the_impulse_over_the_substep():
+    # the same throw with 1 and 2 RK4 substeps per step: the snaps (located to 1e-10 s) give
+    # the same impulse, and the snap tension P / (h / n_substeps) doubles with the substeps
+    c = configure(GEOM, 5.0, 0.0, math.radians(10))
+    peaks = []
+    for n in (1, 2):
+        y0 = _thrown(c, (0.3, -2.0, 0.01), _unilateral()).y
+        sim = PlantSimulator(_unilateral(), y0, n_substeps=n, record_events=True)
+        sim.initial_engagement(STILL, _crane(c))
+        for k in range(100):
+            sim.step(k * H, H, STILL, _crane(c))
+        assert sim.events and sim.peak_snap_impulse == max(max(ev["impulse"]) for ev in sim.events)
+        peaks.append((sim.peak_snap_impulse, sim.peak_snap_tension))
+    (P1, F1), (P2, F2) = peaks
+    assert P1 > 1e3 and P2 == pytest.approx(P1, rel=SNAP_STEP_RTOL)
+    assert F1 == pytest.approx(P1 / H, rel=1e-15) and F2 == pytest.approx(2 * P2 / H, rel=1e-15)
