@@ -341,3 +341,20 @@ def test_peak_snap_tension_is_the_impulse_over_the_substep():
     (P1, F1), (P2, F2) = peaks
     assert P1 > 1e3 and P2 == pytest.approx(P1, rel=SNAP_STEP_RTOL)
     assert F1 == pytest.approx(P1 / H, rel=1e-15) and F2 == pytest.approx(2 * P2 / H, rel=1e-15)
+
+
+def test_chattering_cables_fail_the_step_by_name(monkeypatch):
+    # more than MAX_EVENTS events in one substep (here: any event, MAX_EVENTS = 0) end the
+    # step with SimulationError (the FMU: fmi2Discard, a smaller step may do); the state of
+    # the step's start is kept
+    c = configure(GEOM, 5.0, 0.0, math.radians(10))
+    sim = _thrown(c, (0.3, -2.0, 0.01), _unilateral(0.5))
+    monkeypatch.setattr(plant, "MAX_EVENTS", 0)
+    k = 0
+    with pytest.raises(plant.SimulationError, match=r"more than 0 cable events in one substep at t=0\.3\d+ s "
+                                                    r"\(cables chattering\); a smaller step may do"):
+        while True:
+            before = (sim.y, sim.engaged, len(sim.events))
+            sim.step(k * H, H, STILL, _crane(c))
+            k += 1
+    assert (sim.y, sim.engaged, len(sim.events)) == before and k == 37
