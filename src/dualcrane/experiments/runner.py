@@ -235,8 +235,13 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
     plant = values.get("plant", {})
     gkeys = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
     geom = CraneGeometry(**{k: float(plant[k]) for k in gkeys if k in plant})
-    params = PlantParams(geom, **{k: float(plant[k]) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2") if k in plant},
-                         ship_translation_frame=ship_translation_frame(values))
+    extra = {k: float(plant[k]) for k in ("c_x", "c_z", "c_theta", "Ib1", "Ib2", "cable_restitution") if k in plant}
+    if "cable_model" in plant:
+        extra["cable_model"] = str(plant["cable_model"])
+    try:
+        params = PlantParams(geom, **extra, ship_translation_frame=ship_translation_frame(values))
+    except DualCraneError as exc:
+        raise RunError(f"plant: {exc}") from exc
     try:
         motion = motion_from_parameters(values.get("ship", {}), n_slots=None)
     except DualCraneError as exc:
@@ -250,10 +255,6 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
                                    "loop (rate commands 0); run a moving actuator with --engine fmpy")
     if any("position0" not in a for a in acts):
         raise RunError("the reference engine needs position0 of luff1, luff2, hoist1 and hoist2")
-    cable = str(plant.get("cable_model", "error"))
-    if cable != "error":
-        raise RunError(f"plant.cable_model = {cable!r}: the reference engine models taut cables only (a slack cable "
-                       "stops the run, cable_model 'error'); run it with --engine fmpy")
     from dualcrane.fmu.interface import drives_from_values
     try:
         drives = drives_from_values(values)  # each channel's drive: bandwidth, damping, limits, fault
@@ -272,6 +273,9 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
         kw.update(control="ik", W=W, payload_sensing=str(ik.get("payload_sensing", "measured")),
                   ik_row3=str(ik.get("row3", "derived")), x8_dot=float(ik.get("x8_dot_cmd", 0.0)),
                   z8_dot=float(ik.get("z8_dot_cmd", 0.0)))
+        limits = ("rate_limit_beta1", "rate_limit_beta2", "rate_limit_Lh1", "rate_limit_Lh2")
+        if any(n in ik for n in limits):  # a controller that knows its drives' rate limits (#15)
+            kw["ik_rate_limits"] = tuple(float(ik.get(n, 0.0)) for n in limits)
     return Scenario(**kw)
 
 
