@@ -40,17 +40,27 @@ def test_run_metrics_and_plot(fmu_dir, tmp_path):
 
 
 def test_sweep_reports_a_failing_case_and_finishes_the_others(fmu_dir, tmp_path):
+    """Two cases on two workers, one of which stops (cable 1 slack at 1.66 s under a 4 m
+    heave at 2 s): its row says so (status, stopped_at, reason, #17) and the other finishes;
+    --results writes each case's CSV with its run record, and `metrics --strict` knows
+    which one stopped."""
     out = tmp_path / "sweep.csv"
     p = _cli(["sweep", "--scenarios", "Run21J", "--control", "off", "--vary", "ship.heave_amplitude_1=0.5,4.0", "--set",
-              "ship.heave_period_1=2.0", "--stop-time", "15", "--output", str(out), "--quiet", "--jobs", "2"],
-             tmp_path, fmu_dir, check=False)
-    assert p.returncode == 1
-    rows = list(csv.DictReader(out.open()))
+              "ship.heave_period_1=2.0", "--stop-time", "3", "--output", str(out), "--results", str(tmp_path / "cases"),
+              "--quiet", "--jobs", "2"], tmp_path, fmu_dir, check=False)
+    assert p.returncode == 1 and "1 cases completed, 1 stopped" in p.stdout
+    rows = {r["label"]: r for r in csv.DictReader(out.open())}
     assert len(rows) == 2
-    ok = [r for r in rows if not r["error"]]
-    bad = [r for r in rows if r["error"]]
-    assert len(ok) == 1 and "heave_amplitude_1=0.5" in ok[0]["label"] and float(ok[0]["J_l"]) > 0.01
-    assert len(bad) == 1 and "slack" in bad[0]["error"]
+    ok, bad = rows["Run21J[ship.heave_amplitude_1=0.5]"], rows["Run21J[ship.heave_amplitude_1=4.0]"]
+    assert (ok["completed"], ok["status"], ok["error"]) == ("True", "completed", "") and float(ok["J_l"]) > 0.01
+    assert (bad["completed"], bad["status"], bad["reason"]) == ("False", "stopped at t = 1.65 s (cable 1 slack)",
+                                                                "cable 1 slack")
+    assert float(bad["stopped_at"]) == pytest.approx(1.65, abs=1e-12) and "slack" in bad["error"]
+    for row, completed in ((ok, True), (bad, False)):
+        rec = json.loads(Path(row["csv"][:-4] + ".run.json").read_text())
+        assert rec["completed"] is completed and rec["label"] == row["label"]
+        p = _cli(["metrics", row["csv"], "--strict"], tmp_path, fmu_dir, check=False)
+        assert p.returncode == (0 if completed else 1)
 
 
 def test_unknown_scenario_is_a_clear_error(fmu_dir, tmp_path):

@@ -8,7 +8,6 @@ import math
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -158,26 +157,6 @@ def test_a_plot_marks_a_stopped_run(slack, fmu_dir, tmp_path):
     assert label["a"].startswith("a, J_L+theta ") and label["a"].endswith("[stopped at t = 1.65 s]")
 
 
-def test_a_sweep_row_says_stopped(fmu_dir, tmp_path):
-    out = tmp_path / "sweep.csv"
-    p = _cli(["sweep", "--scenarios", "Run21J", "--control", "off", "--vary", "ship.heave_amplitude_1=0.5,4.0", "--set",
-              "ship.heave_period_1=2.0", "--stop-time", "3", "--output", str(out), "--results", str(tmp_path / "cases"),
-              "--quiet", "--jobs", "1"], tmp_path, fmu_dir, check=False)
-    assert p.returncode == 1 and "1 cases completed, 1 stopped" in p.stdout
-    rows = {r["label"]: r for r in csv.DictReader(out.open())}
-    ok, bad = rows["Run21J[ship.heave_amplitude_1=0.5]"], rows["Run21J[ship.heave_amplitude_1=4.0]"]
-    assert (ok["completed"], ok["status"]) == ("True", "completed")
-    assert (bad["completed"], bad["status"], bad["reason"]) == ("False", "stopped at t = 1.65 s (cable 1 slack)",
-                                                                "cable 1 slack")
-    assert float(bad["stopped_at"]) == pytest.approx(1.65, abs=1e-12)
-    # --results: each case's CSV with its record; `metrics --strict` knows the stopped one
-    for row, completed in ((ok, True), (bad, False)):
-        rec = json.loads(Path(row["csv"][:-4] + ".run.json").read_text())
-        assert rec["completed"] is completed and rec["label"] == row["label"]
-        p = _cli(["metrics", row["csv"], "--strict"], tmp_path, fmu_dir, check=False)
-        assert p.returncode == (0 if completed else 1)
-
-
 def test_completion_of_a_run_ended_by_an_fmu():
     """fmi2Terminated is not an error, but the run did not reach its stop time."""
     from types import SimpleNamespace
@@ -227,3 +206,18 @@ def test_pose_option_sets_the_initial_state(fmu_dir, tmp_path):
 def test_a_bad_pose_is_a_usage_error(fmu_dir, tmp_path):
     p = _cli(["run", "--pose", "height=5,tilt=3", "--out", str(tmp_path), "--quiet"], tmp_path, fmu_dir, check=False)
     assert p.returncode == 2 and "'tilt=3' is not NAME=VALUE" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_metrics_take_the_frame_from_the_record(fmu_dir, tmp_path):
+    """Run37 runs the dissertation's protocol (ship_translation_frame = ship): `dualcrane
+    metrics` with no flags gives the run's own J_L+theta (the dissertation's payload
+    position); --frame inertial overrides it and gives another number."""
+    p = _cli(["run", "--scenario", "Run37", "--stop-time", "4", "--out", str(tmp_path), "--quiet", "--plots", "none"],
+             tmp_path, fmu_dir)
+    rec = json.loads((tmp_path / "Run37.run.json").read_text())
+    assert rec["ship_translation_frame"] == "ship"
+    m = json.loads(_cli(["metrics", str(tmp_path / "Run37.csv"), "--json"], tmp_path, fmu_dir).stdout)
+    assert f"J_L+theta {m['J_l_theta']:.4f} m" in p.stdout
+    inertial = json.loads(_cli(["metrics", str(tmp_path / "Run37.csv"), "--json", "--frame", "inertial"], tmp_path,
+                               fmu_dir).stdout)
+    assert abs(inertial["J_l_theta"] / m["J_l_theta"] - 1) > 0.1
