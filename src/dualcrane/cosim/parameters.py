@@ -52,7 +52,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dualcrane.core.errors import DualCraneError, parse_boolean
-from dualcrane.core.units import BASE
 from dualcrane.cosim import ssp
 
 __all__ = ["OWN_FMUS", "POSE", "POSE_TOLERANCE", "RIG", "ParameterError", "Resolution", "Value", "Variable",
@@ -117,7 +116,7 @@ def _unit_definitions(root) -> dict:
         if u.tag != "Unit":
             continue
         b = u.find("BaseUnit")
-        exps = tuple(int(b.get(k, 0)) if b is not None else 0 for k in BASE)
+        exps = tuple(int(b.get(k, 0)) if b is not None else 0 for k in ssp.BASE)
         f = float(b.get("factor", 1.0)) if b is not None else 1.0
         o = float(b.get("offset", 0.0)) if b is not None else 0.0
         out[u.get("name")] = ssp.Unit(u.get("name"), exps, f, o)
@@ -301,23 +300,25 @@ def coerce(var: Variable, p: ssp.Parameter, what: str, system_units=None):
     if var.type == "Real":
         value = float(value)
         if p.unit and p.unit != var.unit:
-            u = _unit_of(p.unit, p.units or {}, system_units or {})
-            if u is None:
-                raise ParameterError(f"{p.origin}: {what}: unit {p.unit!r} is not defined (add it to ssv:Units or "
-                                     "ssd:Units)")
+            # one unit table (core/units via ssp.KNOWN_UNITS, the files' ssv:Units, ssd:Units) and one
+            # conversion (ssp.unit_conversion, which compares the SI exponents); the variable's unit as
+            # its FMU defines it
+            units = {**(system_units or {}), **(p.units or {})}
             if var.unit is None:
-                if any(u.exponents):
+                u = _unit_of(p.unit, units, {})
+                if u is None or any(u.exponents):
                     raise ParameterError(f"{p.origin}: {what}: the value is in {p.unit!r} but the variable has no "
-                                         "unit")
+                                         "unit" if u is not None else f"{p.origin}: {what}: unit {p.unit!r} is not "
+                                         "defined (add it to ssv:Units or ssd:Units)")
                 value = u.factor * value + u.offset
             else:
-                if var.exponents is None:
-                    raise ParameterError(f"{p.origin}: {what}: cannot convert {p.unit!r} to the variable's unit "
-                                         f"{var.unit!r}, which is not defined")
-                if tuple(u.exponents) != tuple(var.exponents):
-                    raise ParameterError(f"{p.origin}: {what}: cannot convert {p.unit!r} to {var.unit!r} (different "
-                                         f"dimensions: {_dims(u.exponents)} vs {_dims(var.exponents)})")
-                value = (u.factor * value + u.offset - var.offset) / var.factor
+                if var.exponents is not None:
+                    units[var.unit] = ssp.Unit(var.unit, var.exponents, var.factor, var.offset)
+                try:
+                    f, o = ssp.unit_conversion(units, p.unit, var.unit, f"{p.origin}: {what}")
+                except ssp.SystemFileError as exc:
+                    raise ParameterError(str(exc)) from None
+                value = f * value + o
         if not math.isfinite(value):
             raise ParameterError(f"{p.origin}: {what} = {value!r} is not finite")
     elif var.type == "Enumeration":
@@ -325,11 +326,6 @@ def coerce(var: Variable, p: ssp.Parameter, what: str, system_units=None):
     elif var.type == "Integer":
         value = int(value)
     return value
-
-
-def _dims(exps) -> str:
-    parts = [f"{b}^{e}" if e != 1 else b for b, e in zip(BASE, exps) if e]
-    return ".".join(parts) or "1"
 
 
 def _enum_value(var, value, what):

@@ -199,6 +199,11 @@ _BASE = BASE
 KNOWN_UNITS = UNITS
 
 
+def _dimension(exponents) -> str:
+    """SI exponents as text: (1, 1, -2, 0, ...) -> 'kg.m.s^-2' ('1' for none)."""
+    return ".".join(b if e == 1 else f"{b}^{e}" for b, e in zip(_BASE, exponents) if e) or "1"
+
+
 def unit_conversion(units: dict, from_unit: str | None, to_unit: str | None, what: str):
     """(factor, offset) so that value_to = factor * value_from + offset."""
     if not from_unit or not to_unit or from_unit == to_unit:
@@ -206,9 +211,10 @@ def unit_conversion(units: dict, from_unit: str | None, to_unit: str | None, wha
     a, b = units.get(from_unit) or KNOWN_UNITS.get(from_unit), units.get(to_unit) or KNOWN_UNITS.get(to_unit)
     if a is None or b is None:
         missing = from_unit if a is None else to_unit
-        raise SystemFileError(f"{what}: unit {missing!r} is not defined (add it to ssd:Units)")
-    if a.exponents != b.exponents:
-        raise SystemFileError(f"{what}: cannot convert {from_unit!r} to {to_unit!r} (different dimensions)")
+        raise SystemFileError(f"{what}: unit {missing!r} is not defined (add it to ssv:Units or ssd:Units)")
+    if tuple(a.exponents) != tuple(b.exponents):
+        raise SystemFileError(f"{what}: cannot convert {from_unit!r} to {to_unit!r} (different dimensions: "
+                              f"{_dimension(a.exponents)} vs {_dimension(b.exponents)})")
     return a.factor / b.factor, (a.offset - b.offset) / b.factor
 
 
