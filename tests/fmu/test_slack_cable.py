@@ -114,6 +114,11 @@ def test_tension_is_never_negative_and_zero_on_a_slack_cable(flavours):
             F, slack = _col(run, f"F{i}"), _col(run, f"cable{i}_slack")
             assert np.min(F) >= 0.0 and np.max(F) > 1e4
             assert np.all(F[slack == 1.0] == 0.0) and np.all(F[slack == 0.0] > 0.0)
+            # also with the new inputs set before a step ("pre" rows: what a master reads at
+            # t_k), which differ from the extrapolation the step integrated to: a taut cable
+            # about to go slack reads 0, not a negative tension
+            F_all, slack_all = _col(run, f"F{i}", posts=False), _col(run, f"cable{i}_slack", posts=False)
+            assert np.min(F_all) >= 0.0 and np.all(F_all[slack_all == 1.0] == 0.0)
         assert np.max(_col(run, "constraint_residual")) < CONSTRAINT_TOL
         P, Fs = _col(run, "peak_snap_impulse"), _col(run, "peak_snap_tension")
         assert np.all(np.diff(P) >= 0.0) and P[-1] > 0.0

@@ -345,7 +345,13 @@ void pc_outputs_active(const pc_params *p, const double y[6], const pc_ship *shi
     double L1 = crane[6], L1d = crane[7], L2 = crane[9], L2d = crane[10];
     double th_s, j1[2], j2[2], c1[2], c2[2], cross1, cross2, F1, F2, tau1, tau2;
     int i;
-    pc_solve_active(p, y, ship, crane, engaged, sv, err);
+    if (p->cable_model == PC_CABLE_UNILATERAL && (engaged[0] || engaged[1])) {
+        int taut[2]; /* plant.outputs: the contact problem among the engaged cables at these inputs */
+        pc_tension_lcp(p, y, ship, crane, engaged, taut, err);
+        pc_solve_active(p, y, ship, crane, taut, sv, err);
+    } else {
+        pc_solve_active(p, y, ship, crane, engaged, sv, err);
+    }
     F1 = sv[3];
     F2 = sv[4];
     pc_tip_kinematics(p, ship, crane, tips, err);

@@ -525,10 +525,17 @@ def outputs(params: PlantParams, y, ship, crane, engaged=(True, True)):
     residual1, residual2 = |P4/6| - Lh1, |P5/7| - Lh2 (m); constraint_residual = the
     largest |residual| of the engaged cables (m; 0 with none); accelerations.  ``engaged``
     (unilateral mode): the taut cables; a slack one carries F = 0 and its residual is the
-    (negative) gap.
+    (negative) gap.  In the unilateral mode the tensions and accelerations are those of the
+    contact problem among the engaged cables at these inputs (`tension_lcp`): a taut cable
+    whose tension would be negative here (the inputs at a communication point differ from
+    the extrapolation the step integrated to; the next step lets it go slack at once) reads
+    F = 0, never a negative tension.
     """
     geom = params.geom
-    xdd, zdd, thdd, F1, F2 = solve_active(params, y, ship, crane, engaged)
+    taut = engaged
+    if params.cable_model == "unilateral" and (engaged[0] or engaged[1]):
+        taut = tension_lcp(params, y, ship, crane, engaged)
+    xdd, zdd, thdd, F1, F2 = solve_active(params, y, ship, crane, taut)
     tips = tip_kinematics(geom, ship, crane)
     ends = _ends(geom, y[2])
     r = [(tips[i][0] - y[0] - ends[i][0], tips[i][1] - y[1] - ends[i][1]) for i in range(2)]
