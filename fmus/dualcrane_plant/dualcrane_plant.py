@@ -209,6 +209,10 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
         fmuvars.register(self, "cable_model", "parameter", "fixed", None, CABLE_MODEL_DESCRIPTION,
                          core_plant.CABLE_MODELS[0], kind="String")
         fmuvars.register(self, "cable_restitution", "parameter", "fixed", "1", CABLE_RESTITUTION_DESCRIPTION, 0.0)
+        fmuvars.register(self, "n_substeps", "parameter", "fixed", None,
+                         "classical RK4 substeps per communication step (>= 1; PlantSimulator.n_substeps): the "
+                         "cable events are located inside them and peak_snap_tension is the impulse over "
+                         "h / n_substeps", 1, kind="Integer")
 
     # --- inputs --------------------------------------------------------------------------
     def _set_input(self, name, value):
@@ -348,6 +352,7 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                                 " or ".join(repr(f) for f in core_plant.CABLE_MODELS), time=t)
         fmuvars.check_parameter(self, "cable_restitution", lambda v: math.isfinite(v) and 0.0 <= v <= 1.0,
                                 "finite and in [0, 1]", time=t)
+        fmuvars.check_parameter(self, "n_substeps", lambda v: v >= 1, "an integer >= 1", time=t)
         u = self._actual_inputs()
         bad = [f"{n}={v!r}" for n, v in zip(INPUTS, u) if not math.isfinite(v)]
         if bad:
@@ -356,7 +361,7 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
             params = self._params()
             y0 = self._initial_state(params, u)
             sim = core_plant.PlantSimulator(params, y0, rtol=float(self.rtol), atol=float(self.atol),
-                                            extrapolation=self.extrapolation)
+                                            extrapolation=self.extrapolation, n_substeps=int(self.n_substeps))
         except DualCraneError as exc:
             how = ("static equilibrium (start_in_equilibrium = true, guess payload_x0/z0/theta0)"
                    if self.start_in_equilibrium else "given pose (start_in_equilibrium = false)")

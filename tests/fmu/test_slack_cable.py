@@ -26,6 +26,9 @@ MID = "DualCranePlant"
 #: tests/fmu/test_native.py: measured 0 (the same events at the same bisection points, bit
 #: for bit); held to the twin tolerance of test_native
 UNILATERAL_TWIN_RTOL = 1e-12
+#: the largest snap impulse of the mild heave with 1 and 3 substeps (other RK4 paths to the
+#: same events): measured 1.1e-11 relative
+SUBSTEP_IMPULSE_RTOL = 1e-10
 #: constraint drift of the taut cables (against the inputs integrated to): measured 7.1e-15 m
 CONSTRAINT_TOL = 1e-13
 
@@ -198,3 +201,26 @@ def test_slack_cables_in_a_system_through_our_master(flavours):
     assert a["plant.peak_snap_impulse"][-1] > 1e3 and np.max(a["plant.constraint_residual"]) < CONSTRAINT_TOL
     for k in a:
         assert np.array_equal(a[k], b[k]), k
+
+
+def test_substeps_agree_in_both_flavours_and_set_the_snap_tension(flavours):
+    """n_substeps = 3: both flavours agree bit for bit (both cable models), the snap
+    impulses stay (events are located to 1e-10 s either way) and the peak snap tension is
+    the impulse over h / 3."""
+    h = None
+    peaks = {}
+    for model in ("error", "unilateral"):
+        for n in (1, 3):
+            case = heave_case(400, 21, model=model, e=0.0, vary_h=False, amplitude=0.7, period=1.6)
+            case.params["n_substeps"] = n
+            h = float(case.times[1] - case.times[0])
+            a, b = H.drive(flavours["native"], case), H.drive(flavours["python"], case)
+            assert H.same_run_exactly(a, b), (model, n, a.error, b.error)
+            if model == "unilateral":
+                assert b.error is None
+                peaks[n] = (_col(b, "peak_snap_impulse")[-1], _col(b, "peak_snap_tension")[-1])
+            else:
+                assert b.error is not None and b.error[1] == 3  # the default stops at the slack cable
+    (P1, F1), (P3, F3) = peaks[1], peaks[3]
+    assert P1 > 100 and P3 == pytest.approx(P1, rel=SUBSTEP_IMPULSE_RTOL)
+    assert F1 == pytest.approx(P1 / h, rel=1e-12) and F3 == pytest.approx(3 * P3 / h, rel=1e-12)

@@ -50,8 +50,7 @@ typedef struct {
     char *cable_model;            /* glue-managed: "error" | "unilateral" */
     double cable_restitution;
     double rtol, atol;
-    /* parameters of the native core that the Python modelDescription does not have yet */
-    int n_substeps;
+    int n_substeps; /* RK4 substeps per communication step */
     /* inputs, INPUTS order of the adapter: ship (x_s .. theta_s_ddot), crane (beta1 .. Lh2_ddot) */
     double u[NIN];
     unsigned long fresh; /* bit i: input i set since the last doStep */
@@ -101,9 +100,6 @@ const ModelBinding MODEL_BINDINGS[MODEL_N_VR] = {
     BIND_STRING(extrapolation, extrapolation),
     BIND_REAL(rtol, rtol),
     BIND_REAL(atol, atol),
-    /* TODO(lead): once the Python adapter has an n_substeps parameter, bind it:
-     *   BIND_INTEGER(n_substeps, n_substeps),
-     * and check it in exit_init (see the TODO there). */
     BIND_CUSTOM(x_s, MODEL_REAL),
     BIND_CUSTOM(x_s_dot, MODEL_REAL),
     BIND_CUSTOM(x_s_ddot, MODEL_REAL),
@@ -150,6 +146,7 @@ const ModelBinding MODEL_BINDINGS[MODEL_N_VR] = {
     BIND_CUSTOM(peak_snap_tension, MODEL_REAL),
     BIND_STRING(cable_model, cable_model),
     BIND_REAL(cable_restitution, cable_restitution),
+    BIND_INTEGER(n_substeps, n_substeps),
 };
 
 static const fmi2ValueReference INPUT_VRS[NIN] = {
@@ -471,8 +468,7 @@ static fmi2Status exit_init(ModelInstance *inst, void *p) {
                                   && m->cable_restitution <= 1.0,
                               "finite and in [0, 1]") != fmi2OK)
         return fmi2Error;
-    /* TODO(lead): with n_substeps bound:
-     *   model_check_parameter(inst, VR_n_substeps, m->n_substeps >= 1, "an integer >= 1") */
+    if (model_check_parameter(inst, VR_n_substeps, m->n_substeps >= 1, "an integer >= 1") != fmi2OK) return fmi2Error;
     bad[0] = 0;
     for (i = 0; i < NIN; ++i)
         if (!isfinite(m->u[i])) {
