@@ -37,6 +37,8 @@ POS_ATOL = 1e-12
 HOLD_ATOL = 1e-12
 FAULT_RTOL = 1e-12
 REF_RATE_RTOL = 1e-9
+#: J_L+theta after reweighting on line over that of the same fault without it (measured 0.021)
+STUCK_REWEIGHT_RATIO = 0.05
 
 H = 0.01
 ONE_STEP = H * (1 + 1e-9)  # "to one step": time_in_limits is a sum of 0.01 s steps (round-off ~1e-13 s)
@@ -304,3 +306,44 @@ def test_reference_engine_ik_that_knows_the_rate_limits_scales_its_commands():
     assert np.max(np.abs(tight - 1.0)) < 1e-12
     with pytest.raises(ParameterError, match="ik_rate_limits must be four finite values >= 0"):
         sc.with_(ik_rate_limits=(0.1, -1.0, 0.0, 0.0))
+
+
+def test_reference_engine_reweights_on_line_after_a_fault():
+    """Scenario.W_changes (reweighting on line, #15): luff1 sticks at 1.5 s and the IK's
+    weight on it rises x10^6 in 20 steps over 1.5-2.5 s (log-linear; a single step of
+    x10^6 lets cable 1 go slack within 0.01 s in this run: the commands jump).  Then
+    J_L+theta over 2.5-4.5 s is below STUCK_REWEIGHT_RATIO x that of the same fault
+    without reweighting (measured 0.021: 0.0176 m against 0.821 m; over 3-6 s of a 6 s run
+    with the fault at 2 s: 0.016 m against 1.49 m, healthy 0.0054 m), and from the last
+    change on the commands are the IK's with the new W on the recorded state, bit for bit."""
+    from dualcrane.core.ik import IKController
+    from dualcrane.core.metrics import all_metrics
+    from dualcrane.engine import reference
+    from dualcrane.experiments.paper import default_scenario
+    sc = default_scenario().with_(duration=4.5)
+    d0 = Drive(sc.actuator_bandwidth, sc.actuator_damping)
+    stuck = (Drive(sc.actuator_bandwidth, sc.actuator_damping, fault_mode="stuck", fault_time=1.5), d0, d0, d0)
+    W0 = sc.weighting()
+    ramp = []
+    for k in range(1, 21):
+        W = W0.copy()
+        W[0, 0] = W0[0, 0] * 10 ** (6 * k / 20)
+        ramp.append((1.5 + k / 20, W))
+    g = sc.geom
+
+    def J(r):
+        sel = r["time"] >= 2.5
+        return all_metrics({k: v[sel] for k, v in r.columns.items()}, g.Lb1, g.Lb2, g.payload_length)["J_l_theta"]
+
+    fault = reference.simulate(sc.with_(drives=stuck))
+    rew = reference.simulate(sc.with_(drives=stuck, W_changes=tuple(ramp)))
+    assert fault.ok and rew.ok and rew.info["breakpoints"][:2] == [1.5, 1.55]
+    assert J(rew) < STUCK_REWEIGHT_RATIO * J(fault), (J(rew), J(fault))
+    ik = IKController(g, ramp[-1][1], payload_sensing=sc.payload_sensing, row3=sc.ik_row3)
+    for i in np.flatnonzero(rew["time"] > 2.5)[::25]:
+        ship = sc.ship.evaluate(rew["time"][i])
+        cmd, *_ = ik.rates(rew["time"][i], ship, tuple(rew[n][i] for n in ("beta1", "beta2", "Lh1", "Lh2")),
+                           tuple(rew[f"payload_{q}"][i] for q in ("x", "z", "theta")), sc.x8_dot, sc.z8_dot)
+        assert list(cmd) == [rew[f"{n}_dot_cmd"][i] for n in ("beta1", "beta2", "Lh1", "Lh2")]
+    with pytest.raises(ParameterError, match="W_changes must be"):
+        sc.with_(W_changes=((2.0, "identity"), (1.0, "identity")))

@@ -30,6 +30,9 @@ substep).  Columns: F = 0 on a slack cable, residual = its (negative) gap, and
 cable1_slack, cable2_slack (1 while slack), peak_snap_impulse (N s, the largest so far),
 constraint_residual (m).
 
+Reweighting on line (``sc.W_changes``): at each change time (a breakpoint) the IK's W is
+replaced; nothing else restarts.
+
 IK rate limits (``sc.ik_rate_limits``): the controller scales its command vector by one
 factor k to stay within them (`dualcrane.core.actuators.scale_to_rate_limits`, as the IK
 FMU with RATE_LIMITS); the column compensation_factor records k.
@@ -49,8 +52,8 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from dualcrane.core import plant
-from dualcrane.core.actuators import scale_to_rate_limits
-from dualcrane.core.errors import DualCraneError, SimulationError, SlackCableError
+from dualcrane.core.actuators import FAULT_TIME_TOL, scale_to_rate_limits
+from dualcrane.core.errors import DualCraneError, ParameterError, SimulationError, SlackCableError
 from dualcrane.core.ik import IKController
 from dualcrane.engine.scenario import Result, Scenario
 
@@ -198,6 +201,9 @@ class ClosedLoopModel(_Model):
         self.ik = IKController(self.geom, None if dynamic else sc.weighting(),
                                scheme="dynamic_power" if dynamic else None,
                                payload_sensing=sc.payload_sensing, row3=sc.ik_row3)
+        if dynamic and sc.W_changes:
+            raise ParameterError(f"scenario {sc.name}: W_changes with W = 'dynamic_power' (the IK then computes W "
+                                 "itself); give a constant W")
         self.drives = sc.drive_list()
         for d, name, x0 in zip(self.drives, ("beta1", "beta2", "Lh1", "Lh2"), (c.beta1, c.beta2, c.Lh1, c.Lh2)):
             d.check_position(f"{name} (position0)", x0)
@@ -205,11 +211,14 @@ class ClosedLoopModel(_Model):
         self.y0 = np.array(self.payload0 + (c.beta1, 0, 0, c.beta2, 0, 0, c.Lh1, 0, 0, c.Lh2, 0, 0), dtype=float)
 
     def breakpoints(self) -> list:
-        return [d.fault_time for d in self.drives if d.fault_mode != "none"]
+        return [d.fault_time for d in self.drives if d.fault_mode != "none"] + [t for t, _ in self.sc.W_changes]
 
     def enter_segment(self, t, y=None):
         """The drives' modes in the segment that starts at t (a fault acts from its
         fault_time on); a drive that sticks at t stops there.  Returns the state."""
+        changes = [W for tc, W in self.sc.W_changes if t >= tc - FAULT_TIME_TOL]
+        if changes:  # reweighting on line: the IK's W from the last change at or before t
+            self.ik.set_weighting(self.sc.weighting(W=changes[-1]))
         self.modes = []
         for j, d in enumerate(self.drives):
             fault = d.fault_at(t)

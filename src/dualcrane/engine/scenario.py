@@ -43,6 +43,9 @@ class Scenario:
     (rad/s, m/s; 0 = none): it scales its command vector by one factor to stay within them
     (`dualcrane.core.actuators.scale_to_rate_limits`; the IK FMU's rate_limit_* parameters
     of a controller with RATE_LIMITS on).
+    W_changes: reweighting on line (issue 15), ((t, W), ...): from time t (s) on, the IK
+    uses W (a scheme name or a 4x4 matrix, W_scale applied as to W; not "dynamic_power"),
+    with no restart of anything else; times ascending in (0, duration).
     """
 
     name: str = "custom"
@@ -67,6 +70,7 @@ class Scenario:
     initial_crane: tuple | None = None
     drives: tuple | None = None
     ik_rate_limits: tuple | None = None
+    W_changes: tuple = ()
 
     def __post_init__(self):
         if self.control not in ("off", "ik"):
@@ -77,6 +81,13 @@ class Scenario:
         check_positive("actuator_damping", self.actuator_damping)
         for n in ("height", "theta_p0", "rho_I", "x8_dot", "z8_dot"):
             check_finite(n, getattr(self, n))
+        changes = tuple((float(t), W) for t, W in self.W_changes)
+        times = [t for t, _ in changes]
+        if any(not (math.isfinite(t) and t > 0.0) for t in times) or times != sorted(times) or \
+                any(isinstance(W, str) and W == "dynamic_power" for _, W in changes):
+            raise ParameterError(f"scenario {self.name}: W_changes must be (time > 0, W) pairs in ascending time, "
+                                 f"W a constant scheme or matrix, not {self.W_changes!r}")
+        object.__setattr__(self, "W_changes", changes)
         if self.ik_rate_limits is not None:
             lim = tuple(self.ik_rate_limits)
             if len(lim) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in lim):
@@ -125,13 +136,15 @@ class Scenario:
         r1, r2, _, _ = hoist_fall_angles(self.geom, (0.0, 0.0, 0.0), b1, b2, *pose)
         return Configuration(b1, b2, L1, L2, pose[0], pose[1], pose[2], r1, r2)
 
-    def weighting(self, torques=None, tensions=None) -> np.ndarray:
-        if isinstance(self.W, str):
-            if self.W == "dynamic_power":
+    def weighting(self, torques=None, tensions=None, W=None) -> np.ndarray:
+        """The 4x4 weighting of ``W`` (default: the scenario's), W_scale applied."""
+        W = self.W if W is None else W
+        if isinstance(W, str):
+            if W == "dynamic_power":
                 return weighting_matrix("dynamic_power", self.geom, torques=torques, tensions=tensions,
                                         scale=self.W_scale)
-            return weighting_matrix(self.W, self.geom, scale=self.W_scale)
-        W = np.asarray(self.W, dtype=float)
+            return weighting_matrix(W, self.geom, scale=self.W_scale)
+        W = np.asarray(W, dtype=float)
         if self.W_scale is not None:
             W = W * np.sqrt(np.outer(self.W_scale, self.W_scale))
         return W
