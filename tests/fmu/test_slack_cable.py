@@ -178,21 +178,25 @@ def test_bad_cable_parameters_are_refused_by_name(params, message, flavours):
 
 def test_slack_cables_in_a_system_through_our_master(flavours):
     """The open_loop system (cranes held, the Default scenario's rig and pose) under a heave
-    of 2.5 m at 3 s (11 m/s^2 > g), unilateral cables, e = 0.2, 20 s through our master:
-    the cables go slack and snap, no tension is negative in any recorded row, and the run
-    with the native plant (the other FMUs Python) is the all-Python run bit for bit."""
+    of 2.5 m at 3 s (11 m/s^2 > g), unilateral plastic cables (e = 0), 60 s through our
+    master: the cables go slack and snap, no tension is negative in any recorded row, and
+    the run with the native plant (the other FMUs Python) is the all-Python run bit for bit.
+    (This run once ended at t = 54.3 s with "more than 64 cable events in one substep": a
+    taut cable carried the inputs' jump at t_k, 3.6e-6 m beyond its length, until a snap of
+    the other cable let it go slack there; the event rule now puts such a cable back on its
+    length.)"""
     from dualcrane.cosim import ssp
     from dualcrane.cosim.master import Master
     from dualcrane.experiments import runner
     system_dir, sets = runner.scenario_parameter_sets("Default", "off")
-    overrides = ["plant.cable_model=unilateral", "plant.cable_restitution=0.2", "ship.heave_amplitude_1=2.5",
+    overrides = ["plant.cable_model=unilateral", "plant.cable_restitution=0.0", "ship.heave_amplitude_1=2.5",
                  "ship.heave_period_1=3.0"]
     runs = []
     for dirs in ([flavours["python"].parent], [flavours["native"].parent, flavours["python"].parent]):
         with Master(ssp.load_system(system_dir), parameter_sets=sets, overrides=overrides,
                     skip_unknown_components=True, fmu_dirs=dirs) as m:
             assert m.instances["plant"].fmu_path.parent == dirs[0]
-            res = m.run(20.0, 0.01)
+            res = m.run(60.0, 0.01)
         assert res.error is None, res.error
         runs.append({k: np.asarray(v) for k, v in res.columns.items()})
     a, b = runs

@@ -916,13 +916,13 @@ static double pc_apply_events(const pc_params *p, double y[6], double tau, const
     }
     pc_tension_lcp(p, ya, &sh, cr, cand, nw, err);
     if (*err) return 0.0;
-    if (fix_positions) { /* project_active(..., cand, positions=(g1 > 0, g2 > 0)) */
-        double gp1[2][6];
+    { /* project_active(..., cand, positions=(g1 > lim, g2 > lim)), see plant.py */
+        double gp1[2][6], lim = fix_positions ? 0.0 : PC_SIMULTANEOUS_GAP;
         int pos[2];
         pc_gaps(p, ya, &sh, cr, gp1, err);
         if (*err) return 0.0;
-        pos[0] = gp1[0][0] > 0.0;
-        pos[1] = gp1[1][0] > 0.0;
+        pos[0] = gp1[0][0] > lim;
+        pos[1] = gp1[1][0] > lim;
         if ((pos[0] && !cand[0]) || (pos[1] && !cand[1])) {
             pos[0] = pos[0] || cand[0];
             pos[1] = pos[1] || cand[1];
@@ -930,8 +930,6 @@ static double pc_apply_events(const pc_params *p, double y[6], double tau, const
         } else {
             pc_project_active(p, ya, &sh, cr, cand, 1e-13, 6, y, err);
         }
-    } else {
-        pc_project_active(p, ya, &sh, cr, cand, 1e-13, 6, y, err); /* the cables at contact (see plant.py) */
     }
     engaged[0] = nw[0];
     engaged[1] = nw[1];

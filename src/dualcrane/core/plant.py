@@ -58,7 +58,8 @@ unilateral constraint g_i = |r_i| - Lh_i <= 0 with tension F_i >= 0 and F_i g_i 
   applied and the rest of the substep integrated.  A slack cable found beyond its length
   at the start of a step (the inputs jump at a communication point, from the
   extrapolation the last step integrated to the new samples) is the event at t (its
-  position is put back on its length).  A crossing that goes back within one substep (a
+  position is put back on its length); so is, at any event, a cable left more than
+  SIMULTANEOUS_GAP beyond its length (a taut one that carried that jump and is let go).  A crossing that goes back within one substep (a
   graze shorter than h / n_substeps) is not seen.
 * Peak snap tension.  An inextensible cable's snap force is unbounded (an impulse); the
   load that sizes the rigging is reported as the impulse over the substep in which it acts,
@@ -731,16 +732,17 @@ class PlantSimulator:
         E1 = energy(geom, y)
         new = tension_lcp(params, y, sh, cr, cand)
         # onto the lengths (positions and rates) of the cables at contact: the taut ones and
-        # those the contact problem lets go slack at rest.  With fix_positions (at the start
-        # of a step) also the positions of the slack cables found beyond their lengths: the
-        # inputs jump at a communication point (the new samples against the extrapolation
-        # the last step integrated to), and a slack cable left beyond its length while it
-        # rebounds slowly would fire again at once.
-        if fix_positions:
-            gp1 = gaps(geom, y, sh, cr)
-            y = project_active(geom, y, sh, cr, cand, positions=(gp1[0][0] > 0.0, gp1[1][0] > 0.0))
-        else:
-            y = project_active(geom, y, sh, cr, cand)
+        # those the contact problem lets go slack at rest; and the positions of the cables
+        # left beyond their lengths by more than SIMULTANEOUS_GAP (with fix_positions, at
+        # the start of a step: by any amount), which would fire again at once.  They come
+        # from the inputs' jump at a communication point (the new samples against the
+        # extrapolation the last step integrated to): a slack cable found beyond its
+        # length, or a taut one that carried the jump until the projection at the step's
+        # end and is let go by a snap of the other.  The bisection's own overshoot, w x
+        # EVENT_TIME_TOL, stays below SIMULTANEOUS_GAP and is left (no energy is moved).
+        gp1 = gaps(geom, y, sh, cr)
+        lim = 0.0 if fix_positions else SIMULTANEOUS_GAP
+        y = project_active(geom, y, sh, cr, cand, positions=(gp1[0][0] > lim, gp1[1][0] > lim))
         if self.record_events:
             self.events.append({
                 "time": t_event, "y_before": y_before, "engaged_before": engaged, "engaged_after": new, "snap": snap,
