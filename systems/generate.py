@@ -55,6 +55,7 @@ from dualcrane.fmu import interface as motion
 from dualcrane.experiments import paper  # noqa: E402
 from dualcrane.experiments import paper_data as pd  # noqa: E402
 from dualcrane.cosim import ssp_package  # noqa: E402
+from dualcrane.cosim.parameters import POSE, RIG  # noqa: E402
 from dualcrane.cosim.ssp import NS  # noqa: E402
 from dualcrane.fmu.runtime import UNITS  # noqa: E402
 
@@ -175,12 +176,9 @@ def sea_scenarios() -> list:
     return out
 
 
-RIG_NAMES = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
-
-
 def rig_parameters(sc):
     g = sc.geom
-    return [(n, float(getattr(g, n))) for n in RIG_NAMES]
+    return [(n, float(getattr(g, n))) for n in RIG]
 
 
 def ship_parameters(sc):
@@ -367,9 +365,6 @@ def _variables(interfaces, component):
     return {v["name"]: v for v in interfaces[COMPONENTS[component][0]]}
 
 
-POSE_UNITS = {"height": "m", "theta_p": "rad", "rho_I1": "rad", "rho_I2": "rad", "x8": "m"}
-
-
 def _typed(system, stem, params, interfaces):
     """[(name, type, value, unit)] of a file's parameters, checked against every FMU the file
     is bound to (name, type) with the FMU's unit."""
@@ -378,7 +373,7 @@ def _typed(system, stem, params, interfaces):
     for name, value in params:
         kind = _kind(value)
         if stem == "pose":
-            out.append((name, kind, value, POSE_UNITS[name]))
+            out.append((name, kind, value, POSE[name][0]))
             continue
         unit = None
         for c in comps:

@@ -25,7 +25,7 @@ from xml.etree import ElementTree as ET
 
 from dualcrane.cosim.ssp import NS
 
-__all__ = ["package_ssp", "parameter_set_info", "render_ssv", "pose_parameters", "NAMESPACES", "POSE_UNITS"]
+__all__ = ["package_ssp", "parameter_set_info", "render_ssv", "pose_parameters", "NAMESPACES"]
 
 #: The SSP namespace table (one, in `dualcrane.cosim.ssp`).
 NAMESPACES = NS
@@ -34,8 +34,6 @@ SSD_NAME = "SystemStructure.ssd"
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
-#: the pose a `pose.ssv` gives (RIG_SPEC): name -> SI unit; rho_I2 and x8 are optional
-POSE_UNITS = {"height": "m", "theta_p": "rad", "rho_I1": "rad", "rho_I2": "rad", "x8": "m"}
 #: SI base units in the order of an ssc:BaseUnit's attributes
 _BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
@@ -96,15 +94,12 @@ def render_ssv(set_name: str, params, description: str = "", scenario: dict | No
 
 def pose_parameters(height: float, theta_p: float, rho_I1: float, rho_I2: float | None = None,
                     x8: float | None = None) -> list:
-    """The parameters of a ``pose.ssv`` [(name, type, value, unit)] (SI): rho_I2 left out
-    means the static equilibrium (Eq. IV.1) on whatever rig the run resolves, x8 left out 0."""
-    out = [("height", "Real", float(height), "m"), ("theta_p", "Real", float(theta_p), "rad"),
-           ("rho_I1", "Real", float(rho_I1), "rad")]
-    if rho_I2 is not None:
-        out.append(("rho_I2", "Real", float(rho_I2), "rad"))
-    if x8 is not None:
-        out.append(("x8", "Real", float(x8), "m"))
-    return out
+    """The parameters of a ``pose.ssv`` [(name, type, value, unit)] in the reader's SI units
+    (`dualcrane.cosim.parameters.POSE`): rho_I2 left out means the static equilibrium (Eq.
+    IV.1) on whatever rig the run resolves, x8 left out 0."""
+    from dualcrane.cosim.parameters import POSE
+    given = {"height": height, "theta_p": theta_p, "rho_I1": rho_I1, "rho_I2": rho_I2, "x8": x8}
+    return [(n, "Real", float(given[n]), POSE[n][0]) for n in POSE if given[n] is not None]
 
 
 def _q(prefix: str, tag: str) -> str:
