@@ -17,8 +17,8 @@ Tolerances:
   measured: inside by >= 6e-17.
 * time_in_limits against the time computed from the command: to one step (h).
 * ``HOLD_ATOL = 1e-12``: a stuck drive holds its position (measured: exactly, 0).
-* ``FAULT_RTOL = 1e-12``: a slow or low-bandwidth drive against the analytic response
-  with the factor applied (measured 3e-15).
+* ``FAULT_RTOL = 5e-14``: a slow or low-bandwidth drive against the analytic response
+  with the factor applied (measured 6.2e-15, the position at wn = 10 rad/s).
 * ``REF_RATE_RTOL = 1e-9``: the reference engine's rate within its limit (DOP853 at rtol
   1e-10 overshoots the exact solution by its error; measured 0: the band holds it).
 """
@@ -35,7 +35,7 @@ RATE_RTOL = 1e-15
 ACC_RTOL = 1e-13
 POS_ATOL = 1e-12
 HOLD_ATOL = 1e-12
-FAULT_RTOL = 1e-12
+FAULT_RTOL = 5e-14
 REF_RATE_RTOL = 1e-9
 #: J_L+theta after reweighting on line over that of the same fault without it (measured 0.021)
 STUCK_REWEIGHT_RATIO = 0.05

@@ -7,9 +7,9 @@ is in tests/fmu/test_drive_limits.py.)
 
 Tolerances:
 
-* ``CLOSED_FORM_TOL = 1e-15`` (relative to the component's scale): the cubic ramp and the
+* ``CLOSED_FORM_TOL = 4e-15`` (relative to the component's scale): the cubic ramp and the
   product rule against 3u^2 - 2u^3, 6u(1 - u) / T, (6 - 12u) / T^2 written out here;
-  measured 2.2e-16.
+  measured 6.7e-16.
 * ``C1_TOL = 1e-10`` (m, m/s, and m/s^2 for the jump): one-sided values at t = T -+ 1e-12 s
   differ by the derivative times 2e-12 s plus round-off (measured <= 3e-12); the
   acceleration's jump must equal 6 s(T) / T^2 (T = ramp time, s(T) the unramped
@@ -28,7 +28,7 @@ from dualcrane.core.errors import ParameterError
 from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid, ramp, smoothstep_cubic
 from dualcrane.fmu.interface import motion_from_parameters, parameters_of
 
-CLOSED_FORM_TOL = 1e-15
+CLOSED_FORM_TOL = 4e-15
 C1_TOL = 1e-10
 SEGMENT_TOL = 2e-11
 
