@@ -134,11 +134,11 @@ def test_a_sea_state_file_replays_as_recorded_motion_through_the_fmus(fmu_dir, t
     from dualcrane.core.motion import seaway
     _cli(["seaway", "--hs", "2", "--tp", "10", "--duration", "40", "--step", "0.05", "--seed", "3", "--ramp-time", "5",
           "--output", "sea.csv"], tmp_path, fmu_dir)
-    replay = ["run", "--scenario", "Run37", "--control", "off", "--set", "ship.motion_source=recorded",
+    replay = ["run", "--scenario", "Default", "--control", "off", "--set", "ship.motion_source=recorded",
               "--set", "ship.record_file=sea.csv", "--set", "ship.ramp_time=0", "--out", str(tmp_path), "--quiet",
               "--plots", "none"]
     _cli(replay + ["--stop-time", "30"], tmp_path, fmu_dir)
-    rows = list(csv.DictReader((tmp_path / "Run37_off.csv").open()))
+    rows = list(csv.DictReader((tmp_path / "Default_off.csv").open()))
     t = np.array([float(r["time"]) for r in rows])
     sea = seaway.Seaway(seaway.Jonswap(2.0, 10.0, 3.3), seaway.example_rao(), n_components=200, seed=3, ramp_time=5.0)
     want = sea.motion(t)
@@ -153,7 +153,7 @@ def test_a_sea_state_file_replays_as_recorded_motion_through_the_fmus(fmu_dir, t
     p = _cli(replay + ["--stop-time", "45"], tmp_path, fmu_dir, check=False)
     assert p.returncode == 1
     assert "sea.csv" in p.stderr and "past the end of the record (it ends at t=40 s)" in p.stderr
-    n = len((tmp_path / "Run37_off.csv").read_text().splitlines()) - 1
+    n = len((tmp_path / "Default_off.csv").read_text().splitlines()) - 1
     assert n == 4001  # 0 ... 40 s at 0.01 s: the rows up to the record's end are kept
 
 
