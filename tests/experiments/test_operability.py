@@ -163,6 +163,14 @@ def test_local_cluster_equals_processes_on_a_small_study(fmu_dir, tmp_path):
     # every case wrote its time series, and the summary kept the exact floats
     assert len(list((tmp_path / "p" / "cases").glob("*.csv"))) == 2
     assert all(np.isfinite(c["excursion_max"]) for c in a["cells"])
+    # each case's time series carries its run record: the rig `dualcrane metrics` reads, the case, completion
+    from dualcrane.experiments.record import read_record
+    for path in (tmp_path / "p" / "cases").glob("*.csv"):
+        rec = read_record(path)
+        assert rec["completed"] and rec["stop_time"] == 10.0 and rec["end_time"] == pytest.approx(10.0, abs=1e-9)
+        assert rec["study"]["Hs"] in (1.0, 2.0) and rec["study"]["seed"] == 1 and f"ship.Hs={rec['study']['Hs']!r}" \
+            in rec["overrides"]
+        assert rec["rig"]["Lb1"] > 0 and rec["rows"] == len(path.read_text().splitlines()) - 1
 
 
 def test_resume_skips_finished_cases(fmu_dir, tmp_path):

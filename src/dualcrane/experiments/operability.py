@@ -15,8 +15,9 @@ operability of a controller is the summed probability of its workable cells.
 
 Everything a run needs travels with its task (a self-contained .ssp archive for the FMU
 engine and the reference engine alike), so the study runs on any `scheduler` unchanged;
-every finished case is appended to ``cases.csv`` at once, and ``resume`` skips the cases
-already there.
+every finished case is appended to ``cases.csv`` at once (its time series to
+``cases/<label>.csv`` with its run record ``<label>.run.json``), and ``resume`` skips the
+cases already there.
 """
 
 from __future__ import annotations
@@ -277,10 +278,31 @@ def run_case_task(task: dict) -> dict:
 
 
 def _geometry(system, params) -> tuple:
+    """((Lb1, Lb2, payload length), rig, ship translation frame) of a controller's base case."""
     from dualcrane.cosim import ssp
-    from dualcrane.experiments.runner import _geometry_for_metrics, collect_values
+    from dualcrane.experiments.record import rig_of_values
+    from dualcrane.experiments.runner import _geometry_for_metrics, collect_values, ship_translation_frame
     values = collect_values(ssp.load_system(system), [params] if params else [])
-    return _geometry_for_metrics(values)
+    return _geometry_for_metrics(values), rig_of_values(values), ship_translation_frame(values)
+
+
+def case_record(study: Study, task: dict, row: dict, cols: dict, rig: dict, frame: str, csv_name: str) -> dict:
+    """The run record (`dualcrane.experiments.record`) of one case's time series, so that
+    `dualcrane metrics cases/<label>.csv` takes its rig and frame and knows if it stopped."""
+    from dualcrane import __version__
+    from dualcrane.experiments.record import FORMAT
+    system, params = study.controllers[task["controller"]]
+    t = cols.get("time", [])
+    step = study.step if study.step is not None else (float(t[1] - t[0]) if len(t) > 1 else None)
+    stopped = not row["completed"]
+    return {"format": FORMAT, "label": row["label"], "csv": csv_name, "system": str(system), "scenario": None,
+            "parameter_sets": [str(params)] if params else [], "overrides": list(task["overrides"]),
+            "engine": study.engine, "step": step, "stop_time": float(study.duration),
+            "version": {"dualcrane": __version__, "fmu_core_sha256": None}, "rig": dict(rig),
+            "ship_translation_frame": frame, "rows": len(t), "completed": bool(row["completed"]),
+            "end_time": float(t[-1]) if len(t) else 0.0, "stopped_at": row["stopped_at"] if stopped else None,
+            "reason": row.get("reason") or None, "error": row.get("error") or None,
+            "study": {k: task[k] for k in ("controller", "Hs", "Tp", "seed")}}
 
 
 def read_cases(path) -> dict:
@@ -320,7 +342,7 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
         data, sha = archives[c["controller"]]
         overrides = [f"ship.Hs={c['Hs']!r}", f"ship.Tp={c['Tp']!r}", f"ship.seed={c['seed']}",
                      f"ship.spectrum={study.spectrum}", f"ship.gamma={study.gamma!r}"]
-        Lb1, Lb2, Lp = geoms[c["controller"]]
+        Lb1, Lb2, Lp = geoms[c["controller"]][0]
         tasks.append({**c, "archive": data, "sha256": sha, "engine": study.engine, "duration": float(study.duration),
                       "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
     new = not cases_csv.exists()
@@ -337,7 +359,11 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
         def arrived(i, task, row):
             cols = row.pop("columns", None)
             if write_case_csv and cols:
-                write_csv(out_dir / "cases" / f"{row['label']}.csv", cols)
+                from dualcrane.experiments.record import write_record
+                path = out_dir / "cases" / f"{row['label']}.csv"
+                write_csv(path, cols)
+                _, rig, frame = geoms[task["controller"]]
+                write_record(path, case_record(study, task, row, cols, rig, frame, path.name))
             writer.writerow(row)
             f.flush()
             if on_case:
