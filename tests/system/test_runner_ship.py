@@ -94,7 +94,7 @@ def test_a_record_next_to_its_parameter_file_travels_with_it(fmu_dir, tmp_path, 
     from dualcrane.core.motion.recorded import RecordedMotion
     from dualcrane.cosim.ssp_package import package_ssp
 
-    src = runner.systems_dir() / "open_loop" / "parameters" / "Run37_off"
+    src = runner.systems_dir() / "open_loop" / "parameters" / "Default_off"  # ship.ssv, pose.ssv
     sets = tmp_path / "my_sets" / "Recorded"
     sets.mkdir(parents=True)
     for f in src.glob("*.ssv"):

@@ -169,8 +169,8 @@ def _run_info(folders, system) -> dict:
     for d in reversed([f for f in folders if Path(f).is_dir()]):
         for f in sorted(Path(d).glob("*.ssv")):
             info = parameter_set_info(f)
-            if "stopTime" in info:
-                return {"name": Path(d).name, **info}
+            if "stopTime" in info:  # the run is the folder: its name wins over the files' set name
+                return {**info, "name": Path(d).name}
         return {"name": Path(d).name}
     pose = getattr(system, "pose", None)
     if pose is not None:
