@@ -315,9 +315,11 @@ class Master:
     def __init__(self, system: ssp.System, *, parameter_sets=(), overrides=(), fmu_dirs=None,
                  build_missing=None, algorithm: str = "ordered", log=None,
                  skip_unknown_components: bool = False, strict_inputs: bool | None = None):
-        """parameter_sets: .ssv files with 'component.variable' names (applied on top of the
-        system's bindings), or folders holding one '<component>.ssv' per component with plain
-        names (a run's parameter set: it replaces those components' bindings).
+        """parameter_sets: folders (a run's parameter set: each X.ssv replaces the bindings of
+        file stem X, a component-named one that replaces none goes on top of that component's
+        bindings, pose.ssv replaces the pose) or .ssv files with 'component.variable' (and
+        rig.NAME, pose.NAME) names, applied in order on top of the system's bindings
+        (RIG_SPEC rules 1-3, `dualcrane.cosim.parameters`).
         skip_unknown_components: ignore files of such a folder for components the system does
         not have (a closed-loop run's folder applied to the open-loop system); otherwise they
         are an error.  Parameter values are resolved by `dualcrane.cosim.parameters.resolve`
