@@ -2,9 +2,17 @@
 on the FMU co-simulation (``engine="fmpy"``) or on the monolithic core
 (``engine="reference"``), with metrics in SI units.
 
-Shipped scenarios live in ``systems/<system>/parameters/<name>/<component>.ssv``; the
-Table 4 runs in ``ik_compensation`` (control on), their control-off twin is the
-``open_loop`` system with the same ship, actuator and plant parameters.
+Shipped scenarios are the run folders ``systems/<system>/parameters/<name>/`` (ship.ssv,
+ik.ssv, pose.ssv and whatever else the run changes; the rig and the other shared files sit in
+``parameters/`` and the SSD binds them); the Table 4 runs in ``ik_compensation`` (control
+on), their control-off twin is the ``open_loop`` system with the closed loop's shared folder,
+then the run folder (`scenario_parameter_sets`).
+
+Both engines read the values through the one reader, `dualcrane.cosim.parameters.resolve`,
+with the variable tables of the system's FMUs (their modelDescription.xml, located as the
+master locates them): what the FMU engine refuses, the reference engine refuses with the
+same message.  The reference engine also refuses components and wiring it does not model
+(`check_reference_system`).
 """
 
 from __future__ import annotations
