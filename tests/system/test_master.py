@@ -89,22 +89,22 @@ def test_connection_to_unknown_variable_is_named(fmu_dir, tmp_path):
 
 def test_unknown_parameter_is_named(fmu_dir, tmp_path):
     d = _copy_system("open_loop", tmp_path)
-    ssv = next((d / "parameters").glob("*/plant.ssv"))
+    ssv = d / "parameters" / "rig.ssv"  # the one rig (#13), bound to the plant
     _edit(ssv, 'name="mp"', 'name="payload_mass"')
-    with pytest.raises(ssp.SystemFileError, match=r"parameter plant\.payload_mass: the FMU DualCranePlant\.fmu has no variable"):
-        Master(ssp.load_system(d), parameter_sets=[ssv.parent], fmu_dirs=[fmu_dir])
+    with pytest.raises(ssp.SystemFileError, match=r"rig\.ssv:\d+: parameter plant\.payload_mass: the FMU DualCranePlant\.fmu has no variable"):
+        Master(ssp.load_system(d), fmu_dirs=[fmu_dir])
 
 
 def test_parameter_type_mismatch_is_named(fmu_dir, tmp_path):
     d = _copy_system("open_loop", tmp_path)
-    ssv = next((d / "parameters").glob("*/plant.ssv"))
+    ssv = d / "parameters" / "rig.ssv"  # the one rig (#13), bound to the plant
     text = ssv.read_text()
     i = text.index('name="mp"')
     j = text.index("<ssv:Real", i)
     k = text.index("/>", j)
     ssv.write_text(text[:j] + '<ssv:String value="2000"' + text[k:])
-    with pytest.raises(ssp.SystemFileError, match=r"parameter plant\.mp: the file gives a String but the variable is Real"):
-        Master(ssp.load_system(d), parameter_sets=[ssv.parent], fmu_dirs=[fmu_dir])
+    with pytest.raises(ssp.SystemFileError, match=r"rig\.ssv:\d+: parameter plant\.mp: the file gives a String but the variable is Real"):
+        Master(ssp.load_system(d), fmu_dirs=[fmu_dir])
 
 
 def test_ssp_entries_escaping_the_folder_are_refused(tmp_path):
