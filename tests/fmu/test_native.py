@@ -800,16 +800,19 @@ def test_libcosim_runs_the_native_fmus_like_our_jacobi_master(system, set_name, 
     from dualcrane.cosim import libcosim_host
     from dualcrane.cosim.master import simulate_system
     natives = {m: built(native_fmus, m) for m in _system_models(system)}
+    from dualcrane.cosim.ssp_package import package_ssp
     d = H.copy_system(system, tmp_path / system, natives)
-    ssd = d / "SystemStructure.ssd"  # libcosim reads the bindings of the .ssd: point them at set_name
-    text = ssd.read_text(encoding="utf-8")
-    ssd.write_text(re.sub(r'source="parameters/[^/"]+/', f'source="parameters/{set_name}/', text), encoding="utf-8")
+    # libcosim applies only the first binding of each component: it runs the flattened
+    # archive (one binding per component, every resolved value; systems/README.md), our
+    # master the factored folder with the same set
+    archive = package_ssp(d, tmp_path / "none", tmp_path / f"{set_name}.ssp", parameters=set_name)
     # libcosim's step is whole nanoseconds: run both on that step (the lab's 0.01 / sqrt(32) s
     # is 1767767 ns), to a whole number of steps
     step = libcosim_host.to_ns(H.scenario_step(set_name)) * 1e-9
     stop = round(stop / step) * step
-    lc = libcosim_host.run_libcosim(d, stop_time=stop, step=step)
-    ours = simulate_system(d, stop_time=stop, step=step, algorithm="jacobi", fmu_dirs=[tmp_path / "none"])
+    lc = libcosim_host.run_libcosim(archive, stop_time=stop, step=step)
+    ours = simulate_system(d, parameter_sets=[d / "parameters" / set_name], stop_time=stop, step=step,
+                           algorithm="jacobi", fmu_dirs=[tmp_path / "none"])
     assert ours.ok, ours.error
     cols = {k: v for k, v in lc.items() if k != "_log"}
     assert len(cols["time"]) == len(ours["time"])
