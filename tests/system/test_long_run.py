@@ -96,11 +96,8 @@ def long_run_checks(stop: float, t_save: float, fmu_dirs=None):
         a2 = _run(a, t_save, stop)
         for name, inst in a.instances.items():
             inst.fmu.setFMUstate(states[name])
-        # the FMUs are back at t_save behind the master's back: make it propagate (read the
-        # outputs, set the inputs) at t_save again, as after its own initialization; it
-        # would skip that here because its record of the last propagation still says t_save
-        # (the start of the previous run, see /work/coord/requests.md)
-        a._t_propagated = None
+        # the FMUs are back at t_save behind the master's back; the master propagates at
+        # t_save again because its last propagation was at the stop time
         a3 = _run(a, t_save, stop)
         for name, inst in a.instances.items():
             inst.fmu.freeFMUstate(states[name])

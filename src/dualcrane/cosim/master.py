@@ -872,11 +872,16 @@ class Master:
                 t = float(stop_time)
                 propagate(t, plan, jacobi)
                 add(t)
+            # the connections now hold the values at t: a next run() from t needs no new
+            # propagation, a run from any other time does (it used to keep the start time)
+            self._t_propagated = t
         except (MasterError, ssp.SystemFileError, OutputError, Interrupted) as exc:
             error = exc
             ended = None
+            self._t_propagated = None
         except KeyboardInterrupt:
             error = Interrupted(signal.SIGINT, recorder.last_time)
+            self._t_propagated = None
         finally:
             try:
                 recorder.flush(recorder.last_time)
