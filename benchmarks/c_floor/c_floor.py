@@ -31,7 +31,6 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from xml.etree import ElementTree as ET
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -102,41 +101,50 @@ def build(out_dir, cc: str = "auto") -> Path:
 
 
 # --------------------------------------------------------------------------------------
-# parameters: a parameter set (one <component>.ssv per component) -> "component.var value"
+# parameters: a run's resolved values (the one reader) -> "component.var value"
 # --------------------------------------------------------------------------------------
-def _local(tag: str) -> str:
-    return tag.rsplit("}", 1)[-1]
-
-
-def parameter_lines(parameter_dir=RUN37, stop_time=None, step=None) -> list[str]:
-    """The floor's parameter file for a parameter set folder: every ssv:Parameter of
-    every component, and the experiment (start, stop, step) of the sets'
-    ``dualcrane.scenario`` annotation (``stop_time``/``step`` override it)."""
+def parameter_lines(parameter_dir=RUN37, stop_time=None, step=None, fmu_dir=None) -> list[str]:
+    """The floor's parameter file for a run folder of systems/ik_compensation: every value
+    the FMUs would be given, as the one parameter reader resolves it for both engines
+    (`dualcrane.cosim.parameters.resolve`: the shared rig and drives, the run's files, the
+    pose's initial positions), and the experiment (start, stop, step) of the run's
+    ``dualcrane.scenario`` annotation (``stop_time``/``step`` override it).  The variable
+    tables come from the FMUs in ``fmu_dir`` (default: the build folder; ours are built if
+    missing).  Inputs given a value (the IK's operator commands, 0) are left out: the
+    floor's inputs start at 0, and another value is refused."""
+    sys.path.insert(0, str(ROOT / "src"))
+    from dualcrane.cosim import ssp
+    from dualcrane.cosim.ssp_package import parameter_set_info
+    from dualcrane.experiments import runner
     parameter_dir = Path(parameter_dir)
-    lines = [f"# from {parameter_dir}"]
-    experiment = {}
+    system = ssp.load_system(ROOT / "systems" / "ik_compensation")
+    variables = runner.system_variables(system, fmu_dirs=[fmu_dir] if fmu_dir else None,
+                                        build_missing=runner.build_own_fmus)
+    res = runner.resolve_values(system, [parameter_dir], variables=variables)
+    lines = [f"# from {parameter_dir} (resolved by dualcrane.cosim.parameters)"]
     for comp in COMPONENTS:
-        ssv = parameter_dir / f"{comp}.ssv"
-        if not ssv.is_file():
-            raise CFloorError(f"{ssv}: missing (the floor needs {', '.join(COMPONENTS)})")
-        root = ET.parse(ssv).getroot()
-        for el in root.iter():
-            tag = _local(el.tag)
-            if tag == "Parameter":
-                name = el.get("name")
-                value = next(iter(el), None)
-                if value is None or value.get("value") is None:
-                    raise CFloorError(f"{ssv}: parameter {name!r} has no value")
-                text = value.get("value")
-                if any(ch.isspace() for ch in text) or not text and _local(value.tag) != "String":
-                    raise CFloorError(f"{ssv}: parameter {name!r} = {text!r}: not representable in the floor's file")
-                if _local(value.tag) == "Real":
-                    text = repr(float(text))
-                lines.append(f"{comp}.{name} {text}")
-            elif tag == "Scenario":
-                for key, attr in (("start_time", "startTime"), ("stop_time", "stopTime"), ("step", "stepSize")):
-                    if el.get(attr) is not None:
-                        experiment[key] = float(el.get(attr))
+        for name, v in sorted(res.values.get(comp, {}).items()):
+            var = variables[comp][name]
+            value = v.value
+            if var.causality == "input":
+                if float(value) != 0.0:
+                    raise CFloorError(f"{comp}.{name} = {value!r}: the floor's inputs start at 0 ({v.origin})")
+                continue
+            if isinstance(value, bool):
+                text = "true" if value else "false"
+            elif isinstance(value, float):
+                text = repr(value)
+            else:
+                text = str(value)
+            if any(ch.isspace() for ch in text) or not text and var.type != "String":
+                raise CFloorError(f"{comp}.{name} = {text!r} ({v.origin}): not representable in the floor's file")
+            lines.append(f"{comp}.{name} {text}")
+    experiment = {}
+    files = sorted(parameter_dir.glob("*.ssv"))
+    info = parameter_set_info(files[0]) if files else {}
+    for key, attr in (("start_time", "startTime"), ("stop_time", "stopTime"), ("step", "stepSize")):
+        if info.get(attr) is not None:
+            experiment[key] = float(info[attr])
     if stop_time is not None:
         experiment["stop_time"] = float(stop_time)
     if step is not None:
@@ -145,9 +153,9 @@ def parameter_lines(parameter_dir=RUN37, stop_time=None, step=None) -> list[str]
     return lines
 
 
-def write_parameters(path, parameter_dir=RUN37, stop_time=None, step=None) -> Path:
+def write_parameters(path, parameter_dir=RUN37, stop_time=None, step=None, fmu_dir=None) -> Path:
     path = Path(path)
-    path.write_text("\n".join(parameter_lines(parameter_dir, stop_time, step)) + "\n", encoding="utf-8")
+    path.write_text("\n".join(parameter_lines(parameter_dir, stop_time, step, fmu_dir)) + "\n", encoding="utf-8")
     return path
 
 
@@ -186,7 +194,7 @@ def master_J(fmu_dir, parameter_dir=RUN37, stop_time=100.0, step=0.01) -> float:
     sys.path.insert(0, str(ROOT / "src"))
     from dualcrane.core.metrics import displacement_metrics
     from dualcrane.cosim.master import simulate_system
-    plant = {ln.split()[0].split(".", 1)[1]: ln.split()[1] for ln in parameter_lines(parameter_dir)
+    plant = {ln.split()[0].split(".", 1)[1]: ln.split()[1] for ln in parameter_lines(parameter_dir, fmu_dir=fmu_dir)
              if ln.startswith("plant.")}
     lp = float(plant.get("dp1", 12.0)) + float(plant.get("dp2", 12.0))
     res = simulate_system(ROOT / "systems" / "ik_compensation", parameter_sets=[parameter_dir],
