@@ -43,7 +43,9 @@ def _solve_crane(name: str, Lb: float, a: float, b: float, rho: float):
             f"the jib (Lb={Lb:.6g} m) is too short for this payload height and hoist-fall angle")
     Lh = -p + math.sqrt(disc)
     if Lh <= 0.0:
-        raise ConfigurationError(f"{name}: hoist length Lh={Lh:.6g} m <= 0 for this request")
+        raise ConfigurationError(
+            f"{name}: hoist length Lh={Lh:.6g} m <= 0 for this request: the payload end is above what the jib "
+            f"(Lb={Lb:.6g} m) can hold on a hanging cable; lower the payload or lengthen the jib")
     beta = math.atan2(b + Lh * math.cos(rho), a - Lh * math.sin(rho))
     if not (0.0 < beta < math.pi):
         raise ConfigurationError(
