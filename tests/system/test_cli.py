@@ -63,6 +63,20 @@ def test_sweep_reports_a_failing_case_and_finishes_the_others(fmu_dir, tmp_path)
         assert p.returncode == (0 if completed else 1)
 
 
+def test_a_sweep_over_mp_says_that_jp_followed(fmu_dir, tmp_path):
+    """#13: varying the payload mass moves its inertia with it (uniform bar, Eq. III.1:
+    Jp = mp / 12 (3 + (dp1 + dp2)^2), by hand 48250 and 144750 kg.m2 on the Default rig's
+    24 m payload) and the sweep says so: per case in the notes column, once on stderr."""
+    out = tmp_path / "mp.csv"
+    p = _cli(["sweep", "--scenarios", "Default", "--vary", "rig.mp=1000,3000", "--stop-time", "0.5", "--engine",
+              "reference", "--output", str(out), "--quiet", "--jobs", "1"], tmp_path, fmu_dir)
+    rows = {r["label"]: r for r in csv.DictReader(out.open())}
+    for mp, jp in ((1000, 48250), (3000, 144750)):
+        assert f"Jp follows mp: Jp = {jp} kg.m2 (uniform bar, Eq. III.1)" in rows[f"Default[rig.mp={mp}]"]["notes"]
+        assert f"Jp = {jp} kg.m2" in p.stderr
+    assert "2 distinct parameter note(s)" in p.stderr
+
+
 def test_unknown_scenario_is_a_clear_error(fmu_dir, tmp_path):
     p = _cli(["run", "--scenario", "Run99", "--quiet"], tmp_path, fmu_dir, check=False)
     assert p.returncode == 2 and "unknown scenario 'Run99'" in p.stderr

@@ -5,25 +5,16 @@ and a runnable system copy with another controller FMU."""
 import csv
 import json
 import math
-import os
 import re
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
 import pytest
 
+from .test_cli import _cli
+
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEM = ROOT / "systems" / "ik_compensation"
-
-
-def _cli(args, cwd, fmu_dir, check=True):
-    env = dict(os.environ, DUALCRANE_FMU_DIR=str(fmu_dir), MPLBACKEND="Agg")
-    p = subprocess.run([sys.executable, "-m", "dualcrane.cli", *args], capture_output=True, text=True, env=env, cwd=cwd)
-    if check:
-        assert p.returncode == 0, p.stdout + p.stderr
-    return p
 
 
 def _table(path):

@@ -5,12 +5,11 @@ the frame from it, and the stopped-run marks of run, metrics and sweep."""
 import csv
 import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+
+from .test_cli import _cli
 
 #: an asymmetric rig: crane 1's jib 30 m instead of 33.94 m, payload arm dp2 10 m instead
 #: of 12 m (Run21J's heave, payload 5 m above the hinges, theta_p = 0, rho_I1 = 0, rho_I2
@@ -18,14 +17,6 @@ import pytest
 #: asymmetric rig)
 LB1, DP2, HEIGHT = 30.0, 10.0, 5.0
 STOP = 5.0
-
-
-def _cli(args, cwd, fmu_dir, check=True):
-    env = dict(os.environ, DUALCRANE_FMU_DIR=str(fmu_dir), MPLBACKEND="Agg")
-    p = subprocess.run([sys.executable, "-m", "dualcrane.cli", *args], capture_output=True, text=True, env=env, cwd=cwd)
-    if check:
-        assert p.returncode == 0, p.stdout + p.stderr
-    return p
 
 
 #: the rig given once (`rig.*` reaches plant and IK alike) and the derived IK row 3 (the

@@ -536,6 +536,14 @@ def cmd_sweep(args) -> int:
     finally:
         tempfiles.remove_since(before)
     prog.close()
+    notes = list(dict.fromkeys(n for r in rows for n in r.get("notes_list") or ()))
+    if notes:  # what the reader did to the parameters, e.g. Jp following a varied mp (column notes)
+        print(f"dualcrane sweep: {len(notes)} distinct parameter note(s) (column notes of {args.output}):",
+              file=sys.stderr)
+        for n in notes[:10]:
+            print(f"  {n}", file=sys.stderr)
+        if len(notes) > 10:
+            print(f"  ... and {len(notes) - 10} more", file=sys.stderr)
     failed = [r for r in rows if not r.get("completed")]
     for r in failed:
         print(f"  {r['label']}: {r.get('status')}: {r['error']}", file=sys.stderr)

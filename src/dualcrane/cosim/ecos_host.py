@@ -214,32 +214,10 @@ def run_ecos(path, *, stop_time: float, step: float = 0.01, record=None, paramet
     return cols
 
 
-def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None, record=None,
-                    fmu_dirs=None, output=None, log=None, **_master_options):
-    """Run a system in Ecos as `dualcrane.cosim.master.simulate_system` runs it in our
-    master: the same parameter sets and --set overrides (through the flattened archive of
-    `dualcrane.cosim.libcosim_host.flattened_archive`, whose ParameterSets are all named
-    after the run: the set Ecos applies), and the same result (every output, t = 0 row
-    included, the CSV written with ``output``); an FMU error Ecos went on after is
-    ``result.error`` with the rows up to the step that failed."""
-    from dualcrane.cosim import tempfiles
-    from dualcrane.cosim.libcosim_host import flattened_archive, host_result
-    tmp = tempfiles.make("dualcrane-ecos-run-")
-    try:
-        archive, rec, kinds = flattened_archive(location, tmp, parameter_sets=parameter_sets, overrides=overrides,
-                                                fmu_dirs=fmu_dirs)
-        rec = list(record) if record is not None else rec
-        h = float(step if step is not None else 0.01)
-        if log is not None:
-            log(f"Ecos: {archive.name} (flattened), step {h:g} s")
-        error = None
-        try:
-            cols = run_ecos(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h,
-                            record=rec)
-        except EcosError as exc:
-            if exc.columns is None:
-                raise
-            cols, error = exc.columns, EcosError(str(exc).split("\n", 1)[0])
-        return host_result(cols, error, rec, kinds, step=h, output=output, host="ecos")
-    finally:
-        tempfiles.remove(tmp)
+def simulate_system(location, **options):
+    """`dualcrane.cosim.libcosim_host.run_flattened` in Ecos: the flattened archive's
+    ParameterSets are all named after the run (the set Ecos applies); an FMU error Ecos went
+    on after is ``result.error`` with the rows up to the step that failed."""
+    from dualcrane.cosim.libcosim_host import HOST_OPTIONS, run_flattened
+    return run_flattened(location, run_ecos, EcosError, "Ecos",
+                         **{k: v for k, v in options.items() if k in HOST_OPTIONS})

@@ -367,29 +367,42 @@ def host_result(cols: dict, error, record, kinds, *, step, output=None, host: st
     return CoSimResult(columns, error, info)
 
 
-def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None, record=None,
-                    fmu_dirs=None, output=None, log=None, **_master_options):
-    """Run a system in libcosim as `dualcrane.cosim.master.simulate_system` runs it in our
-    master: the same parameter sets and --set overrides (through the flattened archive),
-    and the same result (every output, t = 0 row included, the CSV written with
-    ``output``); a run libcosim stops early is ``result.error`` with the rows before."""
+def run_flattened(location, run, error_cls, host: str, *, parameter_sets=(), overrides=(), stop_time=None,
+                  step=None, record=None, fmu_dirs=None, output=None, log=None):
+    """Run a system in a C++ host as `dualcrane.cosim.master.simulate_system` runs it in our
+    master: the flattened archive of the same parameter sets and --set overrides
+    (`flattened_archive`), ``run(archive, stop_time=, step=, record=)`` the host's runner
+    (`run_libcosim`, `dualcrane.cosim.ecos_host.run_ecos`), and the same result
+    (`host_result`: every output, t = 0 row included, the CSV with ``output``).  A run the
+    host stops early (``error_cls`` with ``columns``) is ``result.error`` with the rows before."""
     from dualcrane.cosim import tempfiles
-    tmp = tempfiles.make("dualcrane-libcosim-run-")
+    tmp = tempfiles.make(f"dualcrane-{host}-run-")
     try:
         archive, rec, kinds = flattened_archive(location, tmp, parameter_sets=parameter_sets, overrides=overrides,
                                                 fmu_dirs=fmu_dirs)
         rec = list(record) if record is not None else rec
         h = float(step if step is not None else 0.01)
         if log is not None:
-            log(f"libcosim: {archive.name} (flattened), step {h:g} s")
+            log(f"{host}: {archive.name} (flattened), step {h:g} s")
         error = None
         try:
-            cols = run_libcosim(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h,
-                                record=rec)
-        except LibcosimError as exc:
+            cols = run(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h, record=rec)
+        except error_cls as exc:
             if exc.columns is None:
                 raise
-            cols, error = exc.columns, LibcosimError(str(exc).split("\nhost log:", 1)[0])
-        return host_result(cols, error, rec, kinds, step=h, output=output, host="libcosim")
+            # the message without the host log (the log stays in the exception a caller may print)
+            cols, error = exc.columns, error_cls(str(exc).split("\nhost log:", 1)[0].split("\n", 1)[0])
+        return host_result(cols, error, rec, kinds, step=h, output=output, host=host)
     finally:
         tempfiles.remove(tmp)
+
+
+#: the options of `dualcrane.cosim.master.simulate_system` a C++ host run takes (the
+#: others, such as keep, end and max_steps, concern our master's loop only)
+HOST_OPTIONS = ("parameter_sets", "overrides", "stop_time", "step", "record", "fmu_dirs", "output", "log")
+
+
+def simulate_system(location, **options):
+    """`run_flattened` in libcosim (`HOST_OPTIONS`)."""
+    return run_flattened(location, run_libcosim, LibcosimError, "libcosim",
+                         **{k: v for k, v in options.items() if k in HOST_OPTIONS})

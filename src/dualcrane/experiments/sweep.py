@@ -36,7 +36,8 @@ def run_case(case: RunRequest) -> dict:
     """Run one case; never raises: errors land in the row."""
     from dualcrane.experiments.record import completion, limits
     from dualcrane.experiments.request import run as run_one
-    row = {"label": case.label, "completed": False, "status": "failed", "stopped_at": "", "reason": "", "error": ""}
+    row = {"label": case.label, "completed": False, "status": "failed", "stopped_at": "", "reason": "", "error": "",
+           "notes": ""}
     try:
         options = {"output": case.output} if case.output and case.engine != "reference" else {}
         res, metrics = run_one(case, **options)
@@ -46,6 +47,8 @@ def run_case(case: RunRequest) -> dict:
                 res.to_csv(case.output)
             write_record(case.output, build_record(case, res, csv=case.output))
             row["csv"] = case.output
+        row["notes_list"] = list(res.info.get("parameter_notes", []))
+        row["notes"] = "; ".join(row["notes_list"])
         done = completion(res, *limits(case, res))
         row["completed"] = done.completed
         row["status"] = "completed" if done.completed else done.describe()
@@ -66,9 +69,10 @@ def run_case(case: RunRequest) -> dict:
 
 #: completed: True only for a run that reached its stop time; status: "completed",
 #: "stopped at t = ... s (reason)" (its metrics cover the rows up to there) or "failed: ..."
-#: (no rows: the case could not start)
+#: (no rows: the case could not start); notes: the parameter reader's notes of the case
+#: ("Jp follows mp: Jp = ... kg.m2 (uniform bar, Eq. III.1)", ...), joined by "; "
 SWEEP_KEYS = ["label", "completed", "status", "stopped_at", "reason", "error", *SUMMARY_KEYS] + [
-    f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)] + ["csv"]
+    f"{k}_{i}" for k in PER_CRANE_KEYS for i in (1, 2)] + ["notes", "csv"]
 
 
 def case_file_name(label: str) -> str:
