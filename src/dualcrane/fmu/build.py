@@ -29,6 +29,14 @@ Pipeline of :func:`build_fmu` (by default in a fresh subprocess, so the caller's
    add ``resources/python_env.txt`` (the build interpreter's site-packages, for C hosts).
    ``wrapper="pythonfmu"`` keeps pythonfmu's binary. See ``fmus/README.md``.
 
+Steps 1-4 happen in a private temporary folder (pythonfmu writes its ``<Model>.fmu``
+there, not in ``out_dir``); the finished FMU is written to a uniquely named
+``<Model>.<random>.fmu.tmp`` in ``out_dir``, checked (complete zip, modelDescription.xml
+parses) and renamed over ``<Model>.fmu`` (`atomic_output`). So builds into one folder may
+run at once, a reader never sees a half-written FMU, and a failed or interrupted build
+leaves the previous FMU and no temporary (a killed build's is removed by the next build
+into that folder after `STALE_TMP_AGE`).
+
 An adapter is a ``fmus/<name>/*.py`` defining a class derived directly from ``Fmi2Slave``
 (one FMU each; a folder may hold several). The other files of its folder -- helper
 modules imported by module name, README, data -- are shipped in its ``resources/``.
@@ -40,6 +48,7 @@ CLI: ``dualcrane build-fmus [--out DIR] [ADAPTER.py ...]`` (no adapter: build al
 from __future__ import annotations
 
 import ast
+import contextlib
 import hashlib
 import io
 import json
@@ -49,6 +58,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import tokenize
 import warnings
 import zipfile
@@ -95,6 +105,10 @@ __all__ = [
     "wrapper_problem",
     "compile_wrapper",
     "python_env_text",
+    "atomic_output",
+    "check_fmu_file",
+    "remove_stale_temporaries",
+    "TMP_SUFFIX",
 ]
 
 
@@ -442,17 +456,112 @@ def postprocess_model_description(xml_bytes: bytes, meta: dict, *, version: str,
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def _rewrite_zip(fmu_path: Path, replace: dict[str, bytes]) -> None:
-    tmp = fmu_path.with_suffix(".fmu.tmp")
-    with zipfile.ZipFile(fmu_path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        names = zin.namelist()
-        for name in names:
-            data = replace.get(name)
-            zout.writestr(name, data if data is not None else zin.read(name))
-        for name, data in replace.items():
-            if name not in names:
-                zout.writestr(name, data)
-    os.replace(tmp, fmu_path)
+# --------------------------------------------------------------------------------------
+# Atomic outputs: several processes may build into one folder at once (a sweep's workers,
+# two CLI runs, `dualcrane run` while `build-fmus` runs), and a build may be interrupted.
+# Every FMU (and wrapper binary) is written to a temporary file of a unique name in its
+# destination folder, checked, and renamed over the destination (os.replace, atomic on one
+# file system): a reader sees the old file or the new one, never a half-written one, and
+# a failed build leaves the previous file as it was.
+# --------------------------------------------------------------------------------------
+#: Suffix of a build's temporary file in the destination folder (``<Model>.<random>.fmu.tmp``).
+TMP_SUFFIX = ".fmu.tmp"
+#: A temporary older than this (s) is a leftover of a killed build (a live build writes
+#: its temporary within seconds): the next build into that folder removes it.
+STALE_TMP_AGE = 3600.0
+_UMASK: list = []
+
+
+def _umask() -> int:
+    if not _UMASK:  # os.umask can only be read by setting it: once per process
+        old = os.umask(0o022)
+        os.umask(old)
+        _UMASK.append(old)
+    return _UMASK[0]
+
+
+def remove_stale_temporaries(folder: Path, max_age: float = STALE_TMP_AGE,
+                             patterns: Sequence[str] = ("*" + TMP_SUFFIX, "*.so.tmp")) -> list[Path]:
+    """Remove the build temporaries in ``folder`` last modified more than ``max_age``
+    seconds ago (left by a build killed before its cleanup ran); returns them. Younger ones
+    may belong to a build running now and are kept."""
+    now = time.time()
+    removed = []
+    for pattern in patterns:
+        for p in Path(folder).glob(pattern):
+            try:
+                if now - p.lstat().st_mtime > max_age:
+                    p.unlink()
+                    removed.append(p)
+            except FileNotFoundError:  # another build removed or renamed it meanwhile
+                pass
+    return removed
+
+
+def check_fmu_file(path: Path) -> None:
+    """Raise ValueError unless ``path`` is a complete zip (every member's CRC checks) with
+    a parseable ``modelDescription.xml``."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+            if bad is not None:
+                raise ValueError(f"{path}: member {bad} is corrupt")
+            ET.fromstring(zf.read("modelDescription.xml"))
+    except (zipfile.BadZipFile, KeyError, ET.ParseError, OSError) as exc:
+        raise ValueError(f"{path}: not a complete FMU ({exc})") from exc
+
+
+@contextlib.contextmanager
+def atomic_output(dest: Path, *, suffix: str = TMP_SUFFIX, check=check_fmu_file):
+    """``with atomic_output(dest) as tmp: <write tmp>``: ``tmp`` is a new file of a unique
+    name in ``dest``'s folder (mkstemp); when the block ends normally it is checked
+    (``check(tmp)``, default `check_fmu_file`; None: no check), flushed to disk and renamed
+    over ``dest``. On any exit (an exception, KeyboardInterrupt, SystemExit from SIGTERM in
+    a build subprocess) the temporary is removed and ``dest`` is untouched. Stale
+    temporaries of killed builds in that folder are removed first (`remove_stale_temporaries`)."""
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(dest.parent)
+    fd, name = tempfile.mkstemp(dir=dest.parent, prefix=dest.stem + ".", suffix=suffix)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        if check is not None:
+            check(tmp)
+        with open(tmp, "rb") as f:  # the data on disk before the name points at it
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; a built file is a normal file
+        os.replace(tmp, dest)
+    finally:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:  # renamed into place
+            pass
+
+
+def _atomic_copy(src: Path, dest: Path, *, check=None) -> Path:
+    """Copy ``src`` to ``dest`` through `atomic_output` (a shared binary or FMU)."""
+    dest = Path(dest)
+    with atomic_output(dest, suffix=dest.suffix + ".tmp", check=check) as tmp:
+        shutil.copyfile(src, tmp)
+    return dest
+
+
+def _rewrite_zip(fmu_path: Path, replace: dict[str, bytes], dest: Path | None = None) -> Path:
+    """Write the zip ``fmu_path`` with the members ``replace`` replaced or added to
+    ``dest`` (default: ``fmu_path`` itself), atomically (`atomic_output`); returns ``dest``."""
+    dest = Path(dest) if dest is not None else Path(fmu_path)
+    with atomic_output(dest) as tmp:
+        with zipfile.ZipFile(fmu_path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            names = zin.namelist()
+            for name in names:
+                data = replace.get(name)
+                zout.writestr(name, data if data is not None else zin.read(name))
+            for name, data in replace.items():
+                if name not in names:
+                    zout.writestr(name, data)
+    return dest
 
 
 # --------------------------------------------------------------------------------------
@@ -533,16 +642,30 @@ def build_fmu(
         [str(package_dir.parent)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env.pop("PYTHONHOME", None)
     env["PYTHONDONTWRITEBYTECODE"] = "1"  # keep __pycache__ out of fmus/ and src/
-    code = ("import json, sys; from dualcrane.fmu.build import _build_in_process as b; "
+    # SIGTERM ends the child through SystemExit, so its cleanup (the temporary FMU in
+    # out_dir, `atomic_output`) runs; an interrupted parent terminates the child that way
+    code = ("import json, signal, sys; signal.signal(signal.SIGTERM, lambda *_: sys.exit(143)); "
+            "from dualcrane.fmu.build import _build_in_process as b; "
             "a = json.loads(sys.argv[1]); "
             "p = b(a['adapter'], a['out'], a['project_files'], a['version'], a['package_dir'], a['wrapper']); "
             "print('FMUBUILD-RESULT ' + str(p))")
-    proc = subprocess.run([python or sys.executable, "-c", code, json.dumps(args)],
-                          cwd=str(adapter_script.parent), env=env, capture_output=True, text=True)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("FMUBUILD-RESULT ")]
+    proc = subprocess.Popen([python or sys.executable, "-c", code, json.dumps(args)],
+                            cwd=str(adapter_script.parent), env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        stdout, stderr = proc.communicate()
+    except BaseException:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        raise
+    lines = [ln for ln in stdout.splitlines() if ln.startswith("FMUBUILD-RESULT ")]
     if proc.returncode != 0 or not lines:
         raise RuntimeError(f"building {adapter_script} failed (rc={proc.returncode}):\n"
-                           f"{proc.stdout}\n{proc.stderr}")
+                           f"{stdout}\n{stderr}")
     return Path(lines[-1].split(" ", 1)[1])
 
 
@@ -585,10 +708,13 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
             options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 
         # pythonfmu instantiates the renamed adapter on the renamed copy (a first check that
-        # the artefact's code imports) and zips the staged files into resources/
+        # the artefact's code imports) and zips the staged files into resources/. It writes
+        # <dest>/<Model>.fmu in place, so its dest is a private folder: only the finished,
+        # post-processed FMU reaches out_dir, by an atomic rename (`_rewrite_zip`)
+        private = stage / "pythonfmu_out"
         try:
-            fmu = FmuBuilder.build_FMU(
-                staged_adapter, dest=out_dir,
+            raw = FmuBuilder.build_FMU(
+                staged_adapter, dest=private,
                 project_files=[vendored, stage / VERSION_FILE, *staged_files],
                 **options)
         finally:  # an in-process build leaves no module of the staged copy behind
@@ -596,22 +722,21 @@ def _build_in_process(adapter_script, out_dir, project_files, version, package_d
                 del sys.modules[m]
             sys.path[:] = [p for p in sys.path if p != str(code)]
 
-    fmu = Path(fmu).resolve()
-    wrapper = wrapper or {"kind": "pythonfmu"}
-    tool = f"PythonFMU {pythonfmu.__version__} + dualcrane.fmu.build (dualcrane {version})"
-    if wrapper["kind"] == "own":
-        tool += f" + {wrapper['id']} wrapper"
-    with zipfile.ZipFile(fmu) as zf:
-        xml = zf.read("modelDescription.xml")
-    new_xml = postprocess_model_description(xml, meta, version=version, generation_tool=tool)
-    replace = {"modelDescription.xml": new_xml}
-    if wrapper["kind"] == "own":
-        cs = ET.fromstring(new_xml).find("CoSimulation")
-        ident = cs.get("modelIdentifier")
-        replace[f"binaries/linux64/{ident}.so"] = Path(wrapper["binary"]).read_bytes()
-        replace[f"resources/{PYTHON_ENV_FILE}"] = wrapper["env"].encode()
-    _rewrite_zip(fmu, replace)
-    return fmu
+        raw = Path(raw)
+        wrapper = wrapper or {"kind": "pythonfmu"}
+        tool = f"PythonFMU {pythonfmu.__version__} + dualcrane.fmu.build (dualcrane {version})"
+        if wrapper["kind"] == "own":
+            tool += f" + {wrapper['id']} wrapper"
+        with zipfile.ZipFile(raw) as zf:
+            xml = zf.read("modelDescription.xml")
+        new_xml = postprocess_model_description(xml, meta, version=version, generation_tool=tool)
+        replace = {"modelDescription.xml": new_xml}
+        if wrapper["kind"] == "own":
+            cs = ET.fromstring(new_xml).find("CoSimulation")
+            ident = cs.get("modelIdentifier")
+            replace[f"binaries/linux64/{ident}.so"] = Path(wrapper["binary"]).read_bytes()
+            replace[f"resources/{PYTHON_ENV_FILE}"] = wrapper["env"].encode()
+        return _rewrite_zip(raw, replace, dest=out_dir.resolve() / raw.name)
 
 
 #: Direct base classes that make a class an FMU model: pythonfmu's and the controller base
@@ -1025,7 +1150,8 @@ def compile_wrapper(out_path: Path | None = None, *, python: str | None = None, 
                     official_headers: Path | None = None, extra_flags: Sequence[str] = ()) -> Path:
     """Compile ``fmus/_wrapper/pyfmi2.c`` into a shared library for ``python`` (default:
     this interpreter) and return its path (``out_path`` if given, else a cached file that
-    lives as long as this process; one compilation per sources/interpreter/flags).
+    lives as long as this process in a private folder; one compilation per
+    sources/interpreter/flags). ``out_path`` is written atomically (`atomic_output`).
 
     Flags come from that interpreter's sysconfig: ``-I INCLUDEPY``, ``-L LIBDIR
     -lpythonX.Y`` with ``-Wl,-rpath,LIBDIR --enable-new-dtags`` (RUNPATH), hidden
@@ -1053,19 +1179,18 @@ def compile_wrapper(out_path: Path | None = None, *, python: str | None = None, 
                "-I", str(work), "-I", str(WRAPPER_DIR), "-I", info["include"]]
         if official_headers is not None:
             cmd += ["-DPYFMI2_OFFICIAL_HEADERS", "-I", str(official_headers)]
-        cmd += [*extra_flags, str(WRAPPER_DIR / "pyfmi2.c"), "-o", str(cached),
+        part = work / "pyfmi2.so.part"  # renamed to pyfmi2.so only when the compiler succeeded
+        cmd += [*extra_flags, str(WRAPPER_DIR / "pyfmi2.c"), "-o", str(part),
                 "-L", libdir, f"-lpython{info['ldversion']}", "-ldl", "-lpthread", "-lm",
                 f"-Wl,-rpath,{libdir}", "-Wl,--enable-new-dtags", "-Wl,--no-undefined", "-Wl,-Bsymbolic"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the pyfmi2 wrapper failed:\n{' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+        os.replace(part, cached)
         _WRAPPER_CACHE[key] = cached
     if out_path is None:
         return Path(cached)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(cached, out_path)
-    return out_path
+    return _atomic_copy(cached, out_path)  # a folder other processes may read or write
 
 
 def python_env_text(info: dict, ident: str | None = None) -> str:
@@ -1146,10 +1271,8 @@ def add_libpython_needed(fmu_path: Path, *, out_path: Path | None = None,
     patchelf = patchelf or find_patchelf()
     if not patchelf:
         raise FileNotFoundError("patchelf not found (pip install patchelf, or apt-get install patchelf)")
-    if out_path != fmu_path:
-        shutil.copyfile(fmu_path, out_path)
     replace = {}
-    with zipfile.ZipFile(out_path) as zf, tempfile.TemporaryDirectory() as tmp:
+    with zipfile.ZipFile(fmu_path) as zf, tempfile.TemporaryDirectory() as tmp:
         for name in zf.namelist():
             if not (name.startswith("binaries/linux64/") and name.endswith(".so")):
                 continue
@@ -1167,5 +1290,4 @@ def add_libpython_needed(fmu_path: Path, *, out_path: Path | None = None,
             replace[name] = so.read_bytes()
     if not replace:
         raise FileNotFoundError(f"{fmu_path} has no binaries/linux64/*.so")
-    _rewrite_zip(out_path, replace)
-    return out_path
+    return _rewrite_zip(fmu_path, replace, dest=out_path)

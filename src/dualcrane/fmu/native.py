@@ -17,7 +17,8 @@ What :func:`build_native_fmu` does (see ``fmus/_native/README.md`` for the model
 3. compiles ``fmus/_native/glue.c`` + ``model_vars.c`` + the model's ``*.c`` (+ every
    ``fmus/_native/<x>.c`` whose ``<x>.h`` a model source includes) with
    ``python -m ziglang cc -O2 -std=c99 -ffp-contract=off`` for each target;
-4. writes the FMU (atomically: a ``.part`` file renamed): the reference's
+4. writes the FMU atomically (a uniquely named ``.fmu.tmp`` in the destination folder,
+   checked and renamed: `dualcrane.fmu.build.atomic_output`): the reference's
    modelDescription.xml with generationTool "dualcrane native", needsExecutionTool="false",
    canGetAndSetFMUstate="true", canSerializeFMUstate="true",
    canBeInstantiatedOnlyOncePerProcess="false" and a GUID derived from the XML and the C
@@ -45,6 +46,8 @@ import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
+
+from dualcrane.fmu.build import atomic_output
 
 GENERATION_TOOL = "dualcrane native"
 
@@ -402,13 +405,13 @@ def build_native_fmu(model_dir, reference_fmu, out_path, targets=DEFAULT_TARGETS
             b.parent.mkdir(parents=True, exist_ok=True)
             build_binary(t, sources, include_dirs, b)
             binaries[_platform_folder(t)] = b
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp_out = out_path.with_name(out_path.name + ".part")
-        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", md)
-            for plat, b in binaries.items():
-                z.write(b, f"binaries/{plat}/{b.name}")
-        os.replace(tmp_out, out_path)
+        # a unique temporary in out_path's folder, checked and renamed (as for the Python
+        # flavour): concurrent builds of one FMU, and readers of it, never see a partial zip
+        with atomic_output(out_path) as tmp_out:
+            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr("modelDescription.xml", md)
+                for plat, b in binaries.items():
+                    z.write(b, f"binaries/{plat}/{b.name}")
     return out_path
 
 
