@@ -54,7 +54,7 @@ from dualcrane.fmu import interface as motion
 
 from dualcrane.experiments import paper  # noqa: E402
 from dualcrane.experiments import paper_data as pd  # noqa: E402
-from dualcrane.cosim import ssp_package  # noqa: E402
+from dualcrane.cosim import schedule, ssp_package  # noqa: E402
 from dualcrane.cosim.parameters import POSE, RIG  # noqa: E402
 from dualcrane.cosim.ssp import NS  # noqa: E402
 from dualcrane.fmu.runtime import UNITS  # noqa: E402
@@ -128,6 +128,9 @@ SHARED_FILES = {
     "ik_compensation": {"rig": ("ik", "plant"), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2")},
     "lab_model": {"rig": ("ik", "plant"), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2")},
 }
+#: a run's own file for one component, written only where the run has values for it: the
+#: fault runs' luff1.ssv (fault_mode, fault_time; issue 15) goes on top of luff1's bindings
+RUN_COMPONENT_FILES = {"open_loop": {}, "ik_compensation": {"luff1": ("luff1",)}, "lab_model": {}}
 RUN_FILES = {"open_loop": {"ship": ("ship",), "pose": ()},
              "ik_compensation": {"ship": ("ship",), "ik": ("ik",), "pose": ()},
              "lab_model": {"ship": ("ship",), "ik": ("ik",), "pose": ()}}
@@ -157,6 +160,9 @@ def parameter_sets() -> dict:
     for sc in sea_scenarios():
         ik[sc.name] = sc
     ik[paper.ASYM_NAME] = paper.asym_scenario()
+    for reweight in (False, True):  # issue 15: a stuck luff drive, without and with reweighting on line
+        sc = paper.fault_scenario(reweight)
+        ik[sc.name] = sc
     lab = {case: labmodel.lab_scenario(case) for case in labmodel.CASES}
     return {"open_loop": open_loop, "ik_compensation": ik, "lab_model": lab}
 
@@ -246,7 +252,18 @@ def ik_parameters(sc):
     return out
 
 
-FILE_PARAMETERS = {"rig": rig_parameters, "plant": plant_parameters, "drives": drives_parameters,
+def luff1_parameters(sc):
+    """luff1's fault (issue 15) where the run has one; [] (no file) otherwise."""
+    if sc.drives is None or sc.drives[0].fault_mode == "none":
+        return []
+    d = sc.drives[0]
+    out = [("fault_mode", d.fault_mode), ("fault_time", float(d.fault_time))]
+    if d.fault_mode != "stuck":
+        out.append(("fault_factor", float(d.fault_factor)))
+    return out
+
+
+FILE_PARAMETERS = {"luff1": luff1_parameters, "rig": rig_parameters, "plant": plant_parameters, "drives": drives_parameters,
                    "luff_commands": commands_parameters, "hoist_commands": commands_parameters, "ship": ship_parameters, "ik": ik_parameters,
                    "pose": pose_parameters}
 
@@ -269,6 +286,9 @@ def system_files(system, sets) -> dict:
         for stem in SHARED_FILES[system]:
             if file_parameters(sc, stem) != file_parameters(default_sc, stem):
                 out[f"{name}/{stem}.ssv"] = (name, stem, sc)
+        for stem in RUN_COMPONENT_FILES[system]:
+            if file_parameters(sc, stem):
+                out[f"{name}/{stem}.ssv"] = (name, stem, sc)
     return out
 
 
@@ -290,7 +310,7 @@ def component_parameters(sc, component, system="ik_compensation"):
     """[(name, value)] the files bind to one component for a run (shared, then its own),
     the later overriding the earlier; the pose-derived values are not among them."""
     values = {}
-    for files in (SHARED_FILES[system], RUN_FILES[system]):
+    for files in (SHARED_FILES[system], RUN_FILES[system], RUN_COMPONENT_FILES[system]):
         for stem, comps in files.items():
             if component in comps:
                 values.update(file_parameters(sc, stem))
@@ -368,7 +388,8 @@ def _variables(interfaces, component):
 def _typed(system, stem, params, interfaces):
     """[(name, type, value, unit)] of a file's parameters, checked against every FMU the file
     is bound to (name, type) with the FMU's unit."""
-    comps = (SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem))
+    comps = (SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem)
+             or RUN_COMPONENT_FILES[system].get(stem))
     out = []
     for name, value in params:
         kind = _kind(value)
@@ -392,7 +413,7 @@ def _typed(system, stem, params, interfaces):
 
 
 def _description(system, set_name, stem, sc, shared):
-    comps = SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem)
+    comps = SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem) or RUN_COMPONENT_FILES[system].get(stem)
     bound = f"bound to {', '.join(comps)}" if comps else "bound to no FMU: the master configures the crane from it"
     what = {"rig": "the rig: jib hinges ds1/ds2, jib lengths Lb1/Lb2, payload arms dp1/dp2, mass mp, inertia Jp, g",
             "plant": "the plant's other values: damping, jib inertias, start in static equilibrium",
@@ -401,6 +422,7 @@ def _description(system, set_name, stem, sc, shared):
             "hoist_commands": "the hoist drives' rate commands, unconnected in open loop: 0 (the hoists hold still)",
             "ship": "the ship motion", "ik": "the IK controller: weighting, payload sensing, row 3, predicted outputs, "
                                            "operator commands 0",
+            "luff1": "the luff1 drive's fault (fault_mode from fault_time on, issue 15), on top of its drives.ssv",
             "pose": "the payload pose: height above the jib hinges (m), theta_p, rho_I1 (rad)"
                     + ("" if sc.rho_I2 is not None else ", rho_I2 from static equilibrium (Eq. IV.1)")}[stem]
     if shared:
@@ -417,8 +439,14 @@ def render_ssv(system, set_name, stem, sc, interfaces, shared=False) -> str:
     scenario = None if shared else {"name": sc.name, "component": stem, "control": sc.control,
                                     "startTime": 0.0, "stopTime": float(sc.duration),
                                     "stepSize": float(sc.output_step)}
-    return ssp_package.render_ssv(set_name, params, _description(system, set_name, stem, sc, shared), scenario,
+    text = ssp_package.render_ssv(set_name, params, _description(system, set_name, stem, sc, shared), scenario,
                                   GENERATION_TOOL)
+    changes = paper.SCHEDULES.get(sc.name) if stem == "ik" and not shared else None
+    if changes:  # the run's parameter changes during the run (dualcrane.cosim.schedule)
+        end = "  </ssv:Annotations>\n"
+        assert text.count(end) == 1
+        text = text.replace(end, schedule.render_annotation(changes) + "\n" + end)
+    return text
 
 
 def connectors(system, component, interfaces, bound) -> list:

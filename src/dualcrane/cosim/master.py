@@ -71,6 +71,16 @@ while stepping, 130/143 for a signal).  An FMU whose ``fmi2DoStep`` returns fmi2
 with ``fmi2Terminated`` true ends the run normally at the last communication point (FMI
 2.0: the slave asks to end the simulation), which ``result.info["note"]`` says.
 
+Parameter changes during a run (issue 15)
+-----------------------------------------
+A schedule (`dualcrane.cosim.schedule`: the dualcrane.schedule annotation of a parameter
+file the run uses, and ``schedule=`` / ``dualcrane run --at``) sets tunable Real parameters
+between steps, as FMI 2.0 allows: at the first communication point at or after each
+change's time, before the propagation there; no restart, no re-initialization.  A change of
+an unknown component or variable, of a parameter that is not tunable, or due at or before
+the start is refused by name and time before the run.  ``result.info["schedule"]`` lists
+what was set, when.
+
 What the master does not support in a system file it rejects with the element's name
 (see `dualcrane.cosim.ssp`); sources that are not files (``proxyfmu://`` ...) are refused
 by name; a missing FMU is an error naming the component and every place looked at.
@@ -90,6 +100,7 @@ from pathlib import Path
 import numpy as np
 
 from dualcrane.cosim import interrupt, parameters, ssp, tempfiles
+from dualcrane.cosim import schedule as _schedule
 from dualcrane.cosim.fmi import InitializationError, Instance, MasterError, read_fmu, wire_type
 from dualcrane.cosim.interrupt import Interrupted
 from dualcrane.cosim.output import CsvSink, OutputError
@@ -314,7 +325,7 @@ class Master:
 
     def __init__(self, system: ssp.System, *, parameter_sets=(), overrides=(), fmu_dirs=None,
                  build_missing=None, algorithm: str = "ordered", log=None,
-                 skip_unknown_components: bool = False, strict_inputs: bool | None = None):
+                 skip_unknown_components: bool = False, strict_inputs: bool | None = None, schedule=()):
         """parameter_sets: folders (a run's parameter set: each X.ssv replaces the bindings of
         file stem X, a component-named one that replaces none goes on top of that component's
         bindings, pose.ssv replaces the pose) or .ssv files with 'component.variable' (and
@@ -327,7 +338,10 @@ class Master:
         ``self.resolution``.
         build_missing: ``f(fmu_dir)`` called once when one of dualcrane's own FMUs
         (`OWN_FMUS`, or the names in ``f.fmu_names``) is found nowhere, to build them into
-        ``fmu_dir``; another tool's missing FMU is an error (the master itself never builds)."""
+        ``fmu_dir``; another tool's missing FMU is an error (the master itself never builds).
+        schedule: `dualcrane.cosim.schedule.Change`s (``--at``) on top of those the parameter
+        files' dualcrane.schedule annotations give; the master sets them between steps (a
+        tunable Real parameter only: anything else is refused by name and time)."""
         self._skip_unknown = skip_unknown_components
         self._strict_inputs = strict_inputs
         self.resolution = None
@@ -363,6 +377,7 @@ class Master:
             self._check_connectors()
             self._connections = self._resolve_connections()
             self._parameters = self._collect_parameters(parameter_sets, overrides)
+            self._steps = self._schedule_steps(schedule)
             self._deps = {name: self._dependencies(inst) for name, inst in self.instances.items()}
             if self.algorithm == "ordered":
                 self._levels()  # refuses an algebraic loop now, before anything runs
@@ -470,6 +485,29 @@ class Master:
             for name, v in values.items():
                 out.append((inst_name, inst.vars[name], v.value, v.origin))
         return out
+
+    def _schedule_steps(self, extra) -> list:
+        """The `schedule.Step`s of the run (issue 15): the parameter files' annotations, then
+        ``extra``; each names a tunable Real parameter of an instance."""
+        changes = _schedule.from_files(self.resolution) + list(extra)
+        _schedule.check_variables(changes, {n: i.vars for n, i in self.instances.items()},
+                                  {n: i.fmu_path.name for n, i in self.instances.items()})
+        steps = _schedule.staircase(changes, lambda i, n: self.resolution.value(i, n))
+        self._step_vars = {(s.instance, s.variable): self.instances[s.instance].vars[s.variable] for s in steps}
+        self._steps_done = 0
+        return steps
+
+    def _apply_schedule(self, t):
+        """Set every scheduled value due at communication point t (before the propagation
+        there: the outputs at t follow the new value); returns the next due time."""
+        steps, i = self._steps, self._steps_done
+        while i < len(steps) and steps[i].time <= t + _schedule.TIME_TOL:
+            s = steps[i]
+            self.instances[s.instance].set_values([self._step_vars[(s.instance, s.variable)]], [s.value], t)
+            self.applied_schedule.append((t, f"{s.instance}.{s.variable}", s.value, s.origin))
+            i += 1
+        self._steps_done = i
+        return steps[i].time if i < len(steps) else math.inf
 
     def _dependencies(self, inst: Instance) -> dict:
         """{output name: names of the inputs it depends on directly} from ModelStructure;
@@ -817,6 +855,12 @@ class Master:
         if note:
             self.log(note)
         rec = self._record_spec(record)
+        # the schedule (issue 15): a change due at or before the start cannot be applied
+        late = [s for s in self._steps[self._steps_done:] if s.time <= float(start_time) + _schedule.TIME_TOL]
+        if late:
+            s = late[0]
+            raise _schedule.ScheduleError(f"{s.origin}: change of {s.instance}.{s.variable} at t = {s.time:g} s is "
+                                          f"not after the run's start t = {float(start_time):g} s")
         names = ["time"] + [f"{i.name}.{v.name}" for i, v in rec]
         kinds = ["Real"] + [wire_type(v.type) for _, v in rec]
         rows = n + 1 + (1 if partial else 0)
@@ -839,12 +883,16 @@ class Master:
             if interrupt.requested():
                 raise Interrupted(interrupt.requested(), None)
             steppers = [(i.f["fmi2DoStep"], i.c, i) for i in self.instances.values()]
+            self.applied_schedule = getattr(self, "applied_schedule", [])
+            due = self._steps[self._steps_done].time if self._steps_done < len(self._steps) else math.inf
             add, propagate, state = recorder.add, self._propagate, interrupt.STATE
             jacobi = self.algorithm == "jacobi"
             loop0 = _time.perf_counter()
             t = t0
             for k in range(n + 1):
                 t = t0 + k * step
+                if t >= due - _schedule.TIME_TOL:  # tunable parameters set between steps
+                    due = self._apply_schedule(t)
                 if k:
                     propagate(t, plan, jacobi)
                 add(t)
@@ -870,6 +918,8 @@ class Master:
                     if st > 1:
                         inst.fail("fmi2DoStep", st, t)
                 t = float(stop_time)
+                if t >= due - _schedule.TIME_TOL:
+                    due = self._apply_schedule(t)
                 propagate(t, plan, jacobi)
                 add(t)
             # the connections now hold the values at t: a next run() from t needs no new
@@ -904,6 +954,8 @@ class Master:
         info["columns"], info["kinds"] = names, kinds
         if self.resolution is not None:
             info["parameter_notes"] = list(self.resolution.notes)
+        if getattr(self, "applied_schedule", None):
+            info["schedule"] = list(self.applied_schedule)  # (t applied, instance.variable, value, origin)
         return CoSimResult(cols, error, info)
 
     # --- compatibility helpers (host-emulating test subclasses use them) ----------------
@@ -1053,7 +1105,7 @@ class _Recorder:
 def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None,
                     algorithm="ordered", record=None, progress=None, fmu_dirs=None, log=None,
                     skip_unknown_components=False, build_missing=None, output=None, keep=None,
-                    max_steps=None, end="floor", ssd=None, strict_inputs=None) -> CoSimResult:
+                    max_steps=None, end="floor", ssd=None, strict_inputs=None, schedule=()) -> CoSimResult:
     """Load a system (folder, .ssd, .ssp, .fmu, OspSystemStructure.xml, or a loaded
     `ssp.System`), run it, close it; returns the result.  stop_time/step default to the
     system's DefaultExperiment (else 10 s and 0.01 s).  Bad input (files, parameters, the
@@ -1064,20 +1116,21 @@ def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None
     system = ssp.load_system(location, ssd=ssd) if owned else location
     try:
         return _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, record, progress, fmu_dirs,
-                         log, skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs)
+                         log, skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs,
+                         schedule)
     finally:
         if owned:
             ssp.release(system)  # an extracted .ssp: removed now (it was extracted once for this run)
 
 
 def _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, record, progress, fmu_dirs, log,
-              skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs=None):
+              skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs=None, schedule=()):
     stop = stop_time if stop_time is not None else (system.stop_time if system.stop_time is not None else 10.0)
     h = step if step is not None else (system.step if system.step is not None else 0.01)
     start = system.start_time or 0.0
     check_time_grid(start, stop, h, max_steps=max_steps, end=end)  # before any FMU is loaded
     with Master(system, parameter_sets=parameter_sets, overrides=overrides, fmu_dirs=fmu_dirs,
                 algorithm=algorithm, log=log, skip_unknown_components=skip_unknown_components,
-                build_missing=build_missing, strict_inputs=strict_inputs) as m:
+                build_missing=build_missing, strict_inputs=strict_inputs, schedule=schedule) as m:
         return m.run(stop, h, start_time=start, record=record, progress=progress, output=output, keep=keep,
                      max_steps=max_steps, end=end)

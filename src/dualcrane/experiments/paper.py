@@ -165,6 +165,57 @@ def asym_scenario(control: str = "ik") -> Scenario:
                      f"from equilibrium; Run37's ship motion, derived row 3"))
 
 
+#: The shipped fault runs (issue 15: reweighting on line), on the default run's rig, pose and
+#: motion: luff1 sticks at FAULT_TIME; in REWEIGHT_NAME the IK's weight on luff1 (W_11) then
+#: rises by REWEIGHT_FACTOR from REWEIGHT_TIME on, log-linear in REWEIGHT_STEPS steps over
+#: REWEIGHT_RAMP s (a single x10^6 step makes the commands jump and lets cable 1 go slack
+#: within 0.01 s); FAULT_NAME is the same fault without reweighting.  The healthy twin is
+#: `Default`.  60 s: the before (25-30 s) and after (35-60 s) windows of the report.
+FAULT_NAME = "Fault_luff1_stuck"
+REWEIGHT_NAME = "Fault_luff1_stuck_reweighted"
+FAULT_TIME = 30.0
+REWEIGHT_TIME = 31.0
+REWEIGHT_RAMP = 1.0
+REWEIGHT_STEPS = 20
+REWEIGHT_FACTOR = 1.0e6
+FAULT_DURATION = 60.0
+
+
+def reweight_changes(time: float = REWEIGHT_TIME) -> tuple:
+    """The schedule of the reweighted fault run (`dualcrane.cosim.schedule.Change`s): W_11
+    of the ik x REWEIGHT_FACTOR from ``time`` on, ramped."""
+    from dualcrane.cosim.schedule import Change
+    return (Change(float(time), "ik", "W_11", factor=REWEIGHT_FACTOR, ramp=REWEIGHT_RAMP, steps=REWEIGHT_STEPS,
+                   law="log-linear"),)
+
+
+def fault_scenario(reweight: bool, fault_time: float = FAULT_TIME, reweight_time: float = REWEIGHT_TIME,
+                   duration: float = FAULT_DURATION, control: str = "ik") -> Scenario:
+    """FAULT_NAME (``reweight`` False) or REWEIGHT_NAME: the default run with luff1 stuck from
+    ``fault_time`` on, and the ramped W_11 of `reweight_changes` from ``reweight_time`` on as
+    ``W_changes`` (the staircase both engines apply, `dualcrane.experiments.runner.w_changes`).
+    Other times make the short copies the tests run; control 'off': the open-loop twin
+    (the drives' fault, no IK, no W)."""
+    from dualcrane.core.actuators import Drive
+    base = default_scenario(control)
+    d0 = Drive(base.actuator_bandwidth, base.actuator_damping)
+    stuck = Drive(base.actuator_bandwidth, base.actuator_damping, fault_mode="stuck", fault_time=float(fault_time))
+    what = (f"luff1 stuck at {fault_time:g} s" + (f", W_11 x{REWEIGHT_FACTOR:g} from {reweight_time:g} s "
+                                                   f"(log-linear, {REWEIGHT_STEPS} steps over {REWEIGHT_RAMP:g} s)"
+                                                   if reweight else ", no reweighting"))
+    name = REWEIGHT_NAME if reweight else FAULT_NAME
+    sc = base.with_(name=name if control == "ik" else f"{name}_off", drives=(stuck, d0, d0, d0),
+                    duration=float(duration), description=f"the default run with {what}")
+    if reweight and control == "ik":
+        from dualcrane.experiments.runner import w_changes
+        sc = sc.with_(W_changes=w_changes(sc.weighting(), reweight_changes(reweight_time), sc.output_step))
+    return sc
+
+
+#: {run: its schedule} of the shipped runs that change parameters during the run
+SCHEDULES = {REWEIGHT_NAME: reweight_changes()}
+
+
 def paper_scenario(name: str, control: str = "ik", ship_translation_frame: str | None = None) -> Scenario:
     """A Table 4 run as `dualcrane paper` reproduces it: under the dissertation's
     convention where it matters (`dissertation_frame`), or under the given frame."""

@@ -232,8 +232,42 @@ def listing_warning(values: dict) -> str | None:
     return None
 
 
-def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
-    """The Scenario the monolithic core runs for a system's parameter values."""
+#: the IK's W entries a schedule may change in the reference engine ('W_11' -> (0, 0))
+W_ENTRIES = {f"W_{i + 1}{j + 1}": (i, j) for i in range(4) for j in range(4)}
+
+
+def w_changes(W0, changes, step: float, start: float = 0.0) -> tuple:
+    """``Scenario.W_changes`` ((t, 4x4 W), ...) of a schedule's changes of the ik's W_ij
+    (`dualcrane.cosim.schedule.Change`s) from the weighting W0 before them: the staircase
+    the FMU master sets (`schedule.staircase`), each time moved to the communication point
+    where the master applies it (`schedule.grid_time`, the output grid t0 + k step), so both
+    engines change W at the same instants.  A change of anything else is a RunError: the
+    reference engine models only the IK's W as tunable."""
+    import numpy as np
+
+    from dualcrane.cosim import schedule
+    W = np.array(W0, dtype=float)
+    for c in changes:
+        if c.instance != "ik" or c.variable not in W_ENTRIES:
+            raise RunError(f"{c.where()}change of {c.name} at t = {c.time:g} s: the reference engine changes only the "
+                           f"IK's W_11..W_44 during a run (run it with --engine fmpy)")
+    steps = schedule.staircase(changes, lambda inst, var: W[W_ENTRIES[var]])
+    out = []
+    for s in steps:
+        t = schedule.grid_time(s.time, start, step)
+        W = W.copy()
+        W[W_ENTRIES[s.variable]] = s.value
+        if out and abs(out[-1][0] - t) <= schedule.TIME_TOL:
+            out[-1] = (out[-1][0], W)
+        else:
+            out.append((t, W))
+    return tuple(out)
+
+
+def scenario_from_values(values: dict, stop_time: float, name: str = "custom", schedule=(), step: float = 0.01):
+    """The Scenario the monolithic core runs for a system's parameter values; ``schedule``:
+    the run's `dualcrane.cosim.schedule.Change`s (the ik's W_ij: ``W_changes`` on the grid of
+    ``step``)."""
     import numpy as np
 
     from dualcrane.core.geometry import CraneGeometry
@@ -284,6 +318,12 @@ def scenario_from_values(values: dict, stop_time: float, name: str = "custom"):
         limits = ("rate_limit_beta1", "rate_limit_beta2", "rate_limit_Lh1", "rate_limit_Lh2")
         if any(n in ik for n in limits):  # a controller that knows its drives' rate limits (#15)
             kw["ik_rate_limits"] = tuple(float(ik.get(n, 0.0)) for n in limits)
+    if schedule:
+        if "ik" not in values or isinstance(kw["W"], str):
+            c = schedule[0]
+            raise RunError(f"{c.where()}change of {c.name} at t = {c.time:g} s: the reference engine reweights only an "
+                           "IK with W_scheme = custom")
+        kw["W_changes"] = w_changes(kw["W"], schedule, step)
     return Scenario(**kw)
 
 
@@ -423,10 +463,13 @@ def _geometry_for_metrics(values):
     return g.Lb1, g.Lb2, g.payload_length
 
 
-def run_one(case, progress=None, log=None, **master_options):
+def run_one(case, progress=None, log=None, schedule=None, **master_options):
     """Run a `dualcrane.experiments.request.RunRequest`; returns (result, metrics).  result.columns use the
     'instance.variable' headers of `dualcrane.core.results` for both engines.  master_options go to
-    `dualcrane.cosim.master.simulate_system` (fmpy engine: output, keep, max_steps, end)."""
+    `dualcrane.cosim.master.simulate_system` (fmpy engine: output, keep, max_steps, end).  schedule:
+    `dualcrane.cosim.schedule.Change`s (``--at``; default the request's ``schedule``) on top of
+    those the parameter files give; both engines apply them (the reference: the IK's W only)."""
+    extra = tuple(schedule if schedule is not None else (getattr(case, "schedule", None) or ()))
     from dualcrane.core.results import FROM_CSV, TO_CSV
     from dualcrane.core.metrics import all_metrics
     overrides = list(case.overrides)
@@ -460,10 +503,16 @@ def run_one(case, progress=None, log=None, **master_options):
         log(f"plant.ship_translation_frame = {frame}: the dissertation's convention (ERRATA.md), not the "
             "physically consistent one; J_L+theta of the dissertation's payload position")
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
+    from dualcrane.cosim import schedule as _schedule
+    # the schedule (issue 15): the parameter files' dualcrane.schedule annotations, then --at;
+    # checked against the FMUs' variables for both engines (the master checks again)
+    changes = _schedule.from_files(resolution) + list(extra)
+    _schedule.check_variables(changes, resolution.variables)
     if case.engine == "reference":
         from dualcrane.engine.reference import simulate
         check_reference_system(system)
-        sc = scenario_from_values(values, stop, case.scenario or system.name).with_(output_step=step)
+        sc = scenario_from_values(values, stop, case.scenario or system.name, schedule=changes,
+                                  step=step).with_(output_step=step)
         base = motion_base(values.get("ship", {}))  # bad motion-base parameters: refused before the run
         sc, record_end = _until_record_end(sc)
         res = simulate(sc, progress=(lambda t, T: progress(t, T)) if progress else None)
@@ -477,7 +526,7 @@ def run_one(case, progress=None, log=None, **master_options):
                               stop_time=stop, step=step, algorithm=case.algorithm, progress=progress, log=log,
                               record=getattr(case, "record", None),
                               skip_unknown_components=bool(case.scenario), build_missing=build_own_fmus,
-                              **master_options)
+                              schedule=extra, **master_options)
     else:
         raise RunError(f"engine {case.engine!r} is not 'fmpy' or 'reference'")
     res.info["ship_translation_frame"] = frame  # recorded with the result, both engines
