@@ -132,3 +132,18 @@ def _master_steps(fmu_dir, sets):
     with Master(ssp.load_system(systems_dir() / "ik_compensation"), parameter_sets=sets, fmu_dirs=fmu_dir,
                 build_missing=build_own_fmus) as m:
         return list(m._steps)
+
+
+def test_host_steps_are_the_master_grid_points():
+    """What a C++ host gets: the grid index j where our master applies each step (the host
+    sets it before step j - 1); a step due at or before the start is refused."""
+    steps = schedule.staircase([Change(0.1, "ik", "W_11", factor=1e6, ramp=0.1, steps=4)], lambda i, n: 1.0)
+    assert [j for j, *_ in schedule.host_steps(steps, 0.01)] == [10, 13, 15, 18]
+    with pytest.raises(ScheduleError, match="is not after the run's start"):
+        schedule.host_steps([schedule.Step(0.0, "ik", "W_11", 1.0)], 0.01)
+
+
+def test_resolve_steps_reads_the_factored_folder_as_the_master_does(fmu_dir):
+    folder = systems_dir() / "ik_compensation" / "parameters" / "Fault_luff1_stuck_reweighted"
+    assert _master_steps(fmu_dir, [folder]) == schedule.resolve_steps(systems_dir() / "ik_compensation", [folder],
+                                                                      fmu_dirs=fmu_dir)

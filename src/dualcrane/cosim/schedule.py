@@ -51,8 +51,8 @@ from pathlib import Path
 
 from dualcrane.cosim.ssp import SystemFileError
 
-__all__ = ["ANNOTATION", "LAWS", "TIME_TOL", "Change", "ScheduleError", "Step", "check_variables", "from_files", "grid_time",
-           "parse_at", "read_ssv", "render_annotation", "staircase"]
+__all__ = ["ANNOTATION", "LAWS", "TIME_TOL", "Change", "ScheduleError", "Step", "check_variables", "from_files",
+           "grid_time", "host_steps", "parse_at", "read_ssv", "render_annotation", "resolve_steps", "staircase"]
 
 ANNOTATION = "dualcrane.schedule"
 DC = "urn:dualcrane:ssp:1"
@@ -293,3 +293,37 @@ def render_annotation(changes, indent="    ") -> str:
         lines.append(f'{indent}    <dc:Change ' + " ".join(f'{k}="{v}"' for k, v in attrs) + "/>")
     lines += [f"{indent}  </dc:Schedule>", f"{indent}</ssc:Annotation>"]
     return "\n".join(lines)
+
+
+def resolve_steps(location, parameter_sets=(), overrides=(), extra=(), fmu_dirs=None) -> list:
+    """The `Step`s our master would set for a system folder run with these parameter sets
+    and overrides (its files' schedules, then ``extra``), checked as the master checks them:
+    for the C++ hosts, which get a flattened archive without the annotations."""
+    from dualcrane.cosim import parameters, ssp
+    from dualcrane.cosim.master import locate_fmus
+    system = ssp.load_system(location)
+    try:
+        variables = {n: parameters.variables_of(p) for n, p in locate_fmus(system, fmu_dirs).items()}
+        res = parameters.resolve(system, variables, list(parameter_sets), list(overrides))
+    finally:
+        ssp.release(system)
+    changes = from_files(res) + list(extra)
+    check_variables(changes, variables)
+    return staircase(changes, res.value)
+
+
+def host_steps(steps, step: float, start: float = 0.0) -> list:
+    """[(j, instance, variable, value)]: each `Step` at the communication point j of the grid
+    start + j step where our master applies it (`grid_time`).  A host that applies a value
+    at the start of its next step (libcosim's override manipulator, Ecos' set_real) sets it
+    before step j - 1 (from t_(j-1) to t_j), so that, as in our master, the outputs at t_j
+    are the first to follow it (measured: the Jacobi master and both hosts then agree to
+    1e-13 m on the reweighted fault run)."""
+    out = []
+    for s in steps:
+        j = int(round((grid_time(s.time, start, step) - start) / step))
+        if j < 1:
+            raise ScheduleError(f"{s.origin}: change of {s.instance}.{s.variable} at t = {s.time:g} s is not after "
+                                f"the run's start t = {start:g} s")
+        out.append((j, s.instance, s.variable, float(s.value)))
+    return out
