@@ -60,6 +60,8 @@ RIG = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
 SSD_FILES = sorted(SYSTEMS.glob("*/SystemStructure.ssd"))
 SSV_FILES = sorted(SYSTEMS.glob("*/parameters/*.ssv")) + sorted(SYSTEMS.glob("*/parameters/*/*.ssv"))
 SHARED_STEMS = {"rig", "plant", "drives", "luff_commands", "hoist_commands"}
+#: a run's own file for one component, on top of its bindings (the fault runs' luff1.ssv, #15)
+RUN_COMPONENT_STEMS = {"luff1"}
 
 
 def load_generator():
@@ -155,8 +157,9 @@ def test_the_three_systems_and_a_parameter_set_for_every_run():
     sets = {s: [d.name for d in run_dirs(s)] for s in SYSTEM_NAMES}
     # 25 Table 2 rows + the default's control-off twin
     assert sorted(sets["open_loop"]) == sorted(["Default_off"] + [paper.table2_scenario(*r[:2]).name for r in pd.TABLE2])
-    # every Table 4 run, the default run, the irregular-sea and the asymmetric example
-    assert sets["ik_compensation"] == sorted(list(pd.TABLE4) + ["Default", "Sea_JONSWAP_Hs2_Tp10", "Asym_example"])
+    # every Table 4 run, the default run, the irregular-sea and the asymmetric example, the fault runs (#15)
+    assert sets["ik_compensation"] == sorted(list(pd.TABLE4) + ["Default", "Sea_JONSWAP_Hs2_Tp10", "Asym_example",
+                                                                paper.FAULT_NAME, paper.REWEIGHT_NAME])
     assert sets["lab_model"] == sorted(labmodel.CASES)  # the five Table 6 scenarios
     for s in SYSTEM_NAMES:
         readme = (SYSTEMS / s / "README.md").read_text(encoding="utf-8")
@@ -170,7 +173,8 @@ def test_one_rig_per_system_and_per_run_files_only_for_what_a_run_changes():
     for system in SYSTEM_NAMES:
         shared = {p.stem for p in (SYSTEMS / system / "parameters").glob("*.ssv")}
         assert "rig" in shared and "plant" in shared and "drives" in shared, system
-        own = {d.name: {p.stem for p in d.glob("*.ssv")} for d in run_dirs(system)}
+        # a run's file for one component (the fault runs' luff1.ssv, #15) has no default to inherit
+        own = {d.name: {p.stem for p in d.glob("*.ssv")} - RUN_COMPONENT_STEMS for d in run_dirs(system)}
         files = own[DEFAULTS[system]]
         assert not files & shared, (system, files)  # the default run binds the shared files as they are
         for name, stems in own.items():
@@ -308,6 +312,8 @@ def bound_components(path):
     those of the shared file; a run's own file: the component of its name)."""
     system = path.relative_to(SYSTEMS).parts[0]
     _, comps, _, _, _ = read_ssd(SYSTEMS / system / "SystemStructure.ssd")
+    if path.stem in RUN_COMPONENT_STEMS:
+        return system, [path.stem]
     rel = f"parameters/{path.name}" if path.stem in SHARED_STEMS else f"parameters/{DEFAULTS[system]}/{path.name}"
     return system, [c for c, v in comps.items() if rel in v["bindings"]]
 
@@ -383,6 +389,8 @@ def scenario_of(system, set_name, control=None):
         return paper.default_scenario(control)
     if set_name == "Asym_example":
         return paper.asym_scenario(control)
+    if set_name in (paper.FAULT_NAME, paper.REWEIGHT_NAME):
+        return paper.fault_scenario(set_name == paper.REWEIGHT_NAME, control=control)
     return paper.run_scenario(set_name, control)
 
 
