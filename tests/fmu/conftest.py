@@ -33,12 +33,10 @@ def fmu_out(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    """The five subsystem FMUs (build_all, default wrapper), by model name."""
-    from dualcrane.fmu.build import build_all
-
-    out = tmp_path_factory.mktemp("subsystem_fmus")
-    return {p.stem: p for p in build_all(out)}
+def fmus(session_fmus):
+    """The subsystem FMUs (build_all, default wrapper), by model name: the session's one
+    build of these sources (tests/conftest.py `session_fmus`, the one `fmu_dir` serves)."""
+    return {p.stem: p for p in session_fmus()}
 
 
 @pytest.fixture(scope="session")

@@ -605,6 +605,9 @@ def build_fmu(
 ) -> Path:
     """Build one FMU from ``adapter_script`` into ``out_dir`` and return its path.
 
+    Atomic and safe to run concurrently with other builds into ``out_dir``: the FMU
+    appears complete under its name or not at all (`atomic_output`; the module docstring).
+
     Args:
         adapter_script: the pythonfmu adapter (one ``Fmi2Slave`` subclass using fmuvars).
         out_dir: destination folder (created); the FMU is ``<ClassName>.fmu``.
