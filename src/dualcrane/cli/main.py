@@ -115,8 +115,10 @@ def _cases(args):
     """The runs a `dualcrane run` invocation asks for, as sweep Cases."""
     from dualcrane.experiments.request import RunRequest
     overrides = pose_overrides(getattr(args, "pose", None)) + list(args.set or [])
+    from dualcrane.cli import schedule as cli_schedule
     common = dict(parameters=list(args.parameters or []), overrides=overrides, engine=args.engine,
-                  stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record)
+                  stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record,
+                  schedule=cli_schedule.changes(args))
     if args.system is not None:
         if args.scenario:
             raise UsageError("give either a SYSTEM or --scenario, not both")
@@ -803,6 +805,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "and crane 1's fall angle rho_I1 (deg); rho_I2 by default from static equilibrium (Eq. IV.1). "
                         "The actuators' initial positions follow (Eq. III.2-III.5; `dualcrane configure` shows "
                         "them); the same as --set pose.NAME=SI value")
+    from dualcrane.cli import schedule as cli_schedule
+    cli_schedule.add_arguments(r)
     r.add_argument("--control", choices=("on", "off", "both"),
                    help="for a shipped closed-loop run: IK control on, off (cranes held) or both "
                         "(default: both for the default scenario, else on)")

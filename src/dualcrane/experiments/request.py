@@ -28,6 +28,9 @@ class RunRequest:
     algorithm: str = "gauss-seidel"
     record: list | None = None
     output: str | None = None
+    #: timed changes of tunable parameters (`dualcrane.cosim.schedule.Change`, from --at), on
+    #: top of the run's own dualcrane.schedule annotations
+    schedule: tuple = ()
 
 
 #: engines that run a request in another co-simulation host (a flattened .ssp of the same
@@ -41,6 +44,10 @@ def run(case: RunRequest, progress=None, log=None, **options):
     `dualcrane.experiments.runner.run_one` does, for the C++ hosts too (options: ``output``
     the CSV; the fmpy engine takes every option of `dualcrane.cosim.master.simulate_system`)."""
     from dualcrane.experiments import runner
+    if case.engine in HOSTS and case.schedule:
+        from dualcrane.experiments.runner import RunError
+        raise RunError(f"--at: the {case.engine} engine does not take timed changes from the command line yet; "
+                       "use --engine fmpy or reference")
     if case.engine not in HOSTS:
         return runner.run_one(case, progress=progress, log=log, **options)
     return _run_on_host(case, log=log, output=options.get("output"))
