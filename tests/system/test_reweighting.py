@@ -12,6 +12,7 @@ fault 3.884, reweighted 0.0769 (ratio 0.0198), before (25-30 s) 0.0609 for all t
 import numpy as np
 import pytest
 
+from dualcrane.cosim import ecos_host, libcosim_host
 from dualcrane.experiments import paper
 from dualcrane.experiments.request import RunRequest
 from dualcrane.experiments.runner import run_one
@@ -105,3 +106,34 @@ def test_the_fault_plot_marks_the_fault_and_the_w_change(short, tmp_path):
     runs = {k: r.columns for k, r in short["fmpy"].items()}
     out = fault_figure(runs, tmp_path / "fault.png", faults, ramps, title="luff1 stuck at 2 s")
     assert out.stat().st_size > 20_000  # seven panels of three runs
+
+
+#: libcosim and Ecos on the flattened archive against our Jacobi master on the factored
+#: folder, the 6 s reweighted copy (measured 5.7e-14 m libcosim, 7.0e-14 m Ecos: the same
+#: FMUs, steps and W instants, only the order of floating-point operations in the hosts)
+HOST_ATOL = 1e-11
+
+
+@pytest.mark.parametrize("host", [
+    pytest.param("libcosim", marks=pytest.mark.prerequisite("libcosim (libcosimpy)", libcosim_host.available(),
+                                                            "pip install -e .[test]")),
+    pytest.param("ecos", marks=pytest.mark.prerequisite("Ecos (ecospy, libtbb12)", ecos_host.available(),
+                                                        "pip install -e .[test]; apt-get install -y libtbb12"))])
+def test_the_c_hosts_set_the_schedule_between_steps_as_our_master(host):
+    """Reweighting on line in libcosim and Ecos (issue 15): the hosts set the tunable W_11
+    between steps (libcosim's override manipulator, Ecos' set_real) on the flattened archive."""
+    from dualcrane.cosim.master import simulate_system
+    from dualcrane.experiments.runner import build_own_fmus, systems_dir
+    mod = libcosim_host if host == "libcosim" else ecos_host
+    system = systems_dir() / "ik_compensation"
+    opts = dict(parameter_sets=[system / "parameters" / paper.FAULT_NAME], overrides=["luff1.fault_time=2.0"],
+                stop_time=6.0, step=0.01, schedule=paper.reweight_changes(2.5),
+                record=["plant.payload_x", "plant.payload_z", "plant.payload_theta"])
+    ours = simulate_system(system, algorithm="jacobi", build_missing=build_own_fmus, **opts)
+    theirs = mod.simulate_system(system, **opts)
+    assert ours.ok and theirs.ok, (ours.error, theirs.error)
+    assert np.max(np.abs(ours["time"] - theirs["time"])) < 1e-12
+    for col in opts["record"]:
+        assert np.max(np.abs(ours[col] - theirs[col])) <= HOST_ATOL, col
+    # and the change mattered: without it the host's run is the fault run
+    assert J(theirs, 3.5, 6.0) < REWEIGHT_RATIO * J(mod.simulate_system(system, **{**opts, "schedule": ()}), 3.5, 6.0)

@@ -119,8 +119,18 @@ def _child(spec: dict) -> dict:
             vals.append(v.decode(errors="replace") if isinstance(v, bytes) else v)
         return vals
 
+    # the schedule (issue 15, `dualcrane.cosim.schedule.host_steps`): a value due at t_j is
+    # set before the step from t_(j-1) to t_j, so the outputs at t_j follow it, as in our master
+    due = {}
+    for j, inst, var, value in spec.get("schedule") or ():
+        due.setdefault(int(j) - 1, []).append((f"{inst}::{var}", float(value)))
     times, rows = [sim.get_time()], [read()]
-    for _ in range(spec["n_steps"]):
+    for k in range(spec["n_steps"]):
+        for ident, value in due.get(k, ()):
+            try:
+                sim.set_real(ident, value)
+            except Exception as exc:  # noqa: BLE001 - ecospy raises bare Exception(last error)
+                raise EcosError(f"Ecos: setting {ident} = {value!r} before step {k}: {exc}") from None
         t = sim.step(1)
         times.append(t)
         rows.append(read())
@@ -146,12 +156,13 @@ def _excerpt(log: str, head: int = 25, tail: int = 10) -> str:
 
 
 def run_ecos(path, *, stop_time: float, step: float = 0.01, record=None, parameter_set=None, fmu_dirs=(),
-             log_level: str = "debug", timeout: float = 600.0) -> dict:
+             log_level: str = "debug", timeout: float = 600.0, schedule=()) -> dict:
     """Run ``path`` in Ecos from 0 to ``stop_time`` with step ``step`` (s).
 
     parameter_set: the name Ecos applies (default: the name of the bound .ssv files);
     record: 'instance.variable' list of any type (default: every Real output of the FMUs;
-    each column read with its type's getter).  Returns
+    each column read with its type's getter); schedule: [(j, instance, variable, value)] of
+    `dualcrane.cosim.schedule.host_steps`, set between steps.  Returns
     ``{"time": array, name: array, ..., "_log": host output}``; raises :class:`EcosError`."""
     system = ssp.load_system(path)
     try:
@@ -167,7 +178,8 @@ def run_ecos(path, *, stop_time: float, step: float = 0.01, record=None, paramet
     p = Path(path)
     types = {c: variables[c][0] for c in record}
     spec = {"path": str(p), "step": float(step), "n_steps": int(round(stop_time / step)), "record": record,
-            "types": types, "parameter_set": pset, "log_level": log_level}
+            "types": types, "parameter_set": pset, "log_level": log_level,
+            "schedule": [list(x) for x in schedule]}
     with tempfile.TemporaryDirectory(prefix="dualcrane_ecos_") as tmp:
         sp, op = Path(tmp) / "spec.json", Path(tmp) / "out.json"
         sp.write_text(json.dumps(spec))

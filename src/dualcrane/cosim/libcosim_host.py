@@ -82,6 +82,7 @@ def _child(spec: dict) -> dict:
 
     log_output_level(getattr(CosimLogLevel, spec.get("log_level", "WARNING")))
     path, step_ns, stop_ns = spec["path"], spec["step_ns"], spec["stop_ns"]
+    step_used_ns = spec.get("step_used_ns") or step_ns
     n = int(spec["samples"])
 
     def fail(what):
@@ -136,6 +137,24 @@ def _child(spec: dict) -> dict:
         if not ex.add_observer(fobs):
             fail("adding the file observer")
     stopped = None
+    # the schedule (issue 15, `dualcrane.cosim.schedule.host_steps`): a value due at t_j is
+    # given to the override manipulator after simulate_until(t_(j-1)); libcosim sets it on
+    # the slave before its next step, so the outputs at t_j follow it, as in our master
+    due = {}
+    for j, inst, var, value in spec.get("schedule") or ():
+        idx, vs = slaves[inst]
+        due.setdefault(int(j), []).append((idx, vs[var][0], float(value)))
+    if due:
+        from libcosimpy.CosimManipulator import CosimManipulator
+        man = CosimManipulator.create_override()
+        if not ex.add_manipulator(man):
+            fail("adding the override manipulator")
+        for j in sorted(due):
+            if j - 1 > 0 and not ex.simulate_until((j - 1) * step_used_ns):
+                break  # the error is read below, as for the run's end
+            for idx, ref, value in due[j]:
+                if not man.slave_real_values(idx, [ref], [value]):
+                    fail(f"setting slave {idx} variable {ref} = {value!r} at step {j}")
     if not ex.simulate_until(stop_ns):
         # keep the samples of the steps done: the caller gets the rows up to the stop with the error
         st = ex.status()
@@ -226,7 +245,7 @@ def _file_step(path: Path, osp: bool) -> float | None:
 
 
 def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=None, osp: bool = False,
-                 log_level: str = "WARNING", timeout: float = 600.0) -> dict:
+                 log_level: str = "WARNING", timeout: float = 600.0, schedule=()) -> dict:
     """Run ``path`` (system folder, ``.ssd``, ``.ssp`` or, with ``osp=True``, an
     ``OspSystemStructure.xml`` or its folder) in libcosim from 0 to ``stop_time``.
 
@@ -234,7 +253,9 @@ def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=No
     (``osp:FixedStepAlgorithm baseStepSize`` / ``BaseStepSize``).  record: list of
     'instance.variable' of any type (default: every Real output).  Returns ``{"time": array,
     name: array, ..., "_log": host stderr}`` with every sample; raises
-    :class:`LibcosimError` with libcosim's last error message and the log."""
+    :class:`LibcosimError` with libcosim's last error message and the log.  schedule:
+    [(j, instance, variable, value)] of `dualcrane.cosim.schedule.host_steps`: tunable
+    Real parameters set during the run (the value due at communication point j)."""
     path = Path(path)
     if not osp and path.is_dir():
         path = path / "SystemStructure.ssd" if (path / "SystemStructure.ssd").exists() else path
@@ -245,7 +266,8 @@ def run_libcosim(path, *, stop_time: float, step: float | None = 0.01, record=No
     # buffer makes room for and the reading leaves out, as our master ends there too)
     samples = int((to_ns(stop_time) + 1) // to_ns(used))
     spec = {"path": str(path), "kind": "osp" if osp else "ssp", "step_ns": to_ns(step) if step else None,
-            "samples": samples, "stop_ns": to_ns(stop_time), "record": record, "log_level": log_level}
+            "samples": samples, "stop_ns": to_ns(stop_time), "record": record, "log_level": log_level,
+            "schedule": [list(x) for x in schedule], "step_used_ns": to_ns(used)}
     with tempfile.TemporaryDirectory(prefix="dualcrane_libcosim_") as tmp:
         sp, op = Path(tmp) / "spec.json", Path(tmp) / "out.json"
         sp.write_text(json.dumps(spec))
@@ -368,13 +390,17 @@ def host_result(cols: dict, error, record, kinds, *, step, output=None, host: st
 
 
 def run_flattened(location, run, error_cls, host: str, *, parameter_sets=(), overrides=(), stop_time=None,
-                  step=None, record=None, fmu_dirs=None, output=None, log=None):
+                  step=None, record=None, fmu_dirs=None, output=None, log=None, schedule=()):
     """Run a system in a C++ host as `dualcrane.cosim.master.simulate_system` runs it in our
     master: the flattened archive of the same parameter sets and --set overrides
     (`flattened_archive`), ``run(archive, stop_time=, step=, record=)`` the host's runner
     (`run_libcosim`, `dualcrane.cosim.ecos_host.run_ecos`), and the same result
     (`host_result`: every output, t = 0 row included, the CSV with ``output``).  A run the
-    host stops early (``error_cls`` with ``columns``) is ``result.error`` with the rows before."""
+    host stops early (``error_cls`` with ``columns``) is ``result.error`` with the rows before.
+    schedule: `dualcrane.cosim.schedule.Change`s on top of those the system's parameter files
+    give (the flattened archive has no annotations: they are resolved here, checked as our
+    master checks them, and set by the host between steps, `schedule.host_steps`)."""
+    from dualcrane.cosim import schedule as _schedule
     from dualcrane.cosim import tempfiles
     tmp = tempfiles.make(f"dualcrane-{host}-run-")
     try:
@@ -382,11 +408,15 @@ def run_flattened(location, run, error_cls, host: str, *, parameter_sets=(), ove
                                                 fmu_dirs=fmu_dirs)
         rec = list(record) if record is not None else rec
         h = float(step if step is not None else 0.01)
+        steps = _schedule.resolve_steps(location, parameter_sets, overrides, schedule, fmu_dirs)
+        host_steps = _schedule.host_steps(steps, h)
+        extra = {"schedule": host_steps} if host_steps else {}
         if log is not None:
             log(f"{host}: {archive.name} (flattened), step {h:g} s")
         error = None
         try:
-            cols = run(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h, record=rec)
+            cols = run(archive, stop_time=float(stop_time if stop_time is not None else 10.0), step=h, record=rec,
+                       **extra)
         except error_cls as exc:
             if exc.columns is None:
                 raise
@@ -399,7 +429,7 @@ def run_flattened(location, run, error_cls, host: str, *, parameter_sets=(), ove
 
 #: the options of `dualcrane.cosim.master.simulate_system` a C++ host run takes (the
 #: others, such as keep, end and max_steps, concern our master's loop only)
-HOST_OPTIONS = ("parameter_sets", "overrides", "stop_time", "step", "record", "fmu_dirs", "output", "log")
+HOST_OPTIONS = ("parameter_sets", "overrides", "stop_time", "step", "record", "fmu_dirs", "output", "log", "schedule")
 
 
 def simulate_system(location, **options):
