@@ -109,9 +109,10 @@ def test_the_fault_plot_marks_the_fault_and_the_w_change(short, tmp_path):
 
 
 #: libcosim and Ecos on the flattened archive against our Jacobi master on the factored
-#: folder, the 6 s reweighted copy (measured 5.7e-14 m libcosim, 7.0e-14 m Ecos: the same
-#: FMUs, steps and W instants, only the order of floating-point operations in the hosts)
-HOST_ATOL = 1e-11
+#: folder, the 6 s reweighted copy (measured 5.7e-14 m libcosim, 7.0e-14 m Ecos in x, z;
+#: the same FMUs, steps and W instants; without the host's schedule the runs differ by
+#: 1.1e-3 m, and setting W one step late in the host differs by the same)
+HOST_ATOL = 1e-12
 
 
 @pytest.mark.parametrize("host", [
