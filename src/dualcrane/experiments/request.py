@@ -44,10 +44,6 @@ def run(case: RunRequest, progress=None, log=None, **options):
     `dualcrane.experiments.runner.run_one` does, for the C++ hosts too (options: ``output``
     the CSV; the fmpy engine takes every option of `dualcrane.cosim.master.simulate_system`)."""
     from dualcrane.experiments import runner
-    if case.engine in HOSTS and case.schedule:
-        from dualcrane.experiments.runner import RunError
-        raise RunError(f"--at: the {case.engine} engine does not take timed changes from the command line yet; "
-                       "use --engine fmpy or reference")
     if case.engine not in HOSTS:
         return runner.run_one(case, progress=progress, log=log, **options)
     return _run_on_host(case, log=log, output=options.get("output"))
@@ -95,7 +91,8 @@ def _run_on_host(case: RunRequest, log=None, output=None):
             log(note)
     frame = runner.ship_translation_frame(values)
     res = host.simulate_system(system_dir, parameter_sets=parameter_sets, overrides=list(case.overrides),
-                               stop_time=stop, step=step, record=case.record, output=output, log=log)
+                               stop_time=stop, step=step, record=case.record, output=output, log=log,
+                               schedule=tuple(case.schedule))
     rig = dict(resolution.rig) or rig_of_values(values)
     res.info.update(stop_time=float(stop), step=float(step), system=str(system_dir), ship_translation_frame=frame,
                     parameter_sets=[str(p) for p in parameter_sets], rig=rig, parameter_notes=notes)
