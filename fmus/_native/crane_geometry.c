@@ -379,7 +379,7 @@ static void cg_eq_residual(const cg_eq_problem *p, const double q[3], double r[3
  * with fused multiply-add).  The operation order was found and verified by helper "glue"
  * (bit-identical to numpy 2.4 / scipy-openblas 0.3.31, Haswell/SkylakeX kernels, on 3000
  * random systems); other BLAS builds may round differently, so the portable reference is the
- * pure-Python twin python_twins/linalg_twins.solve3 (same operations, exact fma).
+ * pure-Python twin dualcrane.core.linalg.solve3 (same operations, exact fma).
  * Returns 1 on an exactly zero pivot (numpy: LinAlgError "Singular matrix"). */
 static int cg_solve3(double J[3][3], double b[3], double x[3])
 {

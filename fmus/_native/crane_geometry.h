@@ -93,7 +93,7 @@ int cg_configure(const cg_geometry *g, double height, double theta_p, double rho
 /* geometry.equilibrium_pose(geom, (xs, zs, theta_s), beta1, beta2, Lh1, Lh2, guess, tol,
  * max_iter): Newton with the same forward-difference Jacobian; the 3x3 linear solve has the
  * operation order of numpy.linalg.solve (OpenBLAS dgesv, with fma) -- bit-identical to numpy on
- * the reference machine; portable twin: python_twins/linalg_twins.solve3.
+ * the reference machine; portable twin: dualcrane.core.linalg.solve3.
  * guess NULL = below the midpoint of the jib tips.  Python default tol = 1e-12,
  * max_iter = 50.  Returns 0 (q = pose), 1 (ConfigurationError: message in msg),
  * 2 (ZeroDivisionError "float division by zero"). */

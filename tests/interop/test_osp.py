@@ -1,5 +1,6 @@
 """OSP files (dualcrane.cosim.osp): an OspModelDescription per FMU and an OspSystemStructure per
-system, all valid against the OSP schemas (/work/shared/schemas/osp or $OSP_SCHEMA_DIR)."""
+system, all valid against the OSP schemas
+(osp.schema_dir(): $OSP_SCHEMA_DIR, else shared/schemas/osp beside the checkout)."""
 
 from pathlib import Path
 

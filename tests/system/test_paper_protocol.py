@@ -1,5 +1,5 @@
 """The reproduction's protocol for the combined-motion runs (issue #16): the dissertation's
-ship-translation convention, ship_translation_frame = "ship" (ERRATA.md).
+ship-translation convention, ship_translation_frame = "ship" (docs/errata.md#e24).
 
 Default run: which runs and which shipped parameter sets use it (every combined run's set,
 Run37's included; the default run `Default` -- Run37's rig, pose and motion, the default

@@ -92,7 +92,7 @@ int pc_ship_frame_from_name(const char *name)
 /* --- the ship-frame convention ------------------------------------------------------------
  *
  * Aligned with dualcrane.core.plant (PlantParams.ship_translation_frame,
- * ship_frame_acceleration) of /work/main:
+ * ship_frame_acceleration) of this repository:
  *
  * inertial (0): (x_s, z_s) is the inertial position of the ship-frame origin; eff = in,
  *   fict = 0 -- dualcrane/plant.py as it was.
@@ -431,7 +431,8 @@ static void pc_rhs(const pc_params *p, const pc_ship *ship0, const double crane0
     pc_derivatives(p, y, &sh, cr, dy, err);
 }
 
-/* Exactly python_twins/plant_rk4.py rk4_step:
+/* Exactly dualcrane.core.plant PlantSimulator.rk4_integrate followed by project (as in
+ * PlantSimulator.step):
  *   hs = h / n; for j in range(n): tau = j * hs;
  *   k1 = f(tau, y); k2 = f(tau + 0.5*hs, y + (0.5*hs) k1); k3 = f(tau + 0.5*hs, y + (0.5*hs) k2);
  *   k4 = f(tau + hs, y + hs k3); y = y + (hs/6) (((k1 + 2 k2) + 2 k3) + k4)

@@ -10,7 +10,7 @@
  *   pc_project          plant.project          (mass-weighted constraint projection)
  *   pc_outputs          plant.outputs
  *   pc_inputs_at        PlantSimulator.inputs_at (taylor / hold)
- *   pc_rk4_step         python_twins/plant_rk4.py rk4_step (fixed classical RK4 + project)
+ *   pc_rk4_step         PlantSimulator.rk4_integrate, then project (fixed classical RK4)
  *   pc_step             PlantSimulator.step with the RK4 integrator (checks, slack cable)
  *   pc_step_cables      the same with the unilateral cable state (cable_model = unilateral):
  *                       pc_solve_active, pc_tension_lcp, pc_gaps, pc_snap_impulse,

@@ -121,7 +121,7 @@ out:
 /* ==== the quintic spline: algorithm RECORDED_QUINTIC =======================================
  *
  * The not-a-knot quintic interpolant of make_interp_spline(s, y, k=5), computed as
- * follows (python_twins/recorded_interp.py does exactly the same operations):
+ * follows (dualcrane.core.motion.splines.quintic_pieces does exactly the same operations):
  *
  *  1. knots T (n + 6): s_0 six times, s_3 .. s_{n-4}, s_{n-1} six times.
  *  2. sample i lies in the knot span l(i) = 5 for i <= 2, i + 3 for 3 <= i <= n-4,

@@ -16,7 +16,7 @@
  *             (knots s_0 x6, s_3 .. s_{n-4}, s_{n-1} x6), computed by the algorithm
  *             RECORDED_QUINTIC documented in recorded.c (B-spline collocation, banded
  *             Gaussian elimination without pivoting, de Boor conversion to the power
- *             basis); its Python twin is python_twins/recorded_interp.py.
+ *             basis); its Python twin is dualcrane.core.motion.splines.quintic_pieces.
  *
  * Evaluation as RecordedMotion.raw/evaluate: the piece i with breaks[i] <= t (bisect),
  * dx = t - breaks[i], sum_j dx^(k-1-j) c[j] with the derivative polynomials' coefficients

@@ -4,8 +4,9 @@
  * tables (CSV, linear interpolation of amplitude and unwrapped phase as np.interp /
  * np.unwrap), and the seeded random-phase realization.
  *
- * Random numbers: the documented generator SEAWAY_RNG (SEAWAY_RNG.md), identical in the
- * Python core: splitmix64 with state = seed (mod 2^64); each draw
+ * Random numbers: the documented generator SEAWAY_RNG, identical in the Python core
+ * (dualcrane.core.motion.seaway.splitmix64, SeawayRng): splitmix64 with state = seed
+ * (mod 2^64); each draw
  *     state += 0x9E3779B97F4A7C15
  *     z = state; z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9
  *                z = (z ^ (z >> 27)) * 0x94D049BB133111EB;  z ^= z >> 31     (mod 2^64)

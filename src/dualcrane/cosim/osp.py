@@ -18,8 +18,10 @@ Two file kinds, one function each:
   set as ``InitialValues``, the connections as ``VariableConnection``s (output first),
   ``StartTime``/``EndTime`` from the DefaultExperiment and ``BaseStepSize`` (0.01 s).
 
-:func:`validate` checks either kind against /work/shared/schemas/osp (or ``$OSP_SCHEMA_DIR``;
-the model-description schema includes ``fmi2Unit.xsd``, taken from fmpy).
+:func:`validate` checks either kind against the OSP schemas of :func:`schema_dir`
+(``$OSP_SCHEMA_DIR``, else ``shared/schemas/osp`` beside the checkout; the schemas are not
+part of this repository; the model-description schema includes ``fmi2Unit.xsd``, taken
+from fmpy).
 :func:`write_osp_folder` makes a folder libcosim can load with
 ``CosimExecution.from_osp_config_file``: the system's FMUs under ``resources/`` with
 their model descriptions, and ``OspSystemStructure.xml``.
@@ -40,6 +42,7 @@ from lxml import etree
 from dualcrane.cosim import ssp
 OSPMD_NS = "https://open-simulation-platform.com/OspModelDescription/1.0.1"
 OSPSS_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+#: last resort of schema_dir(): where the development machine keeps the OSP schemas
 DEFAULT_SCHEMA_DIR = Path("/work/shared/schemas/osp")
 BASE_STEP = 0.01
 

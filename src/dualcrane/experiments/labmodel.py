@@ -142,7 +142,7 @@ TABLE6 = {
                        "reduction_vs_input": {"simulation": 64.6, "model": 2.5},
                        "reduction_vs_uncontrolled": {"simulation": 94.4, "model": 78.1}}},
 }
-TABLE6_LINES = "dissertation.md L1889-1904"
+TABLE6_SOURCE = "Table 6"
 
 # --- assumptions (full-scale equivalents; see the module docstring) ------------------------
 #: Full-scale forcing: 1 m at 15 s (surge, heave), 5 deg at 12 s (pitch).
@@ -179,10 +179,10 @@ STUDY = {
         ("payload dp1 + dp2 = 0.375 m (dp = 6 m full scale), 12.7 mm above",
          {"Lab_surge": (31.8, 32.0), "Lab_surge_rho10": (37.1, 39.1), "Lab_pitch": (61.6, 63.8),
           "Lab_combined": (65.9, 64.6)}),
-        ("jib 37 m / 32 (L1367), 12.7 mm above",
+        ("jib 37 m / 32 (Section V.B.1), 12.7 mm above",
          {"Lab_surge": (48.4, 47.7), "Lab_surge_rho10": (50.3, 54.4), "Lab_pitch": (315.8, 314.1),
           "Lab_combined": (282.3, 282.1)}),
-        ("jib 37 m / 32 (L1367), 12.7 mm below",
+        ("jib 37 m / 32 (Section V.B.1), 12.7 mm below",
          {"Lab_surge": (49.4, 48.2), "Lab_surge_rho10": (52.4, 54.9), "Lab_pitch": (402.4, 352.6),
           "Lab_combined": (363.6, 327.0)}),
         ("1/32 rig, payload 125 mm below the hinges (4 m full scale; contradicts the captions)",
@@ -364,7 +364,7 @@ def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference", sc
             results[(case, control)] = _as_metrics(runner(sc), sc)
             if progress:
                 progress(i + 1, len(items), f"{case} ({control})")
-    out = {"lambda": LAMBDA, "source": TABLE6_LINES, "assumptions": assumptions(), "cases": {},
+    out = {"lambda": LAMBDA, "source": TABLE6_SOURCE, "assumptions": assumptions(), "cases": {},
            "wall_time_s": _time.perf_counter() - wall0, "engine": engine,
            "motion_base": {case: motion_base(case) for case in CASES}}
     for case in CASES:
@@ -417,18 +417,18 @@ def assumptions() -> list:
     g, gl = full.geom, lab.geom
     mm = lambda v: f"{1e3 * v:.4g} mm"  # noqa: E731
     return [
-        ("crane spacing ds1 = ds2", mm(gl.ds1), f"{g.ds1:g} m", "ASSUMED: 1/32 of the paper rig (ERRATA.md)"),
+        ("crane spacing ds1 = ds2", mm(gl.ds1), f"{g.ds1:g} m", "ASSUMED: 1/32 of the paper rig (docs/errata.md#e25)"),
         ("jib length Lb1 = Lb2", mm(gl.Lb1), f"{g.Lb1:.4f} m", "ASSUMED: 1/32 of 24 sqrt(2) m; see the study for 37 m"),
         ("payload half-lengths dp1 = dp2", mm(gl.dp1), f"{g.dp1:g} m",
          "ASSUMED: 1/32 of the paper rig; dp1 + dp2 = 0.375 m gives 1/4 of the pitch response"),
         ("payload mass mp", f"{1e3 * gl.mp:.4g} g", f"{g.mp:g} kg", "ASSUMED: Froude (lambda^3)"),
         ("payload inertia Jp", f"{gl.Jp:.4g} kg m^2", f"{g.Jp:.6g} kg m^2", "ASSUMED: Froude (lambda^5)"),
         ("payload height (above hinges)", mm(lab.height), f"{full.height:g} m",
-         "captions: P8/1,z = 12.7 mm, z down as L1488 / Fig. 64 ('-5 m' = 5 m above)"),
+         "captions: P8/1,z = 12.7 mm, z down as Section VI.A / Fig. 64 ('-5 m' = 5 m above; docs/errata.md#e3)"),
         ("rho", "0 (10 deg for Surge, rho=10)", "same", "captions"),
-        ("forcing", "31.25 mm / 2.652 s, 5 deg / 2.121 s", "1 m / 15 s, 5 deg / 12 s", "captions, L1656"),
+        ("forcing", "31.25 mm / 2.652 s, 5 deg / 2.121 s", "1 m / 15 s, 5 deg / 12 s", "captions, Chapter VII"),
         ("ramp-in (quintic)", f"{lab.ship.ramp_time:.4g} s", f"{full.ship.ramp_time:g} s",
-         "ASSUMED: the paper's closed-loop ramp (ERRATA.md)"),
+         "ASSUMED: the paper's closed-loop ramp (docs/errata.md#e8)"),
         ("duration", f"{lab.duration:.4g} s", f"{full.duration:g} s",
          "ASSUMED: Input column (19.8 mm needs < ~1 % ramp loss)"),
         ("output step (Euler sums)", f"{1e3 * lab.output_step:.4g} ms", f"{full.output_step:g} s", "as the paper runs"),
@@ -499,14 +499,14 @@ _EXPLAIN = {
         "times the table's value. Ours is {d_model} from the measured model.",
     ("Lab_pitch", "controlled"):
         "Ours ({ours:.2f}) is {d_sim} from the table. The text says the simulated controlled pitch had a "
-        "'non-zero mean drift'; our engine (adaptive DOP853, rtol 1e-10) shows none. ERRATA.md reports a gap of "
-        "the same kind for the full-scale combined-motion runs.",
+        "'non-zero mean drift'; our engine (adaptive DOP853, rtol 1e-10) shows none. The full-scale "
+        "combined-motion runs show a gap of the same kind under the default frame (docs/errata.md#e24).",
     ("Lab_combined", "uncontrolled"):
         "Dominated by the pitch-driven swing, hence the same geometry sensitivity and the same gap as the pitch "
         "case ({d_sim}). Ours is {d_model} from the measured model.",
     ("Lab_combined", "controlled"):
-        "As for the pitch case: ours ({ours:.2f}) is {d_sim} from the table (ERRATA.md: the table's full-scale "
-        "combined runs are 1.6-10 times higher too).",
+        "As for the pitch case: ours ({ours:.2f}) is {d_sim} from the table (the table's full-scale "
+        "combined runs are 1.6-10 times higher than ours too under the default frame, docs/errata.md#e24).",
 }
 
 
@@ -523,7 +523,7 @@ def write_report(table: dict, md_path, json_path) -> tuple:
     tn = 2 * math.pi * math.sqrt(lh / lab.geom.g)
     cases = table["cases"]
     L = ["## Table 6: the 1/32 scale model", "",
-         f"Chapter VII ({TABLE6_LINES}) compares J_L+theta (mm) of the dissertation's simulation and of the "
+         f"Chapter VII ({TABLE6_SOURCE}) compares J_L+theta (mm) of the dissertation's simulation and of the "
          "measured 1/32 scale model on a hexapod, uncontrolled and with the IK control, for five forcing cases. "
          "The text gives the forcing, rho and the payload height but not the model's dimensions, the run length, "
          "the weights or the actuator model: the values marked ASSUMED below were chosen by running the core "

@@ -9,7 +9,7 @@ The ramp of ``ramp_time`` s has one of two shapes (``ramp_shape``), u = t / ramp
 
 * ``quintic`` (default): r(u) = 10u^3 - 15u^4 + 6u^5, C2: the ship acceleration starts
   continuously from zero, so the payload can start at rest in its static equilibrium
-  (ERRATA.md: "ramped in smoothly");
+  (docs/errata.md#e8);
 * ``cubic``: the C1 smoothstep r(u) = 3u^2 - 2u^3.  Its second derivative
   r''(u) = 6 - 12u jumps from 0 to 6 / ramp_time^2 at t = 0 and from -6 / ramp_time^2
   to 0 at t = ramp_time, so the ship acceleration jumps there: an adaptive integrator
