@@ -80,11 +80,11 @@ def report(title: str, times: dict, unit: str = "s") -> None:
 def engines(env, repeat: int) -> None:
     env.python_fmus()  # DUALCRANE_FMU_DIR
     from dualcrane.experiments import runner
-    from dualcrane.experiments.sweep import Case
+    from dualcrane.experiments.request import RunRequest
 
     def run(engine, algorithm="gauss-seidel"):
-        return lambda: runner.run_one(Case("Run37", scenario="Run37", engine=engine, stop_time=20.0,
-                                           algorithm=algorithm))
+        return lambda: runner.run_one(RunRequest("Run37", scenario="Run37", engine=engine, stop_time=20.0,
+                                                 algorithm=algorithm))
     report("engines: Run37, control on, 20 s simulated (2000 steps of 0.01 s)",
            measure({"reference engine (monolithic, DOP853 rtol 1e-10)": run("reference"),
                     "FMUs, our master, Gauss-Seidel": run("fmpy"),

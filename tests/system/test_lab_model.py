@@ -24,7 +24,7 @@ import pytest
 from dualcrane.experiments import labmodel
 
 from dualcrane.experiments import runner
-from dualcrane.experiments.sweep import Case
+from dualcrane.experiments.request import RunRequest
 
 SAME_CORE = 1.1e-13
 COSIM_PAYLOAD = 1.3e-3
@@ -36,7 +36,7 @@ PAYLOAD = ("plant.payload_x", "plant.payload_z", "plant.payload_theta")
 def both(case, control, stop, overrides=()):
     out = {}
     for engine in ("fmpy", "reference"):
-        out[engine], _ = runner.run_one(Case(case, scenario=case, control=control, engine=engine, stop_time=stop,
+        out[engine], _ = runner.run_one(RunRequest(case, scenario=case, control=control, engine=engine, stop_time=stop,
                                              overrides=list(overrides)))
     return out["fmpy"], out["reference"]
 

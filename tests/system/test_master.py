@@ -20,7 +20,7 @@ import pytest
 from dualcrane.cosim import ssp
 from dualcrane.cosim.master import Master, simulate_system
 from dualcrane.experiments.runner import resolve, run_one
-from dualcrane.experiments.sweep import Case
+from dualcrane.experiments.request import RunRequest
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEMS = ROOT / "systems"
@@ -40,7 +40,7 @@ ENGINES_TOL = {"J_rate": 4e-5, "J_power": 8e-5, "J_l_theta": 1e-3}
 @pytest.mark.parametrize("run", ["Run07", "Run21J", "Run24J"])
 def test_cosimulation_matches_the_monolithic_reference(fmu_dir, default_reproduction, run):
     ref = default_reproduction[("run", run)]
-    res, m = run_one(Case(run, scenario=run, engine="fmpy", step=0.01))
+    res, m = run_one(RunRequest(run, scenario=run, engine="fmpy", step=0.01))
     assert res.ok, res.error
     for key, ref_value in (("J_l_theta", ref["J_L_theta"]), ("J_rate", ref["J_rate"]),
                            ("J_power", 1e3 * ref["J_power_kW"])):
@@ -52,8 +52,8 @@ def test_cosimulation_matches_the_monolithic_reference(fmu_dir, default_reproduc
 def test_jacobi_runs_and_stays_close(fmu_dir):
     # libcosim's scheme; the IK predicts its outputs to t + h (predict_outputs), so the
     # one-step lag of a feedthrough component is compensated to first order
-    res_gs, m_gs = run_one(Case("gs", scenario="Run07", step=0.01, stop_time=30.0))
-    res_j, m_j = run_one(Case("j", scenario="Run07", step=0.01, stop_time=30.0, algorithm="jacobi"))
+    res_gs, m_gs = run_one(RunRequest("gs", scenario="Run07", step=0.01, stop_time=30.0))
+    res_j, m_j = run_one(RunRequest("j", scenario="Run07", step=0.01, stop_time=30.0, algorithm="jacobi"))
     assert res_gs.ok and res_j.ok
     for key, tol in JACOBI_TOL.items():
         assert m_j[key] == pytest.approx(m_gs[key], rel=tol), key
@@ -161,8 +161,8 @@ def test_slack_cable_keeps_the_rows_and_exits_nonzero(fmu_dir, tmp_path):
 
 
 def test_cli_reference_engine_runs_the_same_parameter_set(fmu_dir, tmp_path):
-    a, ma = run_one(Case("a", scenario="Run21J", engine="fmpy", stop_time=20.0))
-    b, mb = run_one(Case("b", scenario="Run21J", engine="reference", stop_time=20.0))
+    a, ma = run_one(RunRequest("a", scenario="Run21J", engine="fmpy", stop_time=20.0))
+    b, mb = run_one(RunRequest("b", scenario="Run21J", engine="reference", stop_time=20.0))
     assert a.ok and b.ok
     for k, tol in ENGINES_TOL.items():
         assert ma[k] == pytest.approx(mb[k], rel=tol), k
@@ -172,9 +172,9 @@ def test_shipped_runs_keep_their_own_duration():
     from dualcrane.experiments.runner import stop_time
     for name, expected in (("Table2_T8.75_rho10", 1000.0), ("Run24J", 100.0)):
         system_dir, params = resolve(name)
-        assert stop_time(Case(name, scenario=name), ssp.load_system(system_dir), [params]) == expected
+        assert stop_time(RunRequest(name, scenario=name), ssp.load_system(system_dir), [params]) == expected
     system_dir, params = resolve("Run24J")
-    assert stop_time(Case("x", scenario="Run24J", stop_time=7.0), ssp.load_system(system_dir), [params]) == 7.0
+    assert stop_time(RunRequest("x", scenario="Run24J", stop_time=7.0), ssp.load_system(system_dir), [params]) == 7.0
 
 
 def test_resolve_shipped_scenarios():

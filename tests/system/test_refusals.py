@@ -15,7 +15,7 @@ from dualcrane.cosim import ssp
 from dualcrane.cosim.master import Master
 from dualcrane.cosim.ssp_package import render_ssv
 from dualcrane.experiments import runner
-from dualcrane.experiments.sweep import Case
+from dualcrane.experiments.request import RunRequest
 
 from cosim.test_parameters import ASYM, new_layout_system  # the RIG_SPEC layout, written in tmp_path
 
@@ -33,7 +33,7 @@ def _qualified(tmp_path, name, typ, value, unit, written_unit=None):
 
 def _refusal(case_kw, engine):
     with pytest.raises(ssp.SystemFileError) as exc:
-        runner.run_one(Case("c", engine=engine, stop_time=0.1, **case_kw))
+        runner.run_one(RunRequest("c", engine=engine, stop_time=0.1, **case_kw))
     return str(exc.value)
 
 
@@ -100,12 +100,13 @@ def test_the_reference_engine_refuses_wiring_it_does_not_model(fmu_dir, tmp_path
     ssd.write_text(text.replace(gone, ""))
     with pytest.raises(runner.RunError, match=r"SystemStructure\.ssd:\d+: the system lacks the connection "
                                               r"plant\.payload_theta_dot -> ik\.payload_theta_dot"):
-        runner.run_one(Case("c", system=str(d), engine="reference", stop_time=0.1, overrides=["ik.payload_theta_dot=0"]))
+        runner.run_one(RunRequest("c", system=str(d), engine="reference", stop_time=0.1,
+                                  overrides=["ik.payload_theta_dot=0"]))
     # a connection the reference does not model, with its line
     ssd.write_text(text.replace(gone, gone.replace('startConnector="payload_theta_dot"', 'startConnector="payload_x_dot"')))
     with pytest.raises(runner.RunError, match=r"SystemStructure\.ssd:\d+: connection plant\.payload_x_dot -> "
                                               r"ik\.payload_theta_dot is not part of the closed-loop system"):
-        runner.run_one(Case("c", system=str(d), engine="reference", stop_time=0.1))
+        runner.run_one(RunRequest("c", system=str(d), engine="reference", stop_time=0.1))
 
 
 def test_notes_and_the_listing_warning_reach_the_result_of_both_engines(fmu_dir, tmp_path):
@@ -114,7 +115,7 @@ def test_notes_and_the_listing_warning_reach_the_result_of_both_engines(fmu_dir,
     d = new_layout_system(tmp_path, closed=True, rig=ASYM, pose=(4.0, 0.0, math.radians(5.0)))
     for engine in ENGINES:
         lines = []
-        res, _ = runner.run_one(Case("c", system=str(d), engine=engine, stop_time=0.05,
+        res, _ = runner.run_one(RunRequest("c", system=str(d), engine=engine, stop_time=0.05,
                                      overrides=["ik.row3=listing", "rig.mp=4000"]), log=lines.append)
         assert res.error is None, (engine, res.error)
         notes = res.info["parameter_notes"]
@@ -122,6 +123,6 @@ def test_notes_and_the_listing_warning_reach_the_result_of_both_engines(fmu_dir,
         assert "docs/errata.md#e13" in runner.LISTING_WARNING
         assert any(n.startswith(f"Jp follows mp: Jp = {4000 / 12 * (3 + 24.0 ** 2):.12g} kg.m2") for n in notes), notes
         assert res.info["rig"]["mp"] == 4000.0 and res.info["pose"]["height"] == 4.0
-    res, _ = runner.run_one(Case("c", system=str(d), engine="reference", stop_time=0.05,
+    res, _ = runner.run_one(RunRequest("c", system=str(d), engine="reference", stop_time=0.05,
                                  overrides=["ik.row3=derived"]))
     assert runner.LISTING_WARNING not in res.info["parameter_notes"]

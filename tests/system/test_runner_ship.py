@@ -9,7 +9,7 @@ import pytest
 
 from dualcrane.experiments import runner
 from dualcrane.core.motion.recorded import RecordEndError
-from dualcrane.experiments.sweep import Case
+from dualcrane.experiments.request import RunRequest
 
 LAB_STEP = 0.01 * math.sqrt(1 / 32)
 #: a recorded motion played back by both engines (and by an .ssp) against RecordedMotion
@@ -19,7 +19,7 @@ SAME_CORE = 2.5e-15
 
 
 def run(engine, **kw):
-    return runner.run_one(Case("case", engine=engine, **kw))[0]
+    return runner.run_one(RunRequest("case", engine=engine, **kw))[0]
 
 
 @pytest.mark.parametrize("text, on", [("false", False), ("0", False), ("true", True), ("1", True)])

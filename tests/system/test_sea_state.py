@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from dualcrane.experiments import runner
-from dualcrane.experiments.sweep import Case
+from dualcrane.experiments.request import RunRequest
 
 SAME_CORE = 4e-14
 COSIM_RATE = 5e-5
@@ -37,7 +37,7 @@ def peak(a):
 
 
 def test_sea_state_run_through_the_fmus_equals_the_reference(fmu_dir):
-    runs = {eng: runner.run_one(Case(SET, scenario=SET, control="on", engine=eng, stop_time=20.0))
+    runs = {eng: runner.run_one(RunRequest(SET, scenario=SET, control="on", engine=eng, stop_time=20.0))
             for eng in ("fmpy", "reference")}
     (fm, mf), (ref, mr) = runs["fmpy"], runs["reference"]
     assert fm.error is None and ref.error is None
@@ -56,7 +56,7 @@ def test_sea_state_run_through_the_fmus_equals_the_reference(fmu_dir):
 def test_the_controller_removes_the_sea_induced_payload_motion():
     """Reference engine, 60 s: with the cranes held the payload swings with the sea; the IK
     compensation removes more than 99 % of J_L+theta (Run37 in sinusoids: 99.4 %)."""
-    j = {c: runner.run_one(Case(SET, scenario=SET, control=c, engine="reference", stop_time=60.0))[1]["J_l_theta"]
+    j = {c: runner.run_one(RunRequest(SET, scenario=SET, control=c, engine="reference", stop_time=60.0))[1]["J_l_theta"]
          for c in ("on", "off")}
     assert j["off"] > 0.5  # metres of payload motion without control
     assert 1.0 - j["on"] / j["off"] > REDUCTION

@@ -17,10 +17,6 @@ SUMMARY_KEYS = ("J_l", "J_theta", "J_l_theta", "X_max", "Z_max", "theta_max", "J
 PER_CRANE_KEYS = ("tension_max", "torque_max", "hoist_rate_max", "luff_rate_max")
 
 
-#: the old name of `RunRequest`
-Case = RunRequest
-
-
 def grid(overrides: list[str]) -> list[list[str]]:
     """['plant.mp=1000,2000', 'ik.W_11=1,1e6'] -> the cartesian product as --set lists."""
     axes = []
