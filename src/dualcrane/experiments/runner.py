@@ -500,7 +500,7 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
             log(note)
     frame = ship_translation_frame(values)
     if log is not None and frame != "inertial":
-        log(f"plant.ship_translation_frame = {frame}: the dissertation's convention (ERRATA.md), not the "
+        log(f"plant.ship_translation_frame = {frame}: the dissertation's convention (docs/errata.md#e24), not the "
             "physically consistent one; J_L+theta of the dissertation's payload position")
     Lb1, Lb2, Lp = _geometry_for_metrics(values)
     from dualcrane.cosim import schedule as _schedule
