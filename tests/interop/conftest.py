@@ -1,12 +1,14 @@
 """Fixtures of the interoperability tests: the FMUs built once per session, and helpers."""
 
+import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-SYSTEMS = ROOT / "systems"
+#: the systems under test: the checkout's, or $DUALCRANE_SYSTEMS (as the runner reads them)
+SYSTEMS = Path(os.environ.get("DUALCRANE_SYSTEMS") or ROOT / "systems")
 
 
 def copy_system(name, dest: Path, fmu_dir: Path | None = None) -> Path:

@@ -13,9 +13,6 @@ outputs with direct feedthrough (IK commands, plant tensions, torques, power,
 accelerations) are compared with our Jacobi master sampled after its transfer; the
 states (ship, actuators, payload pose and velocity) are the same either way."""
 
-import os
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,21 +20,11 @@ import pytest
 from dualcrane.cosim import ecos_host
 
 from . import conftest
-from .conftest import HOST_METRICS_TOL, assert_same, jacobi_sampled_after_transfer, metrics_of
+from .conftest import HOST_METRICS_TOL, copy_system, assert_same, jacobi_sampled_after_transfer, metrics_of
 
-#: the systems under test: the checkout's, or $DUALCRANE_SYSTEMS (as the runner reads them)
-SYSTEMS = Path(os.environ.get("DUALCRANE_SYSTEMS") or conftest.SYSTEMS)
+SYSTEMS = conftest.SYSTEMS
 IK = SYSTEMS / "ik_compensation" / "parameters"
 
-
-def copy_system(name, dest, fmu_dir=None):
-    """SYSTEMS/<name> copied to dest (FMUs, if given, under dest/resources/)."""
-    shutil.copytree(SYSTEMS / name, dest, ignore=shutil.ignore_patterns("README.md"))
-    if fmu_dir is not None:
-        (dest / "resources").mkdir(exist_ok=True)
-        for f in Path(fmu_dir).glob("*.fmu"):
-            shutil.copy2(f, dest / "resources" / f.name)
-    return dest
 
 # ecospy is a test dependency and links Debian's libtbb12: skipped without them on a
 # developer's machine, a failure in CI (tests/conftest.py)

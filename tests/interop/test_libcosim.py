@@ -9,9 +9,6 @@ set, only the first ParameterBinding of each component, and reads no system-leve
 connectors; on the factored folder the plant would get the rig and nothing else
 (`test_the_factored_folder_is_not_what_libcosim_reads` shows what it makes of it)."""
 
-import os
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,20 +16,10 @@ import pytest
 from dualcrane.cosim import libcosim_host
 
 from . import conftest
-from .conftest import HOST_METRICS_TOL, assert_same, metrics_of
+from .conftest import HOST_METRICS_TOL, copy_system, assert_same, metrics_of
 
-#: the systems under test: the checkout's, or $DUALCRANE_SYSTEMS (as the runner reads them)
-SYSTEMS = Path(os.environ.get("DUALCRANE_SYSTEMS") or conftest.SYSTEMS)
+SYSTEMS = conftest.SYSTEMS
 
-
-def copy_system(name, dest, fmu_dir=None):
-    """SYSTEMS/<name> copied to dest (FMUs, if given, under dest/resources/)."""
-    shutil.copytree(SYSTEMS / name, dest, ignore=shutil.ignore_patterns("README.md"))
-    if fmu_dir is not None:
-        (dest / "resources").mkdir(exist_ok=True)
-        for f in Path(fmu_dir).glob("*.fmu"):
-            shutil.copy2(f, dest / "resources" / f.name)
-    return dest
 
 
 # libcosimpy is a test dependency: skipped without it on a developer's machine, a failure
