@@ -183,3 +183,52 @@ def test_resume_skips_finished_cases(fmu_dir, tmp_path):
                      on_case=ran.append)
     assert ran == [] and (out / "cases.csv").read_text() == before
     assert s["cells"][0]["seeds"] == 2
+
+
+def _two_heading_rao(path, factor):
+    """The shipped box barge as heading 180 and, as heading 150, the same table with every
+    amplitude times ``factor`` (phases unchanged)."""
+    from dualcrane.core.motion import seaway as sw
+    rao = sw.example_rao()
+    lines = ["heading_deg,omega_rad_s,surge_amp_m_per_m,surge_phase_rad,heave_amp_m_per_m,heave_phase_rad,"
+             "pitch_amp_rad_per_m,pitch_phase_rad"]
+    for heading, f in ((180.0, 1.0), (150.0, factor)):
+        for i, w in enumerate(rao.omega):
+            lines.append(",".join(repr(float(v)) for v in [heading, w, *(
+                x for d in sw.DOFS for x in (f * rao.amplitude[d][i], rao.phase[d][i]))]))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_heading_chooses_the_rows_of_a_two_heading_rao_table(fmu_dir, tmp_path):
+    """--heading through a study (the table travels in the archive): the 150 deg heading's
+    RAOs are half the head sea's, so the ship moves exactly half as far at every instant
+    (measured: equal to 1e-16 of the amplitude) and the uncontrolled payload about half
+    (linear response, LINEARITY_TOL); a heading the table lacks is refused by name."""
+    rao = _two_heading_rao(tmp_path / "rao2.csv", 0.5)
+    system, params = resolve(SEA, "off")
+    cols, exc = {}, {}
+    for heading in (180.0, 150.0):
+        study = _study(tmp_path, hs=[2.0], tp=[10.0], seeds=[1], duration=6.0, controllers={"off": (system, params)},
+                       heading=heading, rao_file=str(rao))
+        out = tmp_path / f"h{heading:g}"
+        s = op.run_study(study, out, scheduler=parse_scheduler("processes:1"), fmu_dir=fmu_dir)
+        assert s["heading_deg"] == heading and s["rao_file"] == str(rao)
+        label = op.case_label("off", 2.0, 10.0, 1)
+        with open(out / "cases" / f"{label}.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        cols[heading] = {k: np.array([float(r[k]) for r in rows]) for k in ("ship.x", "ship.z", "ship.theta")}
+        exc[heading] = s["cells"][0]["excursion_max"]
+    for k, v in cols[180.0].items():
+        assert np.max(np.abs(v)) > 0
+        np.testing.assert_allclose(cols[150.0][k], 0.5 * v, rtol=0, atol=1e-12 * np.max(np.abs(v)))
+    assert exc[150.0] / exc[180.0] == pytest.approx(0.5, rel=LINEARITY_TOL)
+    bad = _study(tmp_path, controllers={"off": (system, params)}, heading=90.0, rao_file=str(rao))
+    with pytest.raises(op.DataFileError, match=r"rao2\.csv, column 'heading_deg': no wave heading 90 deg; "
+                                               r"the table has 180, 150 deg"):
+        op.study_raos(bad)
+    # the shipped table is head seas only; without --heading a table of several is refused
+    with pytest.raises(op.DataFileError, match=r"rao_box_barge\.csv: no wave heading 90 deg"):
+        op.study_raos(_study(tmp_path, controllers={"off": (system, params)}, heading=90.0))
+    with pytest.raises(op.DataFileError, match=r"the table has 2 wave headings \(180, 150 deg\); choose one"):
+        op.study_raos(_study(tmp_path, controllers={"off": (system, params)}, rao_file=str(rao)))

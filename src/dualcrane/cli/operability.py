@@ -43,7 +43,11 @@ def add_parser(sub, common_scheduler) -> None:
     p.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap")
     p.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement (default 3.3)")
     p.add_argument("--heading", type=float, default=None,
-                   help="wave heading, deg (only for RAO tables with several headings; the shipped one has one)")
+                   help="wave heading, deg (180 = head seas), for an RAO table with several (a heading_deg "
+                        "column); a heading the table lacks is refused. The shipped box barge has head seas only")
+    p.add_argument("--rao", default=None, metavar="CSV",
+                   help="RAO table of every run (default: the base case's ship.rao_file, else the shipped box barge); "
+                        "it travels with the runs")
     p.add_argument("--seeds", type=int, default=3, help="seeds per cell: 1..N (default 3)")
     p.add_argument("--duration", type=float, default=600.0, help="length of each run, s (default 600)")
     p.add_argument("--criterion", action="append", default=[], metavar="NAME<=LIMIT",
@@ -71,11 +75,16 @@ def _values(text: str, what: str) -> list[float]:
         else:
             vals = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise SystemExit(f"dualcrane operability: {what} {text!r}: expected 'a,b,c' or 'start:stop:step' "
-                         "(numbers, stop >= start, step > 0)") from None
+        _usage(f"{what} {text!r}: expected 'a,b,c' or 'start:stop:step' (numbers, stop >= start, step > 0)")
     if not vals or not all(math.isfinite(v) and v > 0 for v in vals):
-        raise SystemExit(f"dualcrane operability: {what} {text!r}: every value must be finite and > 0")
+        _usage(f"{what} {text!r}: every value must be finite and > 0")
     return vals
+
+
+def _usage(msg):
+    """Refuse the command line: one message, exit code 2 (bad input, nothing simulated)."""
+    from dualcrane.cli.main import UsageError
+    raise UsageError(str(msg))
 
 
 class StudyProgress:
@@ -99,9 +108,9 @@ class StudyProgress:
             return
         self.last = now
         el = now - self.t0
-        eta = el * (total - done) / done if done else float("nan")
+        eta = f"{el * (total - done) / done:.0f} s" if done else "?"
         line = (f"{self.label}: {done}/{total} done, {running} running, {self.failed} failed, "
-                f"{el:.0f} s elapsed, eta {eta:.0f} s")
+                f"{el:.0f} s elapsed, eta {eta}")
         sys.stderr.write(("\r" + line) if self.tty else line + "\n")
         sys.stderr.flush()
 
@@ -115,12 +124,10 @@ def cmd_operability(args) -> int:
     from dualcrane.experiments.runner import RunError, build_own_fmus, resolve
     from dualcrane.experiments.scheduler import SchedulerError, parse_scheduler
 
-    def fail(msg):
-        raise SystemExit(f"dualcrane operability: {msg}")
+    fail = _usage
 
-    if args.heading is not None:
-        fail("--heading: the RAO tables dualcrane reads have one wave heading (the head-sea table of "
-             "dualcrane.core.motion.seaway); give a table for the heading you need as ship.rao_file instead")
+    if args.heading is not None and not math.isfinite(args.heading):
+        fail(f"--heading {args.heading}: must be a finite angle in deg")
     if args.seeds < 1:
         fail(f"--seeds {args.seeds}: at least 1")
     if not (math.isfinite(args.duration) and args.duration > 0):
@@ -157,7 +164,12 @@ def cmd_operability(args) -> int:
         fail(exc)
     study = op.Study(hs=hs, tp=tp, seeds=list(range(1, args.seeds + 1)), duration=args.duration,
                      controllers=controllers, criteria=criteria, statistic=statistic, spectrum=args.spectrum,
-                     gamma=args.gamma, engine=args.engine, step=args.step, scatter=scatter)
+                     gamma=args.gamma, engine=args.engine, step=args.step, scatter=scatter, heading=args.heading,
+                     rao_file=str(Path(args.rao).resolve()) if args.rao else None)
+    try:
+        raos = op.study_raos(study)  # a heading the table lacks is refused before anything runs
+    except (ValueError, OSError) as exc:
+        fail(exc)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -172,6 +184,9 @@ def cmd_operability(args) -> int:
     n = len(study.cases())
     print(f"operability: {len(hs)} Hs x {len(tp)} Tp x {args.seeds} seeds x {len(controllers)} controllers = {n} runs "
           f"of {args.duration:g} s on {scheduler} ({args.engine} engine) -> {out}")
+    for path, heading in sorted({(p, r.heading) for p, r in raos.values()}):
+        print(f"  waves: {args.spectrum}{f' gamma {args.gamma:g}' if args.spectrum == 'jonswap' else ''}, "
+              f"heading {heading:g} deg of the RAO table {path}")
     prog = StudyProgress("operability")
     try:
         summary = op.run_study(study, out, scheduler=scheduler, fmu_dir=fmu_dir, resume=args.resume,

@@ -195,7 +195,10 @@ class Study:
     """hs, tp: the grid (m, s); seeds: the seeds of every cell; duration (s) of each run;
     spectrum ('jonswap' | 'pierson-moskowitz') and gamma; controllers: {label: (system
     folder, parameter set folder)}; criteria and statistic; engine ('fmpy' | 'reference');
-    step (s, None: the set's own); scatter: {(Hs, Tp): probability} or None."""
+    step (s, None: the set's own); scatter: {(Hs, Tp): probability} or None; heading:
+    the wave heading (deg, 180 = head seas) to read from an RAO table of several (None: the
+    table's only one); rao_file: the RAO table of every controller's runs (None: each base
+    case's own ``ship.rao_file``, else the shipped box barge)."""
 
     hs: list
     tp: list
@@ -209,6 +212,8 @@ class Study:
     engine: str = "fmpy"
     step: float | None = None
     scatter: dict | None = None
+    heading: float | None = None
+    rao_file: str | None = None
 
     def cases(self) -> list[dict]:
         out = []
@@ -228,14 +233,51 @@ def case_label(ctrl: str, hs: float, tp: float, seed: int) -> str:
 CASE_FIELDS = ["label", "controller", "Hs", "Tp", "seed", "completed", "stopped_at", "reason", "error", *CRITERIA]
 
 
+def _base_values(system, params) -> dict:
+    """{component: {variable: value}} of a controller's base case (`runner.collect_values`)."""
+    from dualcrane.cosim import ssp
+    from dualcrane.experiments.runner import collect_values
+    return collect_values(ssp.load_system(system), [params] if params else [])
+
+
+def study_raos(study: Study) -> dict:
+    """{controller: (RAO table path, the RAO its runs use)}: ``study.rao_file`` or the base
+    case's ``ship.rao_file`` (else the shipped box barge) at ``study.heading``.  Raises
+    `DataFileError` naming the file and the headings it has when the heading is not in it,
+    or when no heading is given for a table of several: before anything runs."""
+    from dualcrane.core.motion import seaway
+    from dualcrane.fmu.interface import resolve_path
+    out = {}
+    for label, (system, params) in study.controllers.items():
+        path = study.rao_file or str(_base_values(system, params).get("ship", {}).get("rao_file") or "")
+        path = resolve_path(path) if path else seaway.example_rao_path()
+        out[label] = (path, seaway.RAO.from_csv(path, heading=study.heading))
+    return out
+
+
+def _rao_overrides(study: Study, tmp) -> dict:
+    """{controller: ``--set`` texts}: with a heading or an RAO table of the study's own, each
+    controller's runs read a one-heading table (written to ``tmp`` with 17 digits: the same
+    floats) that travels in its archive as ``ship.rao_file``; else nothing is changed."""
+    if study.heading is None and not study.rao_file:
+        return {label: [] for label in study.controllers}
+    out = {}
+    for label, (path, rao) in study_raos(study).items():
+        f = Path(tmp) / f"rao_heading{rao.heading:g}_{hashlib.sha256(path.encode()).hexdigest()[:8]}.csv"
+        rao.to_csv(f, f"wave heading {rao.heading:g} deg of {path} (dualcrane operability)", digits=17)
+        out[label] = [f"ship.rao_file={f}"]
+    return out
+
+
 def _archive_task_data(study: Study, fmu_dir) -> dict:
     """{controller: (archive bytes, sha256)}: one self-contained .ssp per controller."""
     from dualcrane.cosim.ssp_package import package_ssp
     out = {}
     with tempfile.TemporaryDirectory(prefix="dualcrane-study-") as tmp:
+        rao_sets = _rao_overrides(study, tmp)
         for label, (system, params) in study.controllers.items():
             path = package_ssp(Path(system), fmu_dir, Path(tmp) / f"{label}.ssp",
-                               parameters=str(params) if params else None)
+                               parameters=str(params) if params else None, overrides=rao_sets[label])
             data = path.read_bytes()
             out[label] = (data, hashlib.sha256(data).hexdigest())
     return out
@@ -279,10 +321,9 @@ def run_case_task(task: dict) -> dict:
 
 def _geometry(system, params) -> tuple:
     """((Lb1, Lb2, payload length), rig, ship translation frame) of a controller's base case."""
-    from dualcrane.cosim import ssp
     from dualcrane.experiments.record import rig_of_values
-    from dualcrane.experiments.runner import _geometry_for_metrics, collect_values, ship_translation_frame
-    values = collect_values(ssp.load_system(system), [params] if params else [])
+    from dualcrane.experiments.runner import _geometry_for_metrics, ship_translation_frame
+    values = _base_values(system, params)
     return _geometry_for_metrics(values), rig_of_values(values), ship_translation_frame(values)
 
 
@@ -302,7 +343,8 @@ def case_record(study: Study, task: dict, row: dict, cols: dict, rig: dict, fram
             "ship_translation_frame": frame, "rows": len(t), "completed": bool(row["completed"]),
             "end_time": float(t[-1]) if len(t) else 0.0, "stopped_at": row["stopped_at"] if stopped else None,
             "reason": row.get("reason") or None, "error": row.get("error") or None,
-            "study": {k: task[k] for k in ("controller", "Hs", "Tp", "seed")}}
+            "study": {**{k: task[k] for k in ("controller", "Hs", "Tp", "seed")}, "heading_deg": study.heading,
+                      "rao_file": study.rao_file}}
 
 
 def read_cases(path) -> dict:
@@ -423,7 +465,7 @@ def summarize(study: Study, rows: dict, out_dir) -> dict:
         "grid": {"Hs_m": list(map(float, study.hs)), "Tp_s": list(map(float, study.tp)),
                  "seeds": list(map(int, study.seeds))},
         "duration_s": float(study.duration), "spectrum": study.spectrum, "gamma": float(study.gamma),
-        "engine": study.engine,
+        "heading_deg": study.heading, "rao_file": study.rao_file, "engine": study.engine,
         "controllers": {k: [str(v[0]), str(v[1]) if v[1] else None] for k, v in study.controllers.items()},
         "cells": cells,
         "failed_cases": failed,

@@ -36,6 +36,17 @@ pitch in ``rad_per_m`` or ``deg_per_m``, phases in ``rad`` or ``deg``.  The phas
 lead of the response over the wave elevation at the reference point (response =
 amp * a cos(w t + phi + phase)).  Between table points amplitude and (unwrapped) phase
 are interpolated linearly; a frequency outside the table is an error.
+
+A table may hold several wave headings: a column ``heading_deg`` gives each row's heading
+(deg; 180 = head seas, the waves coming from the bow and travelling towards -x, 0 =
+following seas), and the rows of one heading have increasing omega.  `RAO.from_csv` then
+reads the rows of the ``heading`` asked for (any order of the rows; a heading the table
+lacks is refused naming the file and the headings it has; without ``heading`` a table of
+one heading is read as it is, one of several is refused).  A table without the column is
+a head-sea table (heading 180).  `rao_headings` lists a table's headings.  The heading
+only chooses the RAOs: the sea stays long-crested and the planar model moves in surge,
+heave and pitch alone (no sway, roll or yaw), so a beam-sea table's x, z, theta columns
+are all that is used of it.
 """
 
 from __future__ import annotations
@@ -47,7 +58,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import quad
 
-from dualcrane.core.datafile import DataFileError, check_increasing, read_table
+from dualcrane.core.datafile import DataFileError, Table, check_increasing, read_table
 from dualcrane.core.errors import ParameterError, check_finite, check_nonnegative, check_positive
 from dualcrane.core.motion.sinusoids import DOFS, ShipState, ramp
 
@@ -236,6 +247,61 @@ _AMP_UNITS = {"surge": {"m_per_m": 1.0}, "heave": {"m_per_m": 1.0},
               "pitch": {"rad_per_m": 1.0, "deg_per_m": math.pi / 180.0}}
 _PHASE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 OMEGA_COLUMN = "omega_rad_s"
+HEADING_COLUMN = "heading_deg"
+#: the heading of a table without a heading column: head seas (waves from the bow)
+HEAD_SEAS_DEG = 180.0
+#: two headings (deg) closer than this are the same (tables print them with few digits)
+HEADING_TOL_DEG = 1e-9
+
+
+def same_heading(a: float, b: float) -> bool:
+    """a and b (deg) are the same direction (modulo 360)."""
+    return abs((float(a) - float(b) + 180.0) % 360.0 - 180.0) <= HEADING_TOL_DEG
+
+
+def _headings_of(t) -> list:
+    """The distinct headings of a table in the order they first appear ([180] without the column)."""
+    if HEADING_COLUMN not in t.columns:
+        return [HEAD_SEAS_DEG]
+    out = []
+    for h in t.column(HEADING_COLUMN):
+        if not any(same_heading(h, g) for g in out):
+            out.append(float(h))
+    return out
+
+
+def _headings_text(headings) -> str:
+    return ", ".join(f"{h:g}" for h in headings) + " deg"
+
+
+def rao_headings(path) -> list:
+    """The wave headings (deg) of the RAO table ``path``, in file order: the distinct values
+    of its ``heading_deg`` column, or [180] (head seas) for a table without one."""
+    return _headings_of(read_table(path, "RAO table"))
+
+
+def _select_heading(t, heading):
+    """(the rows of ``t`` at ``heading`` as a table without the heading column, heading)."""
+    headings = _headings_of(t)
+    if HEADING_COLUMN not in t.columns:
+        if heading is not None and not same_heading(heading, HEAD_SEAS_DEG):
+            raise DataFileError(t.path, f"no wave heading {heading:g} deg: the table has no {HEADING_COLUMN!r} "
+                                        f"column, so it holds head seas only ({HEAD_SEAS_DEG:g} deg)")
+        return t, HEAD_SEAS_DEG
+    if heading is None:
+        if len(headings) > 1:
+            raise DataFileError(t.path, f"the table has {len(headings)} wave headings ({_headings_text(headings)}); "
+                                        "choose one (the heading to read)", None, HEADING_COLUMN)
+        heading = headings[0]
+    if not any(same_heading(heading, h) for h in headings):
+        raise DataFileError(t.path, f"no wave heading {heading:g} deg; the table has {_headings_text(headings)}",
+                            None, HEADING_COLUMN)
+    keep = np.array([same_heading(h, heading) for h in t.column(HEADING_COLUMN)])
+    j = t.columns.index(HEADING_COLUMN)
+    cols = [c for c in t.columns if c != HEADING_COLUMN]
+    data = np.delete(t.data[keep], j, axis=1)
+    chosen = next(h for h in headings if same_heading(h, heading))
+    return Table(t.path, cols, data, t.lines[keep], t.header_line), chosen
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,6 +313,7 @@ class RAO:
     amplitude: dict
     phase: dict
     source: str = ""
+    heading: float = HEAD_SEAS_DEG  # deg, 180 = head seas (module docstring)
 
     def __post_init__(self):
         w = np.asarray(self.omega, dtype=float)
@@ -290,9 +357,10 @@ class RAO:
         return a * np.exp(1j * p)
 
     @classmethod
-    def from_csv(cls, path) -> "RAO":
-        """Read a table in the format of the module docstring; errors name file, line, column."""
-        t = read_table(path, "RAO table")
+    def from_csv(cls, path, heading: float | None = None) -> "RAO":
+        """Read a table in the format of the module docstring, at ``heading`` (deg) if it has
+        several (see there); errors name file, line, column."""
+        t, heading = _select_heading(read_table(path, "RAO table"), heading)
         cols = t.columns
         if OMEGA_COLUMN not in cols:
             hint = (" (frequencies must be given as omega in rad/s: omega_rad_s = 2 pi / period)"
@@ -327,10 +395,11 @@ class RAO:
         w = t.column(OMEGA_COLUMN)
         if w[0] <= 0:
             raise DataFileError(t.path, f"omega must be > 0, got {w[0]!r}", t.line_of(0), OMEGA_COLUMN)
-        return cls(w, amp, ph, source=os.fspath(path))
+        return cls(w, amp, ph, source=os.fspath(path), heading=heading)
 
-    def to_csv(self, path, comment: str = "") -> None:
-        """Write the table (rad units) with ``comment`` lines prefixed by '# '."""
+    def to_csv(self, path, comment: str = "", digits: int = 12) -> None:
+        """Write the table (rad units, one heading, no heading column) with ``comment`` lines
+        prefixed by '# '; ``digits`` significant digits (17: read back bit for bit)."""
         with open(path, "w", encoding="utf-8") as f:
             for line in comment.splitlines():
                 f.write(f"# {line}".rstrip() + "\n")
@@ -338,7 +407,7 @@ class RAO:
                               "heave_phase_rad", "pitch_amp_rad_per_m", "pitch_phase_rad"]) + "\n")
             for i, w in enumerate(self.omega):
                 vals = [w] + [v for d in DOFS for v in (self.amplitude[d][i], self.phase[d][i])]
-                f.write(",".join(f"{v:.12g}" for v in vals) + "\n")
+                f.write(",".join(f"{v:.{digits}g}" for v in vals) + "\n")
 
 
 def box_barge_rao(omega, length: float = 120.0, beam: float = 24.0, draft: float = 6.0,
