@@ -98,12 +98,14 @@ def test_a_sweep_stops_and_keeps_the_finished_cases(slow_system, tmp_path, jobs)
     stdout, stderr = p.communicate(timeout=60)
     assert time.monotonic() - t1 < 30  # the running cases were stopped, not waited for
     assert p.returncode == 143, stdout + stderr
-    assert "dualcrane sweep: interrupted (SIGTERM)" in stderr and "Traceback" not in stderr
+    assert "dualcrane sweep: interrupted at t = " in stderr and "Traceback" not in stderr
+    assert f"(SIGTERM): 0 of 4 cases finished, {jobs} stopped with their rows up to there" in stderr
+    assert f"; {4 - jobs} not run" in stderr
     rows = list(csv.DictReader(open(out)))
-    if jobs == 1:  # in this process: the running case stopped at its next step, its row says so
-        assert len(rows) == 1 and "interrupted at t = " in rows[0]["error"]
-    else:
-        assert rows == []
+    # the running cases (one in this process, one per worker) stopped at their next step,
+    # their rows say so (tests/cosim/test_interrupt_sweep.py checks their CSVs)
+    assert len(rows) == jobs and all("interrupted at t = " in r["error"] for r in rows)
+    assert all(r["reason"] == "interrupted, SIGTERM" for r in rows)
 
 
 _DRIVER = """

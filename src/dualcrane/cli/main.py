@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import re
@@ -518,22 +517,16 @@ def cmd_sweep(args) -> int:
     before = tempfiles.registered()
     print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine")
     prog = Progress("sweep", enabled=not args.quiet)
-    in_process = getattr(sched, "kind", "processes") == "processes" and (getattr(sched, "workers", 1) or 1) <= 1
-
-    def progress(*a):  # after each finished case (its row is written): stop if asked to
-        prog(*a)
-        if interrupt.requested():
-            raise interrupt.Interrupted(interrupt.requested(), None)
-
+    from dualcrane.experiments.scheduler import TasksInterrupted
+    from dualcrane.experiments.sweep import interrupted_text
     try:
-        with _sweep_signals(in_process):
-            rows = run_sweep(cases, args.output, jobs=args.jobs, progress=progress, scheduler=sched)
-    except interrupt.Interrupted as exc:
+        # SIGINT/SIGTERM: the running cases stop at their next step, their rows join the
+        # finished ones in the summary, the others are not started (experiments.scheduler)
+        with interrupt.stop_on_signals():
+            rows = run_sweep(cases, args.output, jobs=args.jobs, progress=prog, scheduler=sched)
+    except TasksInterrupted as exc:
         prog.close()
-        done = max(sum(1 for _ in open(args.output, encoding="utf-8")) - 1, 0) if Path(args.output).exists() else 0
-        print(f"dualcrane sweep: interrupted ({'SIGINT' if exc.signum == 2 else 'SIGTERM' if exc.signum == 15 else exc.signum}): "
-              f"{done} of {len(cases)} cases finished, their rows are in {args.output}; the others were not run "
-              "or were stopped", file=sys.stderr)
+        print(f"dualcrane sweep: {interrupted_text(exc, args.output)}", file=sys.stderr)
         return exc.exit_code
     finally:
         tempfiles.remove_since(before)
@@ -553,40 +546,6 @@ def cmd_sweep(args) -> int:
     print(f"wrote {args.output}: {len(rows) - len(failed)} cases completed, {n_stopped} stopped before their stop time "
           f"(metrics up to there; column status), {len(failed) - n_stopped} failed")
     return 1 if failed else 0
-
-
-@contextlib.contextmanager
-def _sweep_signals(in_process: bool):
-    """SIGINT/SIGTERM during a sweep: in this process (--jobs 1) the running case stops at
-    its next step and the sweep after its row; with worker processes the workers are
-    terminated and the sweep stops at once (the finished cases' rows are in the summary)."""
-    import multiprocessing
-    import signal
-    import threading
-
-    from dualcrane.cosim import interrupt
-    with interrupt.stop_on_signals():
-        if in_process:
-            yield
-            return
-
-        def handler(signum, frame):
-            first = not interrupt.requested()
-            interrupt.request(signum)
-            if first:
-                # the pool's own threads see their workers die: not worth a traceback
-                hook = threading.excepthook
-                threading.excepthook = lambda a: None if interrupt.requested() else hook(a)
-                for child in multiprocessing.active_children():
-                    child.terminate()
-                raise interrupt.Interrupted(signum, None)
-
-        old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield
-        finally:
-            for sig, h in old.items():
-                signal.signal(sig, h)
 
 
 def cmd_accuracy(args) -> int:

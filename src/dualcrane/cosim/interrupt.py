@@ -10,6 +10,13 @@ between two steps, keeping every row computed, with an :class:`Interrupted` erro
 
     with interrupt.stop_on_signals():
         result = master.run(...)          # result.error is Interrupted after Ctrl-C
+
+Worker processes of a study (`dualcrane.experiments.scheduler`) get :func:`worker_init`:
+there a signal only sets the flag while the worker waits or runs a task inside
+``stop_on_signals`` (a task that keeps what it computed: the master's runs of a sweep
+case), and raises KeyboardInterrupt in any other task, so that one stops at once
+instead of running to its end.  Blocks nest: an inner ``stop_on_signals`` (a sweep case
+in the CLI's block, or in a worker) keeps the handlers and the flag as they are.
 """
 
 from __future__ import annotations
@@ -22,6 +29,10 @@ from dualcrane.core.errors import DualCraneError
 
 #: [signal number or 0]: read by the master once per step
 STATE = [0]
+#: [signals received since the flag was cleared]: a second one means "stop now"
+COUNT = [0]
+#: [depth of stop_on_signals blocks, task running] in a worker process (`worker_init`)
+_WORKER = {"depth": 0, "in_task": False}
 _NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 
 
@@ -51,24 +62,80 @@ def request(signum: int = signal.SIGINT) -> None:
     STATE[0] = int(signum)
 
 
+def count() -> int:
+    """How many SIGINT/SIGTERM arrived since the flag was cleared (2: the user insists)."""
+    return COUNT[0]
+
+
 def clear() -> None:
     STATE[0] = 0
+    COUNT[0] = 0
 
 
 def _handler(signum, frame):  # noqa: ARG001 - signal handler signature
     if STATE[0] == 0:
         STATE[0] = signum
+    COUNT[0] += 1
+
+
+def _worker_handler(signum, frame):  # noqa: ARG001 - signal handler signature
+    _handler(signum, frame)
+    if _WORKER["in_task"] and _WORKER["depth"] == 0:
+        raise KeyboardInterrupt  # a task that does not look at the flag: stop it here
+
+
+def active() -> bool:
+    """Whether this process's SIGINT handler is ours (the flag is being kept)."""
+    try:
+        return signal.getsignal(signal.SIGINT) in (_handler, _worker_handler)
+    except ValueError:  # pragma: no cover - not the main thread
+        return False
+
+
+def worker_init() -> None:
+    """The initializer of a study's worker processes: SIGINT/SIGTERM set the flag (and stop
+    a task outside ``stop_on_signals`` with KeyboardInterrupt) instead of killing the
+    worker, which would take every other running task's result with it."""
+    clear()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, _worker_handler)
+
+
+def in_worker_task(fn, task):
+    """``fn(task)`` in a worker (see `worker_init`): (True, result), or (False, why) when
+    the flag was already set ('not started') or a KeyboardInterrupt stopped it ('stopped')."""
+    if STATE[0]:
+        return False, "not started"
+    _WORKER["in_task"] = True
+    try:
+        return True, fn(task)
+    except KeyboardInterrupt:
+        return False, "stopped"
+    finally:
+        _WORKER["in_task"] = False
 
 
 @contextmanager
 def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """Within the block, SIGINT/SIGTERM set the stop flag instead of raising or killing;
     the previous handlers come back afterwards.  Outside the main thread (where Python
-    cannot install handlers) the block runs unchanged."""
-    clear()
+    cannot install handlers) the block runs unchanged.  Inside another block (or in a
+    worker, `worker_init`) nothing changes: the flag keeps a signal that came before."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    current = signal.getsignal(signal.SIGINT)
+    if current is _worker_handler:
+        _WORKER["depth"] += 1
+        try:
+            yield
+        finally:
+            _WORKER["depth"] -= 1
+        return
+    if current is _handler:
+        yield
+        return
+    clear()
     old = {s: signal.signal(s, _handler) for s in signals}
     try:
         yield

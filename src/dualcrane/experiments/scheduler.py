@@ -11,18 +11,67 @@ Every run is single-threaded and deterministic, so the results do not depend on 
 scheduler, bit for bit; only the order in which tasks finish does.  `Scheduler.run`
 hands each result to a callback as soon as it is in, so a study that dies keeps what was
 done before.
+
+SIGINT and SIGTERM (local processes): the signal goes on to the workers, tasks not yet
+started are dropped, and the running ones stop -- at their next step with what they
+computed when they run inside `dualcrane.cosim.interrupt.stop_on_signals` (a sweep case:
+its rows, its run record, its summary row), at once otherwise -- and their results arrive
+as usual; then `run` raises `TasksInterrupted` (exit code 130/143).  A second signal kills
+the workers without waiting.  In this process (one worker) the running task stops as it
+does in ``dualcrane run`` and the next one is not started (when the caller keeps the stop
+flag, `interrupt.active`).  A Dask cluster's tasks are cancelled: their results are lost.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing as mp
+import os
 from dataclasses import dataclass
 from typing import Callable, Iterable
+
+from dualcrane.cosim import interrupt
+from dualcrane.cosim.interrupt import Interrupted
+
+#: seconds between two looks at the stop flag while the workers run
+POLL_S = 0.1
 
 
 class SchedulerError(ValueError):
     """A --scheduler that cannot be understood or reached."""
+
+
+_SIGNAL_NAMES = {2: "SIGINT", 15: "SIGTERM"}
+
+
+class TasksInterrupted(Interrupted):
+    """A study stopped by SIGINT/SIGTERM.  ``results``: per task in task order, its result
+    or None (not started, or stopped without one); ``stopped``: the indices of the tasks that
+    were running when the signal came and returned a result (what they computed up to it);
+    ``not_run``: the indices of the tasks that did not start or returned nothing."""
+
+    def __init__(self, signum: int, results: list, stopped=(), not_run=()):
+        self.signum, self.time, self.instance = int(signum), None, None
+        self.results, self.stopped, self.not_run = list(results), sorted(stopped), sorted(not_run)
+        finished = sum(r is not None for r in self.results) - len(self.stopped)
+        Exception.__init__(self, f"interrupted ({_SIGNAL_NAMES.get(self.signum, f'signal {self.signum}')}): "
+                                 f"{finished} of {len(self.results)} tasks finished, {len(self.stopped)} stopped "
+                                 f"with what they computed, {len(self.not_run)} not run")
+
+
+def _worker_pids(ex) -> list:
+    procs = getattr(ex, "_processes", None)  # the executor's own workers (CPython 3.8+)
+    if procs is None:  # pragma: no cover - another executor implementation
+        return [p.pid for p in mp.active_children()]
+    return [p.pid for p in list(procs.values()) if p.pid]
+
+
+def _signal_workers(ex, signum: int) -> None:
+    for pid in _worker_pids(ex):
+        try:
+            os.kill(pid, signum)
+        except OSError:  # already gone
+            pass
 
 
 @dataclass(frozen=True)
@@ -60,30 +109,92 @@ class Scheduler:
         if on_progress:
             on_progress(0, min(self._slots(), len(tasks)), len(tasks))
         if self.kind == "processes" and (self.workers or 1) <= 1:
+            keep = interrupt.active()  # the caller keeps the flag: the running task stops by itself
             for i, t in enumerate(tasks):
-                arrived(i, fn(t), i + 1)
+                if keep and interrupt.requested():
+                    raise TasksInterrupted(interrupt.requested(), out, not_run=range(i, len(tasks)))
+                result = fn(t)
+                _arrive_keeping_flag(arrived, i, result, i + 1)
+                if keep and interrupt.requested():
+                    raise TasksInterrupted(interrupt.requested(), out, stopped=[i], not_run=range(i + 1, len(tasks)))
         elif self.kind == "processes":
-            with cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn")) as ex:
-                futures = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
-                try:
-                    for n, fut in enumerate(cf.as_completed(futures)):
-                        arrived(futures[fut], fut.result(), n + 1)
-                except BaseException:
-                    for fut in futures:
-                        fut.cancel()
-                    raise
+            with interrupt.stop_on_signals():
+                self._run_processes(fn, tasks, out, arrived)
         else:
-            with self._client() as client:
-                from distributed import as_completed
-                futures = client.map(fn, tasks, pure=False)
-                index = {f.key: i for i, f in enumerate(futures)}
-                try:
-                    for n, fut in enumerate(as_completed(futures)):
-                        arrived(index[fut.key], fut.result(), n + 1)
-                except BaseException:
-                    client.cancel(futures)
-                    raise
+            with interrupt.stop_on_signals(), self._client() as client:
+                self._run_dask(client, fn, tasks, out, arrived)
         return out
+
+    def _run_processes(self, fn, tasks, out, arrived) -> None:
+        """The local worker processes (`run`), stopping on the flag of `interrupt`."""
+        ex = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                    initializer=interrupt.worker_init)
+        futures = {}
+        running_at_signal = None  # the indices of the tasks that had not ended when the signal came
+        stopped, not_run = [], []
+        try:
+            futures = {ex.submit(interrupt.in_worker_task, fn, t): i for i, t in enumerate(tasks)}
+            pending, n = set(futures), 0
+            while pending:
+                done, pending = cf.wait(pending, timeout=POLL_S, return_when=cf.FIRST_COMPLETED)
+                for fut in sorted(done, key=futures.get):
+                    i = futures[fut]
+                    if fut.cancelled():
+                        not_run.append(i)
+                        continue
+                    try:
+                        ran, result = fut.result()
+                    except BaseException:
+                        if running_at_signal is None:
+                            raise
+                        ran, result = False, "lost"  # a worker killed by the second signal
+                    if not ran:
+                        not_run.append(i)
+                        continue
+                    n += 1
+                    if running_at_signal is not None and i in running_at_signal:
+                        stopped.append(i)
+                    _arrive_keeping_flag(arrived, i, result, n)
+                sig = interrupt.requested()
+                if sig and running_at_signal is None:
+                    for fut in pending:
+                        fut.cancel()  # not yet handed to a worker: never started
+                    running_at_signal = {futures[f] for f in pending}
+                    _signal_workers(ex, sig)  # the workers stop their tasks (a Ctrl-C reached them already)
+                if running_at_signal is not None and interrupt.count() > 1:
+                    for pid in _worker_pids(ex):  # the user insists: do not wait
+                        try:
+                            os.kill(pid, 9)
+                        except OSError:
+                            pass
+                    not_run.extend(futures[f] for f in pending)
+                    pending = set()
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+        if running_at_signal is not None:
+            raise TasksInterrupted(interrupt.requested(), out, stopped, not_run)
+
+    def _run_dask(self, client, fn, tasks, out, arrived) -> None:
+        """A Dask cluster (`run`): on the stop flag the tasks not finished are cancelled
+        (what they computed is lost: a Dask worker's task cannot be told to stop)."""
+        from distributed import wait
+        futures = client.map(fn, tasks, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        pending, n = set(futures), 0
+        try:
+            while pending:
+                try:
+                    done, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = set()
+                for fut in sorted(done, key=lambda f: index[f.key]):
+                    n += 1
+                    _arrive_keeping_flag(arrived, index[fut.key], fut.result(), n)
+                if interrupt.requested() and pending:
+                    raise TasksInterrupted(interrupt.requested(), out, not_run=[index[f.key] for f in pending])
+        except BaseException:
+            client.cancel(list(pending))
+            raise
 
     def _slots(self) -> int:
         return self.workers or 1
@@ -104,6 +215,16 @@ class Scheduler:
         n = len(client.scheduler_info().get("workers", {}))
         object.__setattr__(self, "workers", max(1, n))
         return _OwningClient(client, None)
+
+
+def _arrive_keeping_flag(arrived, i, result, n) -> None:
+    """``arrived(...)``; a callback that raises Interrupted because the flag is set (a
+    caller's progress that stops the study) only confirms what `run` does anyway."""
+    try:
+        arrived(i, result, n)
+    except Interrupted:
+        if not interrupt.requested():
+            raise
 
 
 class _OwningClient:

@@ -29,13 +29,38 @@ def grid(overrides: list[str]) -> list[list[str]]:
 
 
 def run_case(case: RunRequest) -> dict:
-    """Run one case; never raises: errors land in the row."""
-    from dualcrane.experiments.record import completion, limits
+    """Run one case; never raises: errors land in the row.  SIGINT/SIGTERM (in a worker or
+    in this process) stop it at its next step: the rows up to there stay in its CSV, its
+    run record and row say "stopped at t = ... s (interrupted, SIGTERM)"."""
+    from dualcrane.cosim import interrupt
+    from dualcrane.experiments.request import HOSTS
+    if case.engine in HOSTS:  # a C++ host does not look at the flag: in a worker a signal stops it at once
+        return _run_case(case)
+    with interrupt.stop_on_signals():  # the whole case, record included: a signal only sets the flag
+        return _run_case(case)
+
+
+def _stop_on_flag(t, t_end):  # noqa: ARG001 - the reference engine's progress(t, t_end)
+    """The reference engine has no step loop of ours: its progress callback stops it (it
+    keeps the rows up to there, the error is the run's)."""
+    from dualcrane.cosim import interrupt
+    if interrupt.requested():
+        raise interrupt.Interrupted(interrupt.requested(), t)
+
+
+def _run_case(case: RunRequest) -> dict:
+    import signal
+
+    from dualcrane.cosim import interrupt
+    from dualcrane.cosim.interrupt import Interrupted
+    from dualcrane.experiments.record import completion, limits, short_reason
     from dualcrane.experiments.request import run as run_one
     row = {"label": case.label, "completed": False, "status": "failed", "stopped_at": "", "reason": "", "error": "",
            "notes": ""}
     try:
         options = {"output": case.output} if case.output and case.engine != "reference" else {}
+        if case.engine == "reference":
+            options["progress"] = _stop_on_flag
         res, metrics = run_one(case, **options)
         if case.output:
             from dualcrane.experiments.record import build_record, write_record
@@ -57,6 +82,11 @@ def run_case(case: RunRequest) -> dict:
         for k in PER_CRANE_KEYS:
             v = metrics.get(k, ["", ""])
             row[f"{k}_1"], row[f"{k}_2"] = v if isinstance(v, list) else ("", "")
+    except (Interrupted, KeyboardInterrupt) as exc:  # stopped before its first row (or a host's run)
+        sig = getattr(exc, "signum", 0) or interrupt.requested() or signal.SIGINT
+        row["reason"] = short_reason(Interrupted(sig))
+        row["error"] = str(Interrupted(sig, getattr(exc, "time", None)))
+        row["status"] = f"stopped before its first row ({row['reason']})"
     except Exception as exc:  # noqa: BLE001 - one bad case must not stop the sweep
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         row["status"] = "failed: " + (row["error"] if len(row["error"]) <= 80 else row["error"][:77] + "...")
@@ -81,7 +111,10 @@ def case_file_name(label: str) -> str:
 def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None, scheduler=None) -> list[dict]:
     """Run ``cases`` on ``scheduler`` (default: ``jobs`` local processes), appending each
     finished case's row to ``out_csv`` as it ends (so a sweep that dies keeps what it did);
-    returns the rows in case order."""
+    returns the rows in case order.  On SIGINT/SIGTERM the running cases stop at their next
+    step and their rows ("stopped at t = ... s (interrupted, ...)") join the finished ones in
+    ``out_csv``; then `dualcrane.experiments.scheduler.TasksInterrupted` is raised (its
+    ``results``: the rows, None for the cases not run; `interrupted_text` says it)."""
     with open(out_csv, "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=SWEEP_KEYS)
         w.writeheader()
@@ -92,3 +125,30 @@ def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None, sc
             f.flush()
 
         return map_tasks(run_case, cases, jobs, progress, scheduler=scheduler, on_result=arrived)
+
+
+def interrupted_cases(rows) -> list[dict]:
+    """The rows of the cases a signal stopped (reason "interrupted, ...")."""
+    return [r for r in rows if r is not None and str(r.get("reason", "")).startswith("interrupted")]
+
+
+def interrupted_text(exc, out_csv) -> str:
+    """What a sweep that a signal stopped says (`TasksInterrupted` ``exc``): 'interrupted at
+    t = 1.2 s (case A), t = 0.8 s (case B) (SIGTERM): 3 of 5 cases finished, ...'."""
+    from dualcrane.experiments.scheduler import _SIGNAL_NAMES
+    rows = exc.results
+    stopped = interrupted_cases(rows)
+    finished = sum(1 for r in rows if r is not None) - len(stopped)
+    sig = _SIGNAL_NAMES.get(exc.signum, f"signal {exc.signum}")
+    where = ", ".join(f"t = {float(r['stopped_at'] or 0):.6g} s ({r['label']})" for r in stopped[:5])
+    if len(stopped) > 5:
+        where += f" and {len(stopped) - 5} more"
+    at = f"interrupted at {where}" if stopped else "interrupted between cases"
+    text = f"{at} ({sig}): {finished} of {len(rows)} cases finished"
+    if stopped:
+        text += f", {len(stopped)} stopped with their rows up to there"
+    text += f" (all in {out_csv})"
+    n_not = sum(1 for r in rows if r is None)
+    if n_not:
+        text += f"; {n_not} not run"
+    return text
