@@ -18,7 +18,7 @@ from dualcrane.fmu import runtime as fmuvars
 fmuvars.bootstrap(__file__)
 
 from dualcrane.fmu.controller import (  # noqa: E402  (after the vendored-copy check)
-    DERIVATIVE_OUTPUTS, INPUT_TABLE, RATE_TABLE, ControllerBase)
+    DERIVATIVE_OUTPUTS, INPUT_TABLE, RATE_LIMIT_NAMES, RATE_TABLE, ControllerBase)
 
 _IGNORED = " (accepted for the IKController interface, not used: the hold controller commands 0)"
 #: inputs the hold does use (for its diagnostic outputs); every other input is accepted and ignored
@@ -71,6 +71,8 @@ class HoldController(ControllerBase):
         "payload_x_ctrl": "payload x8 the controller saw: the measured input",
         "payload_z_ctrl": "payload z8 the controller saw (positive down)",
         "payload_theta_ctrl": "payload angle theta_p the controller saw",
+        **{n: f"IKController parameter {n}, the drive's rate limit" + _IGNORED for n in RATE_LIMIT_NAMES},
+        "compensation_factor": "factor the rate commands were scaled by for the rate limits: always 1 (hold)",
         **dict(zip(DERIVATIVE_OUTPUTS, (
             "time derivative of beta1_dot_cmd: always 0 (to the luff actuator's rate_command_dot)",
             "time derivative of beta2_dot_cmd: always 0",

@@ -5,7 +5,9 @@ Thin adapter (see README.md): ``commands`` is ``IKController.rates`` of the inpu
 base does the rest -- the interface, the cache (every input and parameter), the command
 derivatives ``*_ddot_cmd`` (its central difference along the inputs' rates is, operation
 for operation, ``IKController.rates_and_derivatives``), payload_sensing = "reference",
-predict_outputs, the checks and the FMU state.  What the IK adds: the weighting matrix
+predict_outputs, the checks and the FMU state, and the drives' rate limits (RATE_LIMITS, issue 15:
+rate_limit_beta1..Lh2, 0 = none, the commands and the derivative probes scaled by one factor
+k each, output compensation_factor = k; the native twin does the same in ik_core.c).  What the IK adds: the weighting matrix
 W_11..W_44 (tunable: a changed W is re-checked when next used), W_scheme, row3, and the
 exact condition number ``cond`` as a diagnostic output.
 """

@@ -413,6 +413,6 @@ def test_rate_limits_scale_the_command_vector_keeping_its_direction(limited_fmu,
         i.free()
     md, mi = read_model_description(str(limited_fmu)), read_model_description(str(shipped_controllers["IKController"]))
     names = [v.name for v in md.modelVariables]
-    assert names[:len(mi.modelVariables)] == [v.name for v in mi.modelVariables]
-    assert names[len(mi.modelVariables):] == ["rate_limit_beta1", "rate_limit_beta2", "rate_limit_Lh1",
-                                              "rate_limit_Lh2", "compensation_factor"]
+    assert names == [v.name for v in mi.modelVariables]  # the rate limits are the base's: the shipped IK has them
+    assert names[-5:] == ["rate_limit_beta1", "rate_limit_beta2", "rate_limit_Lh1", "rate_limit_Lh2",
+                          "compensation_factor"]

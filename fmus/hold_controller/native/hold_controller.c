@@ -20,6 +20,7 @@ typedef struct {
     double W[4][4];
     char *W_scheme, *payload_sensing, *row3;
     int predict_outputs;
+    double rate_limit[4]; /* accepted and ignored: zero commands need no scaling */
     /* inputs */
     double x_s, z_s, theta_s, x_s_dot, z_s_dot, theta_s_dot;
     double beta1, beta2, Lh1, Lh2, payload_x, payload_z, payload_theta, x8_dot_cmd, z8_dot_cmd;
@@ -101,12 +102,18 @@ const ModelBinding MODEL_BINDINGS[MODEL_N_VR] = {
     BIND_REAL(payload_x_ctrl, payload_x_ctrl),
     BIND_REAL(payload_z_ctrl, payload_z_ctrl),
     BIND_REAL(payload_theta_ctrl, payload_theta_ctrl),
+    BIND_REAL(rate_limit_beta1, rate_limit[0]),
+    BIND_REAL(rate_limit_beta2, rate_limit[1]),
+    BIND_REAL(rate_limit_Lh1, rate_limit[2]),
+    BIND_REAL(rate_limit_Lh2, rate_limit[3]),
+    BIND_CUSTOM(compensation_factor, MODEL_REAL),
 };
 
-/* the zero outputs (read-only: BIND_CUSTOM without a setter) */
+/* the constant outputs (read-only: BIND_CUSTOM without a setter): 0 for the commands and
+ * their derivatives, 1 for compensation_factor (nothing is scaled) */
 static fmi2Status get_real(ModelInstance *inst, void *p, fmi2ValueReference vr, fmi2Real *value) {
-    (void)inst, (void)p, (void)vr;
-    *value = 0.0;
+    (void)inst, (void)p;
+    *value = vr == VR_compensation_factor ? 1.0 : 0.0;
     return fmi2OK;
 }
 

@@ -392,15 +392,44 @@ int ik_rates(const ik_controller *c, double t, const ik_ship *ship, const double
     return IK_OK;
 }
 
+double ik_scale_to_rate_limits(double x[4], const double limits[4])
+{
+    double k = 1.0;
+    int i;
+    for (i = 0; i < 4; i++)
+        if (limits[i] > 0.0 && fabs(x[i]) > limits[i]) {
+            double q = limits[i] / fabs(x[i]);
+            if (q < k) k = q;
+        }
+    for (i = 0; i < 4; i++) x[i] = x[i] * k;
+    return k;
+}
+
 int ik_rates_and_derivatives(const ik_controller *c, double t, const ik_ship *ship, const double crane_pos[4],
                              const double crane_rates[4], const double pose[3], const double pose_vel[3],
                              double x8_dot, double z8_dot, double eps, double x[4], double xdot[4],
                              double *rho1, double *rho2, double *cond, char *msg, size_t n)
 {
+    return ik_rates_and_derivatives_limited(c, t, ship, crane_pos, crane_rates, pose, pose_vel, x8_dot, z8_dot, eps,
+                                            NULL, x, xdot, NULL, rho1, rho2, cond, msg, n);
+}
+
+int ik_rates_and_derivatives_limited(const ik_controller *c, double t, const ik_ship *ship,
+                                     const double crane_pos[4], const double crane_rates[4], const double pose[3],
+                                     const double pose_vel[3], double x8_dot, double z8_dot, double eps,
+                                     const double limits[4], double x[4], double xdot[4], double *k,
+                                     double *rho1, double *rho2, double *cond, char *msg, size_t n)
+{
     double xp[4], xm[4], r1, r2, cd;
     int rc, s, i;
     rc = ik_rates(c, t, ship, crane_pos, pose, x8_dot, z8_dot, 1, x, rho1, rho2, cond, msg, n);
     if (rc) return rc;
+    if (limits) {
+        double kc = ik_scale_to_rate_limits(x, limits);
+        if (k) *k = kc;
+    } else if (k) {
+        *k = 1.0;
+    }
     for (s = 0; s < 2; s++) {
         double tau = s == 0 ? eps : -eps;
         ik_ship sh;
@@ -424,6 +453,7 @@ int ik_rates_and_derivatives(const ik_controller *c, double t, const ik_ship *sh
         }
         rc = ik_rates(c, t + tau, &sh, cp, pp, x8_dot, z8_dot, 0, s == 0 ? xp : xm, &r1, &r2, &cd, msg, n);
         if (rc) return rc;
+        if (limits) ik_scale_to_rate_limits(s == 0 ? xp : xm, limits); /* each probe by its own factor */
     }
     for (i = 0; i < 4; i++) xdot[i] = (xp[i] - xm[i]) / (2.0 * eps);
     return IK_OK;

@@ -5,6 +5,9 @@
  *   ik_min_norm_rows          ik._min_norm_rows        (x = W^-1 A^T (A W^-1 A^T)^-1 y)
  *   ik_rates                  ik.IKController.rates
  *   ik_rates_and_derivatives  ik.IKController.rates_and_derivatives
+ *   ik_scale_to_rate_limits   actuators.scale_to_rate_limits (4 channels, issue 15)
+ *   ik_rates_and_derivatives_limited  the controller base's outputs with rate limits
+ *                             (fmu.controller.ControllerBase._commands and _compute_derivatives)
  *   ik_weighting_matrix       ik.weighting_matrix (the diagonal schemes)
  *   ik_check_weighting        ik.check_weighting       (W SPD -> W^-1)
  *   ik_cond2                  linalg.cond2             (2-norm condition number, 3x3)
@@ -97,6 +100,20 @@ int ik_rates_and_derivatives(const ik_controller *c, double t, const ik_ship *sh
                              const double crane_rates[4], const double pose[3], const double pose_vel[3],
                              double x8_dot, double z8_dot, double eps, double x[4], double xdot[4],
                              double *rho1, double *rho2, double *cond, char *msg, size_t msg_len);
+
+/* actuators.scale_to_rate_limits: x scaled in place by one factor k in (0, 1] so that no
+ * |x_i| exceeds limits[i] (0 or less = none; direction kept); returns k. */
+double ik_scale_to_rate_limits(double x[4], const double limits[4]);
+
+/* ik_rates_and_derivatives with the controller base's rate limits (limits NULL = none, as
+ * ik_rates_and_derivatives): x is the command at t scaled by ik_scale_to_rate_limits (its
+ * factor in *k if k is not NULL), xdot the central difference of the two probes, each scaled
+ * by its own factor -- the derivative of the scaled command, as ControllerBase takes it. */
+int ik_rates_and_derivatives_limited(const ik_controller *c, double t, const ik_ship *ship,
+                                     const double crane_pos[4], const double crane_rates[4], const double pose[3],
+                                     const double pose_vel[3], double x8_dot, double z8_dot, double eps,
+                                     const double limits[4], double x[4], double xdot[4], double *k,
+                                     double *rho1, double *rho2, double *cond, char *msg, size_t msg_len);
 
 /* Smallest eigenvalue of the symmetric 4x4 whose lower triangle is that of W (cyclic Jacobi). */
 double ik_min_eigenvalue4(const double W[16]);

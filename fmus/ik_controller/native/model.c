@@ -10,6 +10,9 @@
  * W, reference pose, initialized?, geometry, W_scheme, payload_sensing, row3 (every input
  * and parameter); a failure gives NaN outputs and one warning per key.
  * W_11..W_44 are tunable: a changed W is re-checked (SPD) when next used.
+ * rate_limit_beta1..Lh2 (tunable, 0 = none; the base's RATE_LIMITS, issue 15): the commands
+ * are scaled by one factor k = compensation_factor so that none exceeds its limit
+ * (ik_scale_to_rate_limits), the derivative probes each by its own factor.
  * exitInitializationMode: parameter checks, W_scheme pre-fills W_11..W_44, the controller,
  * for payload_sensing = 'reference' the equilibrium pose, and the map at the initial inputs.
  * doStep(t, h): fmi2Error for non-finite inputs, fmi2Discard if the map is undefined at t;
@@ -31,14 +34,16 @@
 #define MSG 4096
 #define DERIVATIVE_EPS 1e-4
 
-/* cache key: inputs, W, ref (+ flag), initialized flag, geometry, the three strings' codes */
-#define KEYLEN (NALL + 16 + 4 + 1 + NGEOM + 3)
+/* cache key: inputs, W, ref (+ flag), initialized flag, geometry, the three strings' codes,
+ * the rate limits */
+#define KEYLEN (NALL + 16 + 4 + 1 + NGEOM + 3 + 4)
+#define NOUT 11 /* the 4 commands, rho_I1, rho_I2, cond, payload_*_ctrl, compensation_factor */
 
 typedef struct {
     int valid;
     double key[KEYLEN];
     int failed;
-    double val[10];
+    double val[NOUT];
     char err[MSG];
 } Cache;
 
@@ -48,6 +53,7 @@ typedef struct {
     double W[16];
     char *W_scheme, *payload_sensing, *row3; /* glue-managed */
     int predict_outputs;
+    double rate_limit[4]; /* rate_limit_beta1, _beta2, _Lh1, _Lh2 (0 = none) */
     /* inputs: ALL_INPUTS order (NAMES, then RATE_NAMES) */
     double u[NALL];
     unsigned long fresh;
@@ -135,6 +141,11 @@ const ModelBinding MODEL_BINDINGS[MODEL_N_VR] = {
     BIND_CUSTOM(Lh1_ddot_cmd, MODEL_REAL),
     BIND_CUSTOM(Lh2_ddot_cmd, MODEL_REAL),
     BIND_BOOLEAN(predict_outputs, predict_outputs),
+    BIND_REAL(rate_limit_beta1, rate_limit[0]),
+    BIND_REAL(rate_limit_beta2, rate_limit[1]),
+    BIND_REAL(rate_limit_Lh1, rate_limit[2]),
+    BIND_REAL(rate_limit_Lh2, rate_limit[3]),
+    BIND_CUSTOM(compensation_factor, MODEL_REAL),
 };
 
 enum { X_S, Z_S, THETA_S, X_S_DOT, Z_S_DOT, THETA_S_DOT, BETA1, BETA2, LH1, LH2, PX, PZ, PTH, X8CMD, Z8CMD,
@@ -150,13 +161,17 @@ static const char *const INPUT_NAMES[NALL] = {
     "payload_x", "payload_z", "payload_theta", "x8_dot_cmd", "z8_dot_cmd",
     "x_s_ddot", "z_s_ddot", "theta_s_ddot", "beta1_dot", "beta2_dot", "Lh1_dot", "Lh2_dot",
     "payload_x_dot", "payload_z_dot", "payload_theta_dot"};
-static const fmi2ValueReference OUT_VRS[10] = {VR_beta1_dot_cmd, VR_beta2_dot_cmd, VR_Lh1_dot_cmd, VR_Lh2_dot_cmd,
-                                              VR_rho_I1, VR_rho_I2, VR_cond, VR_payload_x_ctrl, VR_payload_z_ctrl,
-                                              VR_payload_theta_ctrl};
+static const fmi2ValueReference OUT_VRS[NOUT] = {VR_beta1_dot_cmd, VR_beta2_dot_cmd, VR_Lh1_dot_cmd,
+                                                VR_Lh2_dot_cmd, VR_rho_I1, VR_rho_I2, VR_cond, VR_payload_x_ctrl,
+                                                VR_payload_z_ctrl, VR_payload_theta_ctrl, VR_compensation_factor};
 static const fmi2ValueReference DOUT_VRS[4] = {VR_beta1_ddot_cmd, VR_beta2_ddot_cmd, VR_Lh1_ddot_cmd,
                                               VR_Lh2_ddot_cmd};
 static const fmi2ValueReference GEOM_VRS[NGEOM] = {VR_ds1, VR_ds2, VR_Lb1, VR_Lb2, VR_dp1,
                                                    VR_dp2, VR_mp, VR_Jp, VR_g};
+static const fmi2ValueReference LIMIT_VRS[4] = {VR_rate_limit_beta1, VR_rate_limit_beta2, VR_rate_limit_Lh1,
+                                               VR_rate_limit_Lh2};
+static const char *const LIMIT_NAMES[4] = {"rate_limit_beta1", "rate_limit_beta2", "rate_limit_Lh1",
+                                           "rate_limit_Lh2"};
 static const fmi2ValueReference W_VRS[16] = {VR_W_11, VR_W_12, VR_W_13, VR_W_14, VR_W_21, VR_W_22, VR_W_23, VR_W_24,
                                             VR_W_31, VR_W_32, VR_W_33, VR_W_34, VR_W_41, VR_W_42, VR_W_43, VR_W_44};
 
@@ -241,6 +256,7 @@ static void make_key(const IK *m, const double *u, int n, double *key) {
     key[NALL + 30] = str_hash(m->W_scheme);
     key[NALL + 31] = str_hash(m->payload_sensing);
     key[NALL + 32] = str_hash(m->row3);
+    memcpy(key + NALL + 33, m->rate_limit, sizeof m->rate_limit);
 }
 
 static int key_equal(const double *a, const double *b) { return memcmp(a, b, KEYLEN * sizeof(double)) == 0; }
@@ -396,6 +412,7 @@ static int compute(ModelInstance *inst, IK *m, const double *u, int derivatives,
             core_error(inst, m, rc, msg, err, n);
             return 1;
         }
+        val[10] = ik_scale_to_rate_limits(x, m->rate_limit); /* ControllerBase._commands */
         memcpy(val, x, sizeof x);
         val[4] = rho1;
         val[5] = rho2;
@@ -410,8 +427,9 @@ static int compute(ModelInstance *inst, IK *m, const double *u, int derivatives,
     pvel[0] = u[PX_DOT];
     pvel[1] = u[PZ_DOT];
     pvel[2] = u[PTH_DOT];
-    rc = ik_rates_and_derivatives(&c, model_time(inst), &ship, crane, crates, pose, pvel, u[X8CMD], u[Z8CMD],
-                                  DERIVATIVE_EPS, x, xd, &rho1, &rho2, &cnd, msg, sizeof msg);
+    rc = ik_rates_and_derivatives_limited(&c, model_time(inst), &ship, crane, crates, pose, pvel, u[X8CMD],
+                                          u[Z8CMD], DERIVATIVE_EPS, m->rate_limit, x, xd, NULL, &rho1, &rho2, &cnd,
+                                          msg, sizeof msg);
     if (rc) {
         core_error(inst, m, rc, msg, err, n);
         return 1;
@@ -426,7 +444,7 @@ static const Cache *evaluate(ModelInstance *inst, IK *m, const double *u_in, int
     Cache *cache = derivatives ? &m->dout : &m->out;
     int *rvalid = derivatives ? &m->dreported_valid : &m->reported_valid;
     double *rkey = derivatives ? m->dreported : m->reported;
-    int i, nout = derivatives ? 4 : 10;
+    int i, nout = derivatives ? 4 : NOUT;
     if (u_in)
         memcpy(u, u_in, sizeof u);
     else
@@ -459,7 +477,7 @@ static fmi2Status get_real(ModelInstance *inst, void *p, fmi2ValueReference vr, 
         *value = m->u[i];
         return fmi2OK;
     }
-    if ((i = index_of(OUT_VRS, 10, vr)) >= 0) {
+    if ((i = index_of(OUT_VRS, NOUT, vr)) >= 0) {
         *value = evaluate(inst, m, NULL, 0)->val[i];
         return fmi2OK;
     }
@@ -502,6 +520,10 @@ static fmi2Status exit_init(ModelInstance *inst, void *p) {
         return fmi2Error;
     if (model_check_parameter(inst, VR_row3, row3_code(m->row3) >= 0, "'derived' or 'listing'") != fmi2OK)
         return fmi2Error;
+    for (i = 0; i < 4; ++i)
+        if (model_check_parameter(inst, LIMIT_VRS[i], isfinite(m->rate_limit[i]) && m->rate_limit[i] >= 0.0,
+                                  "finite and >= 0") != fmi2OK)
+            return fmi2Error;
     bad[0] = 0;
     for (i = 0; i < NALL; ++i)
         if (!isfinite(m->u[i])) {
@@ -555,8 +577,13 @@ static fmi2Status do_step(ModelInstance *inst, void *p, double t, double h) {
     IK *m = (IK *)p;
     double u[NALL];
     const Cache *c;
+    int i;
     memcpy(u, m->u, sizeof u); /* the values set before doStep(t, h) = the inputs at t */
     if (model_check_finite_inputs(inst, INPUT_VRS, NALL, "step not taken") != fmi2OK) return fmi2Error;
+    for (i = 0; i < 4; ++i) /* tunable: a bad value set between steps is fmi2Discard, as the base's */
+        if (!(isfinite(m->rate_limit[i]) && m->rate_limit[i] >= 0.0))
+            return model_discard(inst, "tunable parameter '%s' = %s is invalid: must be finite and >= 0; step not "
+                                 "taken", LIMIT_NAMES[i], model_repr(inst, m->rate_limit[i]));
     c = evaluate(inst, m, u, 0);
     if (c->failed) return model_discard(inst, "%s; step not taken", c->err);
     if (m->have_ref) {

@@ -19,7 +19,8 @@ for _core, _inst in (("beta1", "luff1"), ("beta2", "luff2"), ("Lh1", "hoist1"), 
     _ACT[_core] = f"{_inst}.position"
     _ACT[f"{_core}_dot"] = f"{_inst}.rate"
     _ACT[f"{_core}_ddot"] = f"{_inst}.acceleration"
-_IK = {k: f"ik.{k}" for k in ("beta1_dot_cmd", "beta2_dot_cmd", "Lh1_dot_cmd", "Lh2_dot_cmd", "cond")}
+_IK = {k: f"ik.{k}" for k in ("beta1_dot_cmd", "beta2_dot_cmd", "Lh1_dot_cmd", "Lh2_dot_cmd", "cond",
+                               "compensation_factor")}
 
 #: core name -> CSV header
 TO_CSV = {"time": "time", **_SHIP, **_PLANT, **_ACT, **_IK}

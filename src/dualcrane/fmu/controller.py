@@ -60,9 +60,14 @@ Optional hooks for variants that need more (the shipped IK uses them): ``check_p
 report ``rho_I1``, ``rho_I2``, ``cond`` there; missing ones are the base's: the hoist-fall
 angles of ``u.pose``, cond = 1).  ``PASSIVE = True`` (the hold controller): no checks, no
 reference pose, no prediction -- a controller that must never fail, whatever it is given.
-``RATE_LIMITS = True`` (#15): parameters rate_limit_beta1 ... rate_limit_Lh2 (0 = none) and
-the output compensation_factor; the base scales the commands by one factor k <= 1 so that
-none exceeds its limit (core.actuators.scale_to_rate_limits), derivatives included.
+``RATE_LIMITS`` (#15, a controller that knows its drives' limits; True by default, so that
+every variant, the shipped IK and the hold have the same interface and an ik parameter set
+with rate limits fits them all): tunable parameters rate_limit_beta1 ... rate_limit_Lh2
+(0 = none, the default: the commands are then exactly ``commands(u)``, bit for bit) and the
+output compensation_factor; the base scales the commands by one factor k <= 1 so that none
+exceeds its limit (core.actuators.scale_to_rate_limits), derivatives included (the probes are
+scaled each by its own k: the derivative is that of the scaled command).  ``RATE_LIMITS =
+False`` drops the five variables (the variant's interface then differs from the IK's).
 """
 
 from __future__ import annotations
@@ -289,7 +294,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
     GEOMETRY_NOTES: dict = {}
     STATE_ATTRS: tuple = ()
     PASSIVE = False
-    RATE_LIMITS = False
+    RATE_LIMITS = True
     _BASE_STATE = ("_t", "_initialized", "_ref", "_fresh", "_u_step", "_h")
 
     def __init__(self, **kwargs):
@@ -347,7 +352,8 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
             False, kind="Boolean")
         if self.RATE_LIMITS:  # the drives' limits and the factor they cost (#15), before the variant's own
             for spec in RATE_LIMIT_PARAMETERS:
-                reg(self, spec["name"], "parameter", "tunable", spec["unit"], spec["description"], spec["start"])
+                reg(self, spec["name"], "parameter", "tunable", spec["unit"], d(spec["name"], spec["description"]),
+                    spec["start"])
             reg(self, "compensation_factor", "output", "continuous", "1",
                 d("compensation_factor", "k in (0, 1]: the factor the rate commands were scaled by to respect the "
                                          "rate limits (1: none binds; 1 - k is the share of the compensation given "
