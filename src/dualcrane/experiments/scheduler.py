@@ -27,6 +27,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
+import signal
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
@@ -169,6 +170,12 @@ class Scheduler:
                             pass
                     not_run.extend(futures[f] for f in pending)
                     pending = set()
+        except BaseException:
+            if running_at_signal is None:  # a task or a callback failed: do not run the others to their end
+                for fut in futures:
+                    fut.cancel()
+                _signal_workers(ex, signal.SIGTERM)
+            raise
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
         if running_at_signal is not None:

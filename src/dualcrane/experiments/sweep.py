@@ -62,6 +62,9 @@ def _run_case(case: RunRequest) -> dict:
         if case.engine == "reference":
             options["progress"] = _stop_on_flag
         res, metrics = run_one(case, **options)
+        t = res.columns.get("time")
+        if isinstance(res.error, Interrupted) and t is not None and len(t):  # the reference: its last row's time
+            res.error = Interrupted(res.error.signum, float(t[-1]))         # (the solver was a little beyond)
         if case.output:
             from dualcrane.experiments.record import build_record, write_record
             if not res.info.get("csv"):
@@ -115,17 +118,38 @@ def run_sweep(cases: list[RunRequest], out_csv, jobs: int = 2, progress=None, sc
     step and their rows ("stopped at t = ... s (interrupted, ...)") join the finished ones in
     ``out_csv``; then `dualcrane.experiments.scheduler.TasksInterrupted` is raised (its
     ``results``: the rows, None for the cases not run; `interrupted_text` says it)."""
-    with open(out_csv, "w", newline="", encoding="utf-8") as f:
+    from dualcrane.cosim.output import OutputError
+    written = [0]
+
+    def failed(exc):
+        return OutputError(f"cannot write the sweep summary {out_csv}: {exc.strerror or exc} "
+                           f"({written[0]} of {len(cases)} case rows written)", out_csv)
+    try:
+        f = open(out_csv, "w", newline="", encoding="utf-8")
+    except OSError as exc:
+        raise failed(exc) from None
+    try:
         w = csv.DictWriter(f, fieldnames=SWEEP_KEYS)
-        w.writeheader()
-        f.flush()
+        try:
+            w.writeheader()
+            f.flush()
+        except OSError as exc:
+            raise failed(exc) from None
 
         def arrived(i, case, row):
-            w.writerow({k: row.get(k, "") for k in SWEEP_KEYS})
-            f.flush()
+            try:
+                w.writerow({k: row.get(k, "") for k in SWEEP_KEYS})
+                f.flush()
+            except OSError as exc:  # a full disk: the sweep stops (its cases' own CSVs keep their rows)
+                raise failed(exc) from None
+            written[0] += 1
 
         return map_tasks(run_case, cases, jobs, progress, scheduler=scheduler, on_result=arrived)
-
+    finally:
+        try:
+            f.close()
+        except OSError:
+            pass
 
 def interrupted_cases(rows) -> list[dict]:
     """The rows of the cases a signal stopped (reason "interrupted, ...")."""
