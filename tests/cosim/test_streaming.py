@@ -99,12 +99,13 @@ def test_a_sweep_stops_and_keeps_the_finished_cases(slow_system, tmp_path, jobs)
     assert time.monotonic() - t1 < 30  # the running cases were stopped, not waited for
     assert p.returncode == 143, stdout + stderr
     assert "dualcrane sweep: interrupted at t = " in stderr and "Traceback" not in stderr
-    assert f"(SIGTERM): 0 of 4 cases finished, {jobs} stopped with their rows up to there" in stderr
-    assert f"; {4 - jobs} not run" in stderr
     rows = list(csv.DictReader(open(out)))
-    # the running cases (one in this process, one per worker) stopped at their next step,
-    # their rows say so (tests/cosim/test_interrupt_sweep.py checks their CSVs)
-    assert len(rows) == jobs and all("interrupted at t = " in r["error"] for r in rows)
+    # the running cases (one in this process, one per worker: a worker slow to start may not
+    # have begun its case yet) stopped at their next step, their rows say so
+    # (tests/cosim/test_interrupt_sweep.py checks their CSVs)
+    assert 1 <= len(rows) <= jobs and all("interrupted at t = " in r["error"] for r in rows)
+    assert f"(SIGTERM): 0 of 4 cases finished, {len(rows)} stopped with their rows up to there" in stderr
+    assert f"; {4 - len(rows)} not run" in stderr
     assert all(r["reason"] == "interrupted, SIGTERM" for r in rows)
 
 
