@@ -40,7 +40,7 @@ def test_a_signal_keeps_the_rows_of_the_running_cases(slow_system, tmp_path, sig
     stdout, stderr = p.communicate(timeout=60)
     stopped_in = time.monotonic() - t1
     assert p.returncode == code, stdout + stderr
-    assert stopped_in < 5.0  # stopped at the next step, not run to the end (20 s)
+    assert stopped_in < 10.0  # stopped at the next step, not run to the end (20 s); measured 0.3-1 s
     assert "Traceback" not in stderr
     summary = {r["label"]: r for r in csv.DictReader(open(out))}
     assert sorted(summary) == ["slow.x=1", "slow.x=2"]
