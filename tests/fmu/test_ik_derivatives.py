@@ -90,8 +90,13 @@ def test_new_variables_follow_the_contract(ik_fmu):
     p = v["predict_outputs"]
     assert (p.causality, p.variability, p.type, p.start) == ("parameter", "fixed", "Boolean", "false")
     # the new variables come after the original ones: the original value references are unchanged
+    # and the rate limits (#15) after those
     new = set(RATE_IN + DCMD + ("predict_outputs",))
-    assert min(v[n].valueReference for n in new) > max(x.valueReference for x in v.values() if x.name not in new)
+    newer = {n for n in v if n.startswith("rate_limit_")} | {"compensation_factor"}
+    assert len(newer) == 5
+    original = [x.valueReference for x in v.values() if x.name not in new | newer]
+    assert min(v[n].valueReference for n in new) > max(original)
+    assert min(v[n].valueReference for n in newer) > max(v[n].valueReference for n in new)
 
 
 def test_rates_equal_the_monolithic_commands_and_derivatives_match_finite_differences(ik_fmu, run37):
