@@ -14,9 +14,12 @@ Tolerances:
   differ by the derivative times 2e-12 s plus round-off (measured <= 3e-12); the
   acceleration's jump must equal 6 s(T) / T^2 (T = ramp time, s(T) the unramped
   sinusoid) to the same.  A C0-only ramp fails on the velocity by ~0.1 m/s.
-* ``SEGMENT_TOL = 2e-11`` (m): the reference engine, which stops DOP853 at the cubic
-  ramp's end, against the same engine at rtol 1e-12; measured 5.7e-12 m.  Stepping over
-  the jump instead (no breakpoint) measured 5.8e-11 m, so the test fails without it.
+* ``SEGMENT_TOL = 2e-11`` (m): the reference engine on DOP853 (rtol 1e-10), which it
+  stops at the cubic ramp's end, against the same engine at rtol 1e-12; measured
+  5.7e-12 m.  Stepping over the jump instead (no breakpoint) measured 4.6e-11 m, so the
+  test fails without it.  The test runs DOP853 because an explicit method needs the
+  breakpoint most; the closed loop's default, Radau, rejects steps at the jump and came
+  within 5.6e-11 m of DOP853 at rtol 1e-13 with or without it.
 """
 
 import math
@@ -109,8 +112,9 @@ def test_reference_engine_stops_at_the_ramps_end():
     from dualcrane.experiments.paper import run_scenario
     sc = run_scenario("Run37", duration=3.0)
     sc = sc.with_(ship=ShipMotion(sc.ship.components, 1.0, "cubic"))
-    a = reference.simulate(sc)
-    tight = reference.simulate(sc, rtol=1e-12)
+    from scipy.integrate import DOP853
+    a = reference.simulate(sc, rtol=1e-10, integrator=DOP853)
+    tight = reference.simulate(sc, rtol=1e-12, integrator=DOP853)
     assert a.ok and tight.ok and a.info["breakpoints"] == [1.0]
     err = max(float(np.max(np.abs(a[k] - tight[k]))) for k in ("payload_x", "payload_z"))
     err = max(err, float(np.max(np.abs(a["payload_theta"] - tight["payload_theta"]))) * sc.geom.payload_length)

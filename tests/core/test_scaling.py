@@ -18,8 +18,9 @@ Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
 * ``RUN_TOL = 1e-6`` (relative): every metric of a 12 s closed-loop run at 1/32 against the
   Froude image of the full-scale run, both on the adaptive reference engine (rtol 1e-10);
   measured 2.8e-7 (3.6x).
-* ``RUN_PAYLOAD_TOL = 2e-13`` (m, at full scale): the payload surge history, same runs;
-  measured 4.5e-14 (4.4x).
+* ``RUN_PAYLOAD_TOL = 1e-11`` (m, at full scale): the payload surge history, same runs;
+  measured 3.0e-12 (3.3x) on the closed loop's Radau, whose Newton iterations do not
+  scale bit for bit with time (4.5e-14 on DOP853).
 """
 
 import math
@@ -43,7 +44,7 @@ LAM = 1.0 / 32.0
 MOTION_TOL = 6e-13
 IK_TOL = 8e-12
 RUN_TOL = 1e-6
-RUN_PAYLOAD_TOL = 2e-13
+RUN_PAYLOAD_TOL = 1e-11
 
 #: (M, L, T) exponents of the SI symbols the units below are written in; rad = m/m
 SI_SYMBOLS = {"1": (0, 0, 0), "rad": (0, 0, 0), "kg": (1, 0, 0), "m": (0, 1, 0), "s": (0, 0, 1),

@@ -1,6 +1,7 @@
 """Monolithic reference simulation: ship -> IK controller -> four actuators -> payload plant
-as one ODE, integrated by scipy's DOP853 with tight tolerances and a projection onto the
-cable constraints after every step.  This is the ground truth that the FMU
+as one ODE, integrated by scipy (Radau for the stiff closed loop, DOP853 for the open loop;
+`CLOSED_LOOP_INTEGRATOR`) with tight tolerances and a projection onto the cable
+constraints after every step.  This is the ground truth that the FMU
 co-simulation is measured against, so it favours accuracy over speed.
 
 State: payload (x8, z8, theta_p, x8', z8', theta_p') inertial, then for the closed loop
@@ -12,14 +13,14 @@ the command, and its fault from ``fault_time`` (stuck: rate and acceleration set
 fault_time, then held; slow: the command times fault_factor; bandwidth: wn times
 fault_factor).
 
-Breakpoints: where the right-hand side jumps, DOP853 (which assumes a smooth one) is
+Breakpoints: where the right-hand side jumps, the integrator (which assumes a smooth one) is
 stopped and restarted: the end of a cubic ship ramp (its acceleration jumps, see
 `dualcrane.core.motion.sinusoids`) and the drives' fault times.  The run is integrated
 over [0, t_1], [t_1, t_2], ..., [t_n, T]; a sample at a breakpoint is the left limit.
 
 Slack cables (``sc.plant.cable_model``, `dualcrane.core.plant`): "error" (default) stops
 the run when a tension reaches 0, as before; "unilateral" integrates with the taut set
-``engaged`` (`plant.derivatives_active`, `plant.project_active`) and stops DOP853 at each
+``engaged`` (`plant.derivatives_active`, `plant.project_active`) and stops the integrator at each
 cable event -- a taut cable's tension below 0 or a slack cable's gap above
 `plant.GAP_TOL`, checked at the end of every step and located by bisection on the step's
 dense output to `plant.EVENT_TIME_TOL` -- applies the plant's event rule there with the
@@ -48,7 +49,7 @@ import math
 import time as _time
 
 import numpy as np
-from scipy.integrate import DOP853
+from scipy.integrate import DOP853, Radau
 from scipy.optimize import brentq
 
 from dualcrane.core import plant
@@ -69,6 +70,21 @@ ATOL_ACTUATOR_ACCELERATION = 1e-6
 #: unilateral cables: more events than this in one run is taken as chattering (a run of
 #: bounces converging to rest, Zeno-like, would otherwise never end)
 MAX_CABLE_EVENTS = 10000
+#: The integrators (scipy OdeSolver classes), per model.  The closed loop is stiff (the
+#: actuators' -500 rad/s acceleration poles): an explicit method spends its steps on
+#: stability rather than accuracy, so it takes Radau IIA (order 5, implicit).  Measured on
+#: Run07 (100 s, rtol 1e-10): DOP853 38.8 s CPU, Radau 7.7 s, with J_L+theta, J_rate, X_max
+#: within 4e-10 relative of each other, J_power 2.6e-9, payload states 6e-11 m (BDF took
+#: 3.1 s but was only within 2e-6 on J_L+theta: its error estimate is looser at the same
+#: rtol).  The open loop (the payload alone) is not stiff: DOP853 there, 10.3 s against
+#: Radau's 35 s on the Table 2 row T_F 8.75 s, rho 0 (values within 1e-12 relative).  Both
+#: are one-step methods, so the projection may replace the state between steps.
+#: Radau's default rtol is 1e-11: at 1e-10 its payload error against DOP853 at rtol 1e-13
+#: measured 4.9e-10 m (Run37, 20 s), at 1e-11 9.6e-11 m for the same CPU time (DOP853 at
+#: 1e-10: 5.2e-12 m in four times the time).
+OPEN_LOOP_INTEGRATOR = DOP853
+CLOSED_LOOP_INTEGRATOR = Radau
+CLOSED_LOOP_RTOL = 1e-11
 
 SHIP_COLUMNS = ("x_s", "x_s_dot", "x_s_ddot", "z_s", "z_s_dot", "z_s_ddot", "theta_s", "theta_s_dot", "theta_s_ddot")
 PAYLOAD_COLUMNS = ("payload_x", "payload_z", "payload_theta", "payload_x_dot", "payload_z_dot", "payload_theta_dot")
@@ -177,6 +193,9 @@ class _Model:
 class OpenLoopModel(_Model):
     """Cranes follow a prescribed motion (default: hold the configured state)."""
 
+    integrator = OPEN_LOOP_INTEGRATOR
+    rtol = RTOL
+
     def __init__(self, sc: Scenario, crane_fn=None):
         super().__init__(sc)
         c = self.config
@@ -193,6 +212,9 @@ class OpenLoopModel(_Model):
 
 class ClosedLoopModel(_Model):
     """IK controller in the loop with the four actuators of Eq. IV.12."""
+
+    integrator = CLOSED_LOOP_INTEGRATOR
+    rtol = CLOSED_LOOP_RTOL
 
     def __init__(self, sc: Scenario):
         super().__init__(sc)
@@ -284,17 +306,22 @@ def breakpoints(sc: Scenario, model) -> list:
     return sorted({float(t) for t in times if 0.0 < t < sc.duration})
 
 
-def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
-             progress=None, project: bool = True) -> Result:
+def simulate(sc: Scenario, *, rtol: float | None = None, atol=None, crane_fn=None,
+             progress=None, project: bool = True, integrator=None) -> Result:
     """Run a scenario on the monolithic model.
 
     Returns a Result whose columns are sampled every ``sc.output_step`` s at
     t_k = k * output_step (no accumulated drift).  If the model becomes invalid (a slack
     cable, a singular IK Jacobian, a non-finite value), the run stops, ``result.error``
     says what and when, and the columns keep every sample computed before that.
-    ``progress(t, t_end)`` is called about once per simulated second.
+    ``progress(t, t_end)`` is called about once per simulated second.  ``rtol`` and
+    ``integrator`` (a scipy OdeSolver class) default to the model's (`CLOSED_LOOP_INTEGRATOR`,
+    `CLOSED_LOOP_RTOL`; `OPEN_LOOP_INTEGRATOR`, `RTOL`); tests pass another integrator as an
+    independent path.
     """
     model = build_model(sc, crane_fn)
+    rtol = model.rtol if rtol is None else rtol
+    integrator = model.integrator if integrator is None else integrator
     t_end = sc.duration
     n_out = int(math.floor(t_end / sc.output_step + 1e-9)) + 1
     grid = np.arange(n_out) * sc.output_step
@@ -322,8 +349,8 @@ def simulate(sc: Scenario, *, rtol: float = RTOL, atol=None, crane_fn=None,
             restart = True
             while restart:  # a piece of the segment: up to t_b, or to a cable event (then from there)
                 restart = False
-                solver = DOP853(model.rhs, t_a, y, t_b, rtol=rtol, atol=atol,
-                                max_step=max(sc.output_step * 10, 0.05))
+                solver = integrator(model.rhs, t_a, y, t_b, rtol=rtol, atol=atol,
+                                    max_step=max(sc.output_step * 10, 0.05))
                 while k < n_out:
                     if solver.status != "running":
                         if seg < len(edges) - 2 and solver.status == "finished":

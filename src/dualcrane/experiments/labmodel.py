@@ -499,7 +499,7 @@ _EXPLAIN = {
         "times the table's value. Ours is {d_model} from the measured model.",
     ("Lab_pitch", "controlled"):
         "Ours ({ours:.2f}) is {d_sim} from the table. The text says the simulated controlled pitch had a "
-        "'non-zero mean drift'; our engine (adaptive DOP853, rtol 1e-10) shows none. The full-scale "
+        "'non-zero mean drift'; our engine (adaptive, rtol 1e-10 or tighter) shows none. The full-scale "
         "combined-motion runs show a gap of the same kind under the default frame (docs/errata.md#e24).",
     ("Lab_combined", "uncontrolled"):
         "Dominated by the pitch-driven swing, hence the same geometry sensitivity and the same gap as the pitch "
