@@ -200,15 +200,15 @@ def test_scale_to_rate_limits_keeps_the_direction():
 
 
 def test_a_scenario_whose_drives_were_not_changed_with_its_bandwidth_is_refused():
-    """actuator_bandwidth / actuator_damping mirror the first drive: Froude scaling
-    (engine.scaling, which scales actuator_bandwidth only) of a scenario with drives is
-    refused by name instead of running unscaled drives."""
+    """actuator_bandwidth / actuator_damping mirror the first drive: a change of them alone
+    in a scenario with drives is refused by name instead of running unchanged drives
+    (engine.scaling's Froude scaling scales the drives, tests/core/test_scaling.py)."""
     from dualcrane.engine.scaling import scale_scenario
     from dualcrane.engine.scenario import Scenario
     sc = Scenario(drives=(Drive(rate_limit=0.1),) + (Drive(),) * 3)
     assert sc.drive_list()[0].rate_limit == 0.1
     with pytest.raises(ParameterError, match="with drives given, actuator_bandwidth and actuator_damping must be"):
-        scale_scenario(sc, 1 / 32)
+        sc.with_(actuator_bandwidth=sc.actuator_bandwidth / 2)
     with pytest.raises(ParameterError, match="drives must be four Drive objects"):
         Scenario(drives=(Drive(),) * 3)
     assert scale_scenario(Scenario(), 1 / 32).drives is None  # without drives: as before

@@ -21,6 +21,14 @@ Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
 * ``RUN_PAYLOAD_TOL = 1e-11`` (m, at full scale): the payload surge history, same runs;
   measured 3.0e-12 (3.3x) on the closed loop's Radau, whose Newton iterations do not
   scale bit for bit with time (4.5e-14 on DOP853).
+* ``DRIVE_RUN_TOL = 1.2e-5`` (relative) and ``DRIVE_PAYLOAD_TOL = 2e-6`` (m, at full scale):
+  the same for a 3 s run whose drives stick, slow down, lose bandwidth and hit rate,
+  acceleration and position limits, with a W change (issue 15).  The limits' kinks and
+  the stuck drive's jump are not located by the integrator, so the error depends on where
+  its steps fall, which differs between the scales: measured worst metric 4.8e-6 (X_max)
+  and payload 6.9e-7 m on Radau (5.8e-6 and 8.4e-7 m on DOP853).  Most of it is the
+  restart after the stuck drive's jump, which the reference does not project (requested;
+  with a projection there: 1.3e-7 and 1.8e-8 m).
 """
 
 import math
@@ -33,8 +41,11 @@ import pytest
 from dualcrane.experiments import paper
 
 from dualcrane.engine import reference
+from dualcrane.core.actuators import Drive
+from dualcrane.core.errors import ParameterError
 from dualcrane.core.ik import SCHEMES, IKController
-from dualcrane.core.scaling import EXPONENTS, METRIC_KINDS, ScaledMotion, factor, scale_metrics, scale_motion
+from dualcrane.core.scaling import (EXPONENTS, METRIC_KINDS, ScaledMotion, factor, scale_drive, scale_metrics,
+                                    scale_motion)
 from dualcrane.engine.scaling import scale_scenario
 from dualcrane.core.motion.seaway import Jonswap, Seaway, example_rao
 from dualcrane.core.motion.sinusoids import ShipMotion, ShipState
@@ -45,6 +56,8 @@ MOTION_TOL = 6e-13
 IK_TOL = 8e-12
 RUN_TOL = 1e-6
 RUN_PAYLOAD_TOL = 1e-11
+DRIVE_RUN_TOL = 1.2e-5
+DRIVE_PAYLOAD_TOL = 2e-6
 
 #: (M, L, T) exponents of the SI symbols the units below are written in; rad = m/m
 SI_SYMBOLS = {"1": (0, 0, 0), "rad": (0, 0, 0), "kg": (1, 0, 0), "m": (0, 1, 0), "s": (0, 0, 1),
@@ -127,6 +140,8 @@ def test_scaled_ship_motion_exact_and_generic_agree():
     s = scale_motion(scale_motion(sea, 0.5), LAM / 0.5)
     assert isinstance(s, ScaledMotion) and s.lam == pytest.approx(LAM) and s.motion is sea
     assert scale_motion(full, 1.0) is full
+    cubic = scale_motion(ShipMotion(full.components, 5.0, "cubic"), LAM)
+    assert cubic.ramp_shape == "cubic" and cubic.breakpoints() == pytest.approx((5.0 * froude("s"),))
 
 
 def _damped(sc):
@@ -193,3 +208,82 @@ def test_short_closed_loop_run_obeys_the_scaling_laws():
     # time histories too: payload surge in model units is lambda times the full-scale one
     dx = (model["payload_x"] - model["payload_x"][0]) / froude("m") - (full["payload_x"] - full["payload_x"][0])
     assert np.max(np.abs(dx)) < RUN_PAYLOAD_TOL, np.max(np.abs(dx))
+
+
+#: the SI unit of each channel's position (beta1, beta2: rad; Lh1, Lh2: m)
+CHANNEL_UNITS = ("rad", "rad", "m", "m")
+
+
+def _drive_scenario(duration=3.0):
+    """Run07's ship with a 1 s cubic ramp and payload damping, and drives doing everything
+    issue 15 gives them: luff1 sticks at 1.6 s and W moves off it at 1.8 s, luff2 is rate-
+    and acceleration-limited, hoist1 position-limited (0.3 m below its start; it gets
+    there) and loses half its bandwidth at 2.6 s, hoist2 rate-limited and runs at 0.7 from
+    2.1 s."""
+    sc = _damped(paper.run_scenario("Run07").with_(duration=duration))
+    sc = sc.with_(ship=replace(sc.ship, ramp_time=1.0, ramp_shape="cubic"))
+    L0 = sc.configuration().Lh1
+    drives = (Drive(fault_mode="stuck", fault_time=1.6),
+              Drive(rate_limit=0.02, acceleration_limit=0.02),
+              Drive(position_limits=True, position_min=L0 - 0.3, position_max=L0 + 0.5, position_limit_time=0.1,
+                    fault_mode="bandwidth", fault_time=2.6, fault_factor=0.5),
+              Drive(rate_limit=0.6, fault_mode="slow", fault_time=2.1, fault_factor=0.7))
+    return sc.with_(drives=drives, W_changes=((1.8, "luff1_off"),))
+
+
+def test_drive_limits_and_faults_scale_as_their_dimensions():
+    d = Drive(bandwidth=300.0, damping=0.9, rate_limit=0.4, acceleration_limit=2.0, position_limits=True,
+              position_min=-1.5, position_max=2.5, position_limit_time=0.2, fault_mode="slow", fault_time=30.0,
+              fault_factor=0.3)
+    for unit in ("rad", "m"):
+        s = scale_drive(d, LAM, {"rad": "angle", "m": "length"}[unit])
+        assert s.position_min == pytest.approx(d.position_min * froude(unit), rel=1e-15)
+        assert s.position_max == pytest.approx(d.position_max * froude(unit), rel=1e-15)
+        assert s.rate_limit == pytest.approx(d.rate_limit * froude(f"{unit}/s"), rel=1e-15)
+        assert s.acceleration_limit == pytest.approx(d.acceleration_limit * froude(f"{unit}/s2"), rel=1e-15)
+        assert s.bandwidth == pytest.approx(d.bandwidth * froude("rad/s"), rel=1e-15)
+        assert s.fault_time == pytest.approx(d.fault_time * froude("s"), rel=1e-15)
+        assert s.position_limit_time == pytest.approx(d.position_limit_time * froude("s"), rel=1e-15)
+        assert (s.damping, s.fault_factor, s.fault_mode, s.position_limits) == (0.9, 0.3, "slow", True)
+    with pytest.raises(ParameterError, match="length or angle"):
+        scale_drive(d, LAM, "mass")
+    # in a scenario: luffs as angles, hoists as lengths; the IK's rate limits as the channels' rates
+    sc = _drive_scenario().with_(ik_rate_limits=(0.03, 0.0, 0.5, 0.7))
+    ss = scale_scenario(sc, LAM)
+    for d0, d1, unit in zip(sc.drives, ss.drives, CHANNEL_UNITS):
+        assert d1 == scale_drive(d0, LAM, {"rad": "angle", "m": "length"}[unit])
+    assert ss.actuator_bandwidth == ss.drives[0].bandwidth == pytest.approx(sc.actuator_bandwidth * froude("rad/s"))
+    assert ss.ik_rate_limits == pytest.approx([r * froude(f"{u}/s") for r, u in zip(sc.ik_rate_limits, CHANNEL_UNITS)],
+                                              rel=1e-15)
+    # the W change: its time x sqrt(lambda), its weighting D^-1 W D^-1 as the initial one's (`_scaled_weighting`)
+    (t0, W0), = sc.W_changes
+    (t1, W1), = ss.W_changes
+    assert t1 == pytest.approx(t0 * froude("s"), rel=1e-15)
+    d_inv = np.array([froude("rad/s"), froude("rad/s"), froude("m/s"), froude("m/s")]) ** -1
+    for a, b in ((sc.weighting(W=W0), ss.weighting(W=W1)), (sc.weighting(), ss.weighting())):
+        want = a * np.outer(d_inv, d_inv)
+        assert np.allclose(b / want[0, 0], want / want[0, 0], rtol=1e-14, atol=0)  # up to a constant
+
+
+def test_short_closed_loop_run_with_drive_limits_and_faults_obeys_the_scaling_laws():
+    sc = _drive_scenario()
+    ss = scale_scenario(sc, LAM)
+    full, model = reference.simulate(sc), reference.simulate(ss)
+    assert full.error is None and model.error is None, (full.error, model.error)
+    assert len(full["time"]) == len(model["time"]) == 301
+    m, ms = full.metrics(), model.metrics()
+    for key, unit in METRIC_UNITS.items():
+        assert np.allclose(ms[key], froude(unit) * np.asarray(m[key]), rtol=DRIVE_RUN_TOL, atol=0), key
+    dx = (model["payload_x"] - model["payload_x"][0]) / froude("m") - (full["payload_x"] - full["payload_x"][0])
+    assert np.max(np.abs(dx)) < DRIVE_PAYLOAD_TOL, np.max(np.abs(dx))
+    # the drives did what they were told at both scales, at the Froude image of each time and limit
+    for run, s in ((full, sc), (model, ss)):
+        t = run["time"]
+        stuck = t >= s.drives[0].fault_time - 1e-12  # the sample at a breakpoint is the left limit: rate 0 after it
+        assert np.all(run["beta1"][stuck] == run["beta1"][stuck][0]) and np.all(run["beta1_dot"][stuck][1:] == 0.0)
+        assert np.max(np.abs(run["beta1_dot"][~stuck])) > 0.0
+        # the limits bind and hold: rates at their limit to 1e-12 relative (measured 0 and 9.9e-13), hoist1
+        # within 1.7e-8 relative of position_min (it approaches it exponentially, position_limit_time 0.1 s)
+        assert np.max(np.abs(run["beta2_dot"])) == pytest.approx(s.drives[1].rate_limit, rel=1e-11)
+        assert np.max(np.abs(run["Lh2_dot"])) == pytest.approx(s.drives[3].rate_limit, rel=1e-11)
+        assert np.min(run["Lh1"]) == pytest.approx(s.drives[2].position_min, rel=5e-8)

@@ -12,12 +12,22 @@ Table 7 assumes gravity is unchanged (linear acceleration ratio 1) and lists:
 Not in Table 7, derived here with the same material densities (mass ~ lambda^3):
 mass, force lambda^3; torque, energy lambda^4; power lambda^3.5; mass moment of inertia
 lambda^5; linear damping (N s/m) lambda^2.5; rotational damping (N m s/rad) lambda^4.5.
+
+A drive channel (`dualcrane.core.actuators.Drive`, issue 15) whose position is a length
+(a hoist, m) or an angle (a luff, rad) scales by the same laws: position limits as its
+position (lambda or 1), rate limit as its rate (sqrt(lambda) or 1/sqrt(lambda)),
+acceleration limit as its acceleration (1 or 1/lambda), bandwidth as a frequency
+(1/sqrt(lambda)), fault_time and position_limit_time as times (sqrt(lambda)); damping
+ratio, fault_factor (a ratio of rates or of bandwidths) and the modes are unchanged.
 """
 
 from __future__ import annotations
 
 import math
 
+from dataclasses import replace
+
+from dualcrane.core.actuators import Drive
 from dualcrane.core.errors import ParameterError, check_positive
 from dualcrane.core.motion.sinusoids import ShipMotion, ShipState, Sinusoid
 
@@ -79,7 +89,7 @@ class ScaledMotion:
 
 def scale_motion(motion, lam: float):
     """A ShipMotion is scaled exactly into a new ShipMotion (amplitudes of surge/heave x
-    lambda, pitch x 1, periods and ramp x sqrt(lambda), phases kept); a ScaledMotion is
+    lambda, pitch x 1, periods and ramp x sqrt(lambda), phases and ramp shape kept); a ScaledMotion is
     re-scaled; anything else is wrapped in a ScaledMotion."""
     lam = check_positive("lambda", lam)
     if lam == 1.0:
@@ -88,7 +98,25 @@ def scale_motion(motion, lam: float):
     if isinstance(motion, ShipMotion):
         comps = tuple(Sinusoid(c.dof, c.amplitude * (1.0 if c.dof == "pitch" else lam), c.period * sq, c.phase)
                       for c in motion.components)
-        return ShipMotion(comps, motion.ramp_time * sq)
+        return ShipMotion(comps, motion.ramp_time * sq, motion.ramp_shape)
     if isinstance(motion, ScaledMotion):
         return ScaledMotion(motion.motion, motion.lam * lam)
     return ScaledMotion(motion, lam)
+
+
+#: the kinds of a drive channel's position, rate and acceleration, by the kind of its position
+DRIVE_KINDS = {"length": ("length", "velocity", "acceleration"),
+               "angle": ("angle", "angular_velocity", "angular_acceleration")}
+
+
+def scale_drive(drive: Drive, lam: float, position: str) -> Drive:
+    """A Drive at scale lambda (module docstring); ``position``: "length" (a hoist, m) or
+    "angle" (a luff, rad), the kind of the channel's position."""
+    if position not in DRIVE_KINDS:
+        raise ParameterError(f"a drive's position is a {' or '.join(DRIVE_KINDS)}, not {position!r}")
+    fp, fr, fa = (factor(k, lam) for k in DRIVE_KINDS[position])
+    ft, fw = factor("time", lam), factor("frequency", lam)
+    return replace(drive, bandwidth=drive.bandwidth * fw, rate_limit=drive.rate_limit * fr,
+                   acceleration_limit=drive.acceleration_limit * fa, position_min=drive.position_min * fp,
+                   position_max=drive.position_max * fp, position_limit_time=drive.position_limit_time * ft,
+                   fault_time=drive.fault_time * ft)

@@ -11,7 +11,11 @@ import numpy as np
 
 from dualcrane.core.errors import check_positive
 from dualcrane.core.ik import weighting_matrix
-from dualcrane.core.scaling import scale_motion
+from dualcrane.core.scaling import DRIVE_KINDS, factor, scale_drive, scale_motion
+
+#: the kind of each channel's position (beta1, beta2, Lh1, Lh2): the drives' and the IK's
+#: rate limits scale by it (`dualcrane.core.scaling.scale_drive`)
+CHANNELS = ("angle", "angle", "length", "length")
 
 
 def _scaled_weighting(sc, lam: float, geom_scaled):
@@ -32,6 +36,23 @@ def _scaled_weighting(sc, lam: float, geom_scaled):
     return W * np.outer(s, s), sc.W_scale
 
 
+def _scaled_changes(sc, lam: float, W_scale_scaled):
+    """``W_changes`` of the scaled scenario: each time x sqrt(lambda), each W as a matrix M
+    such that the scaled run's weighting (M with the scaled W_scale, `Scenario.weighting`)
+    is D^-1 W' D^-1 of the full-scale run's weighting W' (`_scaled_weighting`).  A scheme
+    name becomes a matrix: the scaled W_scale was chosen for sc.W's scheme, and another
+    scheme's diagonal need not scale by the same factors."""
+    if not sc.W_changes:
+        return ()
+    s = np.sqrt(np.array([lam, lam, 1.0 / lam, 1.0 / lam]))
+    ws = np.ones(4) if W_scale_scaled is None else np.asarray(W_scale_scaled, dtype=float)
+    out = []
+    for t, W in sc.W_changes:
+        target = sc.weighting(W=W) * np.outer(s, s)
+        out.append((t * math.sqrt(lam), target / np.sqrt(np.outer(ws, ws))))
+    return tuple(out)
+
+
 def scale_scenario(sc, lam: float = 1.0, name: str | None = None):
     """A Scenario at scale lambda (Table 7 plus the derived laws of the module docstring).
 
@@ -39,9 +60,12 @@ def scale_scenario(sc, lam: float = 1.0, name: str | None = None):
     damping c_x, c_z x lambda^2.5 and c_theta x lambda^4.5, g unchanged; payload height,
     initial hoist lengths x lambda, angles unchanged; operator rates x8', z8' x sqrt(lambda);
     ship motion by `scale_motion`; duration and output step x sqrt(lambda); actuator
-    bandwidth (rad/s) x 1/sqrt(lambda), damping ratio unchanged; W as `_scaled_weighting`.
-    Then every metric scales as in METRIC_KINDS (J_l... x lambda, J_rate x sqrt(lambda),
-    tensions x lambda^3, torques x lambda^4, J_power x lambda^3.5).
+    bandwidth (rad/s) x 1/sqrt(lambda), damping ratio unchanged; W as `_scaled_weighting`;
+    the drives' limits and faults by `dualcrane.core.scaling.scale_drive` (luffs as angles,
+    hoists as lengths); the IK's rate limits as the channels' rates; the W changes as
+    `_scaled_changes` (times x sqrt(lambda)).  Then every metric scales as in METRIC_KINDS
+    (J_l... x lambda, J_rate x sqrt(lambda), tensions x lambda^3, torques x lambda^4,
+    J_power x lambda^3.5).
     """
     lam = check_positive("lambda", lam)
     sq = math.sqrt(lam)
@@ -60,8 +84,17 @@ def scale_scenario(sc, lam: float = 1.0, name: str | None = None):
         inv = 1.0 / lam
         tag = f"1to{round(inv)}" if abs(inv - round(inv)) < 1e-9 else f"lambda{lam:g}"
         name = sc.name if lam == 1.0 else f"{sc.name}_{tag}"
+    drives = None
+    bandwidth = sc.actuator_bandwidth / sq
+    if sc.drives is not None:
+        drives = tuple(scale_drive(d, lam, kind) for d, kind in zip(sc.drives, CHANNELS))
+        bandwidth = drives[0].bandwidth  # the Scenario mirrors the first drive's (same product, same float)
+    rate_limits = None
+    if sc.ik_rate_limits is not None:
+        rate_limits = tuple(r * factor(DRIVE_KINDS[k][1], lam) for r, k in zip(sc.ik_rate_limits, CHANNELS))
     desc = sc.description if lam == 1.0 else f"{sc.description} [Froude-scaled, lambda = {lam:g}]".strip()
     return sc.with_(name=name, plant=plant, height=sc.height * lam, ship=scale_motion(sc.ship, lam),
                     W=W, W_scale=W_scale, x8_dot=sc.x8_dot * sq, z8_dot=sc.z8_dot * sq,
-                    actuator_bandwidth=sc.actuator_bandwidth / sq, duration=sc.duration * sq,
-                    output_step=sc.output_step * sq, initial_crane=init, description=desc)
+                    actuator_bandwidth=bandwidth, duration=sc.duration * sq,
+                    output_step=sc.output_step * sq, initial_crane=init, description=desc, drives=drives,
+                    ik_rate_limits=rate_limits, W_changes=_scaled_changes(sc, lam, W_scale))
