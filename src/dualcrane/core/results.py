@@ -1,13 +1,61 @@
-"""Names of recorded signals: the core's short names and the ``instance.variable`` headers
-of result CSV files (the instance names of the shipped systems), both ways.
+"""Results of a run: the one result type of both engines (`Result`), the result-file reader
+and writer, and the names of recorded signals (the core's short names and the
+``instance.variable`` headers of result CSV files, both ways).
 
-A CSV written by the reference engine and one written by the FMU master share these
-headers, so `dualcrane metrics` and `dualcrane plot` read either.
+The headers are the instance names of the shipped systems (systems/*: ship, plant, luff1,
+luff2, hoist1, hoist2, ik): a CSV written by the reference engine and one written by the
+FMU master on a shipped system share them, so `dualcrane metrics` and `dualcrane plot`
+read either.  A system with other instance names keeps its own headers.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 from dualcrane.core.datafile import DataFileError, read_table
+
+
+@dataclass
+class Result:
+    """One run's time series (SI units) and, if it stopped early, the error that stopped it
+    (the columns then hold every sample computed before).
+
+    The one result type: the monolithic reference engine (`dualcrane.engine.reference`,
+    core column names, ``scenario`` set) and the co-simulation master and the libcosim/Ecos
+    helpers (`dualcrane.cosim`, ``instance.variable`` column names, no scenario) return it.
+    ``info`` holds what the engine reports (steps, wall time, the stop's time, ...)."""
+
+    columns: dict = field(default_factory=dict)
+    error: Exception | None = None
+    info: dict = field(default_factory=dict)
+    #: the reference engine's `dualcrane.engine.scenario.Scenario` (typed loosely: the core
+    #: imports no other room); None for co-simulation results
+    scenario: object | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def __getitem__(self, key):
+        return self.columns[key]
+
+    def metrics(self) -> dict:
+        """All metrics (`dualcrane.core.metrics.all_metrics`) of a reference-engine result,
+        under its scenario's rig and ship_translation_frame (with "ship", the displacements
+        are the dissertation's).  A co-simulation result has no scenario: its metrics come
+        from its run record (`dualcrane.experiments.record`)."""
+        from dualcrane.core.metrics import all_metrics
+        if self.scenario is None:
+            raise ValueError("this result has no scenario (a co-simulation result): compute its metrics with "
+                             "dualcrane.experiments.record, which reads the rig from the run record")
+        g = self.scenario.geom
+        return all_metrics(self.columns, g.Lb1, g.Lb2, g.payload_length,
+                           ship_translation_frame=self.scenario.ship_translation_frame)
+
+    def to_csv(self, path, header: dict | None = None) -> None:
+        """Write every column (`write_csv`); ``header`` maps a column to the header written
+        for it (e.g. `TO_CSV`)."""
+        write_csv(path, self.columns, header)
 
 _SHIP = {f"{d}_s{s}": f"ship.{d}{s}" for d in ("x", "z", "theta") for s in ("", "_dot", "_ddot")}
 _PLANT = {k: f"plant.{k}" for k in (

@@ -357,10 +357,10 @@ def flattened_archive(location, tmp, *, parameter_sets=(), overrides=(), fmu_dir
 
 
 def host_result(cols: dict, error, record, kinds, *, step, output=None, host: str = "libcosim"):
-    """A `dualcrane.cosim.master.CoSimResult` of a host's samples (``cols``: time and
+    """A `dualcrane.core.results.Result` of a host's samples (``cols``: time and
     'instance.variable' arrays, possibly cut short with ``error``); with ``output`` the rows
     are written as our master writes them (`dualcrane.cosim.output.CsvSink`)."""
-    from dualcrane.cosim.master import CoSimResult
+    from dualcrane.core.results import Result
     from dualcrane.cosim.output import CsvSink
     names = ["time"] + [k for k in record if k in cols]
     kinds_list = ["Real"] + [kinds.get(k, "Real") for k in names[1:]]
@@ -386,7 +386,7 @@ def host_result(cols: dict, error, record, kinds, *, step, output=None, host: st
         finally:
             sink.close()
         info["csv"] = str(output)
-    return CoSimResult(columns, error, info)
+    return Result(columns, error, info)
 
 
 def run_flattened(location, run, error_cls, host: str, *, parameter_sets=(), overrides=(), stop_time=None,

@@ -94,7 +94,6 @@ import os
 import re
 import signal
 import time as _time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -104,8 +103,9 @@ from dualcrane.cosim import schedule as _schedule
 from dualcrane.cosim.fmi import InitializationError, Instance, MasterError, read_fmu, wire_type
 from dualcrane.cosim.interrupt import Interrupted
 from dualcrane.cosim.output import CsvSink, OutputError
+from dualcrane.core.results import Result
 
-__all__ = ["ALGORITHMS", "CoSimResult", "InitializationError", "Interrupted", "Master", "MasterError",
+__all__ = ["ALGORITHMS", "Result", "InitializationError", "Interrupted", "Master", "MasterError",
            "check_time_grid", "default_fmu_dir", "find_fmu", "locate_fmus", "parse_override", "simulate_system"]
 
 ALGORITHMS = ("ordered", "jacobi")
@@ -119,24 +119,6 @@ OWN_FMUS = parameters.OWN_FMUS
 BLOCK_ROWS = 1024
 FLUSH_SECONDS = 1.0
 END_MODES = ("refuse", "floor", "partial")
-
-
-@dataclass
-class CoSimResult:
-    columns: dict = field(default_factory=dict)
-    error: Exception | None = None
-    info: dict = field(default_factory=dict)
-
-    @property
-    def ok(self):
-        return self.error is None
-
-    def __getitem__(self, key):
-        return self.columns[key]
-
-    def to_csv(self, path) -> None:
-        from dualcrane.core.results import write_csv
-        write_csv(path, self.columns)
 
 
 # --------------------------------------------------------------------------------------
@@ -833,7 +815,7 @@ class Master:
 
     # --- running -------------------------------------------------------------------------
     def run(self, stop_time: float, step: float, *, start_time: float = 0.0, record=None, progress=None,
-            output=None, keep=None, max_steps=None, end: str = "floor") -> CoSimResult:
+            output=None, keep=None, max_steps=None, end: str = "floor") -> Result:
         """Run from start_time to stop_time with communication step ``step`` (s).
 
         record: 'instance.variable' names (default: every output of every FMU).  output: a
@@ -956,7 +938,7 @@ class Master:
             info["parameter_notes"] = list(self.resolution.notes)
         if getattr(self, "applied_schedule", None):
             info["schedule"] = list(self.applied_schedule)  # (t applied, instance.variable, value, origin)
-        return CoSimResult(cols, error, info)
+        return Result(cols, error, info)
 
     # --- compatibility helpers (host-emulating test subclasses use them) ----------------
     def _recorders(self, record):
@@ -1105,7 +1087,7 @@ class _Recorder:
 def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None,
                     algorithm="ordered", record=None, progress=None, fmu_dirs=None, log=None,
                     skip_unknown_components=False, build_missing=None, output=None, keep=None,
-                    max_steps=None, end="floor", ssd=None, strict_inputs=None, schedule=()) -> CoSimResult:
+                    max_steps=None, end="floor", ssd=None, strict_inputs=None, schedule=()) -> Result:
     """Load a system (folder, .ssd, .ssp, .fmu, OspSystemStructure.xml, or a loaded
     `ssp.System`), run it, close it; returns the result.  stop_time/step default to the
     system's DefaultExperiment (else 10 s and 0.01 s).  Bad input (files, parameters, the

@@ -417,7 +417,7 @@ def simulate(sc: Scenario, *, rtol: float | None = None, atol=None, crane_fn=Non
     info = {**info_extra, "steps": n_steps, "wall_time_s": _time.perf_counter() - wall0, "configuration": model.config,
             "breakpoints": edges[1:-1],
             "ship_translation_frame": sc.plant.ship_translation_frame}
-    return Result(sc, cols, error, info)
+    return Result(cols, error, info, scenario=sc)
 
 
 def _check_slack(o, t):

@@ -7,7 +7,7 @@ generated parameter sets, the FMU co-simulation, so both solve the same problem.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from dualcrane.core.configurator import Configuration, configure
 from dualcrane.core.geometry import CraneGeometry
 from dualcrane.core.ik import weighting_matrix
 from dualcrane.core.plant import PlantParams
+from dualcrane.core.results import Result  # noqa: F401  (the one result type, re-exported)
 from dualcrane.core.motion.sinusoids import ShipMotion, Sinusoid
 
 
@@ -163,33 +164,3 @@ def sinusoids(surge=None, heave=None, pitch_deg=None) -> tuple[Sinusoid, ...]:
     if pitch_deg:
         out.append(Sinusoid("pitch", math.radians(pitch_deg[0]), pitch_deg[1]))
     return tuple(out)
-
-
-@dataclass
-class Result:
-    """Time series of a run (SI units) and, if it stopped early, the error that stopped it."""
-
-    scenario: Scenario
-    columns: dict = field(default_factory=dict)
-    error: Exception | None = None
-    info: dict = field(default_factory=dict)
-
-    @property
-    def ok(self) -> bool:
-        return self.error is None
-
-    def __getitem__(self, key):
-        return self.columns[key]
-
-    def metrics(self) -> dict:
-        """All metrics (`dualcrane.core.metrics.all_metrics`) under the scenario's
-        ship_translation_frame (with "ship", the displacements are the dissertation's)."""
-        from dualcrane.core.metrics import all_metrics
-        g = self.scenario.geom
-        return all_metrics(self.columns, g.Lb1, g.Lb2, g.payload_length,
-                           ship_translation_frame=self.scenario.ship_translation_frame)
-
-    def to_csv(self, path, prefix: dict | None = None) -> None:
-        """Write every column; ``prefix`` maps column -> 'instance.variable' header."""
-        from dualcrane.core.results import write_csv
-        write_csv(path, self.columns, prefix)

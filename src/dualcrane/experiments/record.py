@@ -122,7 +122,7 @@ def _last_time(info: dict) -> float:
 
 
 def completion(res, stop_time: float, step: float | None = None) -> Completion:
-    """The Completion of a result (``CoSimResult`` or the reference engine's result: a
+    """The Completion of a result (a `dualcrane.core.results.Result` of the master or the reference engine: a
     ``time`` column, ``error`` and ``info``) run to ``stop_time`` with ``step``."""
     t = res.columns.get("time")
     error = getattr(res, "error", None)
