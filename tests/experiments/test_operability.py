@@ -4,6 +4,7 @@ uncontrolled response, and the same summary on local processes and on a Dask
 LocalCluster."""
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -232,3 +233,61 @@ def test_heading_chooses_the_rows_of_a_two_heading_rao_table(fmu_dir, tmp_path):
         op.study_raos(_study(tmp_path, controllers={"off": (system, params)}, heading=90.0))
     with pytest.raises(op.DataFileError, match=r"the table has 2 wave headings \(180, 150 deg\); choose one"):
         op.study_raos(_study(tmp_path, controllers={"off": (system, params)}, rao_file=str(rao)))
+
+
+class _RecordingScheduler:
+    """Takes the tasks and the shared value of a study without running them."""
+
+    def run(self, fn, tasks, on_result=None, on_progress=None, shared=None):
+        self.fn, self.tasks, self.shared = fn, list(tasks), shared
+        return [None] * len(self.tasks)
+
+
+def test_a_case_a_signal_stopped_is_run_again_on_resume(fmu_dir, tmp_path):
+    """SIGTERM during a case: the run stops at its next step with its rows and reason
+    'interrupted, SIGTERM' (#12); such a row is not done, so --resume runs that case again
+    and no other."""
+    import signal
+
+    from dualcrane.cosim import interrupt
+    study = _study(tmp_path, hs=[1.0], tp=[10.0], seeds=[1, 2], duration=2.0)
+    rec = _RecordingScheduler()
+    op.run_study(study, tmp_path / "x", scheduler=rec, fmu_dir=fmu_dir)
+    first, second = rec.tasks
+    try:
+        with interrupt.stop_on_signals():
+            interrupt.request(signal.SIGTERM)
+            row = op.run_case_task(second, rec.shared)
+    finally:
+        interrupt.clear()  # the flag outlives the block: the other tests' runs must not see it
+    assert not row["completed"] and row["reason"] == "interrupted, SIGTERM" and op.is_interrupted(row)
+    out = tmp_path / "r"
+    out.mkdir()
+    with open(out / "cases.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=op.CASE_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerow({**first, "completed": True, "excursion_max": 0.01})
+        w.writerow(row)
+    op.run_study(study, out, scheduler=rec, fmu_dir=fmu_dir, resume=True)
+    assert [t["label"] for t in rec.tasks] == [second["label"]]
+
+
+def test_a_study_that_cannot_mean_what_it_says_is_refused(tmp_path):
+    """Before anything runs: a base case not driven by the sea, stroke_max without the
+    motion base, a --set of what the study sets itself; a resumed study whose cases were run
+    with other settings (the grid and the criteria may change, the runs' settings may not)."""
+    from dualcrane.core.errors import ParameterError
+    run37 = resolve("Run37", "on")
+    with pytest.raises(ParameterError, match=r"ship.motion_source is 'sinusoids', so Hs, Tp and the seed would "
+                                             r"change nothing"):
+        op.check_study(_study(tmp_path, controllers={"on": run37}))
+    with pytest.raises(ParameterError, match=r"stroke_max needs the motion base's legs; --set ship.hexapod=true"):
+        op.check_study(_study(tmp_path, criteria=[op.parse_criterion("stroke_max<=0.1")]))
+    op.check_study(_study(tmp_path, criteria=[op.parse_criterion("stroke_max<=0.1")], overrides=["ship.hexapod=true"]))
+    with pytest.raises(ParameterError, match=r"--set ship.Tp=8: ship.Tp is set by the study itself"):
+        op.check_study(_study(tmp_path, overrides=["ship.Tp=8"]))
+    before = json.loads(json.dumps(op.study_parameters(_study(tmp_path)), default=str))
+    assert op.resume_conflicts(before, _study(tmp_path, hs=[1.0, 2.0, 3.0], seeds=[1, 2, 3],
+                                              criteria=[op.parse_criterion("tension_min>=1e4")])) == []
+    assert op.resume_conflicts(before, _study(tmp_path, duration=20.0, overrides=["rig.mp=2000"])) == [
+        "duration: 10.0 before, 20.0 now", "overrides: [] before, ['rig.mp=2000'] now"]

@@ -21,7 +21,11 @@ examples:
   dualcrane operability ... --out study --resume          # go on where a study stopped
 
 criteria (SI units; a maximum is met when <= the limit, a minimum when >=):
-""" + "\n".join(f"  {name:14s} {c.unit:4s} {c.sense}: {c.description}" for name, c in CRITERIA.items())
+""" + "\n".join(f"  {name:14s} {c.unit:4s} {c.sense}: {c.description}" for name, c in CRITERIA.items()) + """
+
+A run that stops early (a slack cable, a motion-base limit, an FMU error) makes its cell not
+workable and is listed; the study goes on and exits 0.  Exit 2: bad input (nothing ran);
+130/143: interrupted (the running cases are kept as interrupted; --resume runs them again)."""
 
 
 def add_parser(sub, common_scheduler) -> None:
@@ -40,7 +44,8 @@ def add_parser(sub, common_scheduler) -> None:
                         "(a controller variant; with the scenario's parameter set); default on,off")
     p.add_argument("--hs", help="significant wave heights, m: 'a,b,c' or 'start:stop:step' (default: the scatter's)")
     p.add_argument("--tp", help="peak periods, s: 'a,b,c' or 'start:stop:step' (default: the scatter's)")
-    p.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap")
+    p.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap",
+                   help="wave spectrum of every sea state (default jonswap)")
     p.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement (default 3.3)")
     p.add_argument("--heading", type=float, default=None,
                    help="wave heading, deg (180 = head seas), for an RAO table with several (a heading_deg "
@@ -48,13 +53,17 @@ def add_parser(sub, common_scheduler) -> None:
     p.add_argument("--rao", default=None, metavar="CSV",
                    help="RAO table of every run (default: the base case's ship.rao_file, else the shipped box barge); "
                         "it travels with the runs")
+    p.add_argument("--set", action="append", default=[], metavar="INST.VAR=VALUE", dest="overrides",
+                   help="a parameter of every run (repeatable), e.g. ship.hexapod=true or rig.mp=2000; not the ones "
+                        "the study sets (ship.Hs, Tp, seed, spectrum, gamma, rao_file)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per cell: 1..N (default 3)")
     p.add_argument("--duration", type=float, default=600.0, help="length of each run, s (default 600)")
     p.add_argument("--criterion", action="append", default=[], metavar="NAME<=LIMIT",
                    help="a limiting criterion (repeatable; see the list below); default excursion_max<=0.1")
     p.add_argument("--statistic", default="mean", help="per cell over the seeds: 'mean' (default) or 'quantile:Q'")
     p.add_argument("--scatter", help="scatter diagram CSV: Hs, Tp, probability (or occurrence)")
-    p.add_argument("--engine", choices=("fmpy", "reference"), default="fmpy")
+    p.add_argument("--engine", choices=("fmpy", "reference"), default="fmpy",
+                   help="fmpy: the FMUs on our master (default); reference: the monolithic core")
     p.add_argument("--step", type=float, default=None, help="communication step, s (default: the scenario's)")
     p.add_argument("--out", default="results/operability", help="output folder (default results/operability)")
     p.add_argument("--no-case-csv", action="store_true", help="do not write each case's time series")
@@ -115,8 +124,9 @@ class StudyProgress:
         sys.stderr.flush()
 
     def close(self):
-        if self.tty:
+        if self.tty and self.last >= 0:
             sys.stderr.write("\n")
+        self.last = -1.0  # once
 
 
 def cmd_operability(args) -> int:
@@ -165,12 +175,25 @@ def cmd_operability(args) -> int:
     study = op.Study(hs=hs, tp=tp, seeds=list(range(1, args.seeds + 1)), duration=args.duration,
                      controllers=controllers, criteria=criteria, statistic=statistic, spectrum=args.spectrum,
                      gamma=args.gamma, engine=args.engine, step=args.step, scatter=scatter, heading=args.heading,
-                     rao_file=str(Path(args.rao).resolve()) if args.rao else None)
+                     rao_file=str(Path(args.rao).resolve()) if args.rao else None, overrides=list(args.overrides))
     try:
-        raos = op.study_raos(study)  # a heading the table lacks is refused before anything runs
+        raos = op.check_study(study)  # e.g. a heading the table lacks: refused before anything runs
     except (ValueError, OSError) as exc:
         fail(exc)
     out = Path(args.out)
+    done = 0
+    if args.resume and (out / "cases.csv").is_file():
+        try:
+            before = json.loads((out / "study.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            fail(f"--resume: cannot read {out / 'study.json'} ({exc}); without it the cases in {out / 'cases.csv'} "
+                 "cannot be told to belong to this study")
+        conflicts = op.resume_conflicts(before, study)
+        if conflicts:
+            fail(f"--resume: the cases in {out / 'cases.csv'} were run with other settings ({'; '.join(conflicts)}); "
+                 "give the same ones, or another --out")
+        labels = {c["label"] for c in study.cases()}
+        done = sum(1 for k, r in op.read_cases(out / "cases.csv").items() if k in labels and not op.is_interrupted(r))
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "study.json").write_text(json.dumps(op.study_parameters(study), indent=1, default=str) + "\n")
@@ -183,14 +206,26 @@ def cmd_operability(args) -> int:
         build_own_fmus(fmu_dir)
     n = len(study.cases())
     print(f"operability: {len(hs)} Hs x {len(tp)} Tp x {args.seeds} seeds x {len(controllers)} controllers = {n} runs "
-          f"of {args.duration:g} s on {scheduler} ({args.engine} engine) -> {out}")
+          f"of {args.duration:g} s on {scheduler} ({args.engine} engine) -> {out}"
+          + (f" ({done} already done: --resume)" if done else ""))
     for path, heading in sorted({(p, r.heading) for p, r in raos.values()}):
         print(f"  waves: {args.spectrum}{f' gamma {args.gamma:g}' if args.spectrum == 'jonswap' else ''}, "
               f"heading {heading:g} deg of the RAO table {path}")
     prog = StudyProgress("operability")
+    from dualcrane.cosim import interrupt
+    from dualcrane.experiments.scheduler import TasksInterrupted
     try:
-        summary = op.run_study(study, out, scheduler=scheduler, fmu_dir=fmu_dir, resume=args.resume,
-                               write_case_csv=not args.no_case_csv, on_progress=prog, on_case=prog.case)
+        # SIGINT/SIGTERM: the running cases stop at their next step and are written (not done:
+        # --resume runs them again), the others are not started (experiments.scheduler)
+        with interrupt.stop_on_signals():
+            summary = op.run_study(study, out, scheduler=scheduler, fmu_dir=fmu_dir, resume=args.resume,
+                                   write_case_csv=not args.no_case_csv, on_progress=prog, on_case=prog.case)
+    except TasksInterrupted as exc:
+        prog.close()
+        from dualcrane.experiments.sweep import interrupted_text
+        print(f"dualcrane operability: {interrupted_text(exc, out / 'cases.csv')}; go on with --resume",
+              file=sys.stderr)
+        return exc.exit_code
     finally:
         prog.close()
     pngs = plot_heatmaps(summary, out)
@@ -209,6 +244,8 @@ def _report(summary: dict) -> None:
         line = f"  {ctrl}: {ok} of {len(cells)} cells workable"
         if "operability" in summary:
             line += f", operability {100 * summary['operability'][ctrl]:.1f} % of the scatter diagram"
+            if ctrl in summary.get("operability_gain", {}):
+                line += f" ({100 * summary['operability_gain'][ctrl]:+.1f} points over off)"
         print(line)
     if summary["failed_cases"]:
         print(f"  {len(summary['failed_cases'])} runs stopped early (their cells are not workable):")

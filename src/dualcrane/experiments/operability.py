@@ -198,7 +198,9 @@ class Study:
     step (s, None: the set's own); scatter: {(Hs, Tp): probability} or None; heading:
     the wave heading (deg, 180 = head seas) to read from an RAO table of several (None: the
     table's only one); rao_file: the RAO table of every controller's runs (None: each base
-    case's own ``ship.rao_file``, else the shipped box barge)."""
+    case's own ``ship.rao_file``, else the shipped box barge); overrides: ``--set`` texts
+    applied to every run (``inst.var=value``, ``rig.NAME=value``), not the ones the study
+    sets itself (`STUDY_VARIABLES`)."""
 
     hs: list
     tp: list
@@ -214,6 +216,7 @@ class Study:
     scatter: dict | None = None
     heading: float | None = None
     rao_file: str | None = None
+    overrides: list = field(default_factory=list)
 
     def cases(self) -> list[dict]:
         out = []
@@ -233,11 +236,40 @@ def case_label(ctrl: str, hs: float, tp: float, seed: int) -> str:
 CASE_FIELDS = ["label", "controller", "Hs", "Tp", "seed", "completed", "stopped_at", "reason", "error", *CRITERIA]
 
 
-def _base_values(system, params) -> dict:
+#: the ship's parameters a study sets in each run (a --set of one of them is refused)
+STUDY_VARIABLES = ("ship.Hs", "ship.Tp", "ship.seed", "ship.spectrum", "ship.gamma", "ship.rao_file")
+
+
+def _base_values(system, params, overrides=()) -> dict:
     """{component: {variable: value}} of a controller's base case (`runner.collect_values`)."""
     from dualcrane.cosim import ssp
     from dualcrane.experiments.runner import collect_values
-    return collect_values(ssp.load_system(system), [params] if params else [])
+    return collect_values(ssp.load_system(system), [params] if params else [], list(overrides))
+
+
+def check_study(study: Study) -> dict:
+    """Refuse a study that cannot mean what it says, before anything runs: a ``--set`` of a
+    variable the study sets itself, a base case whose ship is not driven by the sea
+    (``ship.motion_source`` other than 'seaway': Hs and Tp would change nothing), a
+    ``stroke_max`` criterion without the motion base (``ship.hexapod``), an RAO table
+    without the heading asked for (`study_raos`).  Returns `study_raos`."""
+    from dualcrane.core.errors import ParameterError
+    for text in study.overrides:
+        name = text.partition("=")[0].strip()
+        if name in STUDY_VARIABLES:
+            raise ParameterError(f"--set {text}: {name} is set by the study itself in each run "
+                                 f"({', '.join(STUDY_VARIABLES)}: --hs, --tp, the seeds, --spectrum, --gamma, --rao)")
+    for label, (system, params) in study.controllers.items():
+        ship = _base_values(system, params, study.overrides).get("ship", {})
+        source = str(ship.get("motion_source", "")).strip().lower()
+        if source != "seaway":
+            raise ParameterError(f"controller {label!r} ({system}, parameters {params}): ship.motion_source is "
+                                 f"{ship.get('motion_source')!r}, so Hs, Tp and the seed would change nothing; use a "
+                                 "sea-state scenario (`dualcrane scenarios`: Sea_*) or --set ship.motion_source=seaway")
+        if any(c.name == "stroke_max" for c in study.criteria) and not ship.get("hexapod"):
+            raise ParameterError(f"controller {label!r}: the criterion stroke_max needs the motion base's legs; "
+                                 "--set ship.hexapod=true (and its limits, fmus/ship_motion/README.md)")
+    return study_raos(study)
 
 
 def study_raos(study: Study) -> dict:
@@ -249,7 +281,8 @@ def study_raos(study: Study) -> dict:
     from dualcrane.fmu.interface import resolve_path
     out = {}
     for label, (system, params) in study.controllers.items():
-        path = study.rao_file or str(_base_values(system, params).get("ship", {}).get("rao_file") or "")
+        path = study.rao_file or str(_base_values(system, params, study.overrides).get("ship", {}).get("rao_file")
+                                     or "")
         path = resolve_path(path) if path else seaway.example_rao_path()
         out[label] = (path, seaway.RAO.from_csv(path, heading=study.heading))
     return out
@@ -277,15 +310,19 @@ def _archive_task_data(study: Study, fmu_dir) -> dict:
         rao_sets = _rao_overrides(study, tmp)
         for label, (system, params) in study.controllers.items():
             path = package_ssp(Path(system), fmu_dir, Path(tmp) / f"{label}.ssp",
-                               parameters=str(params) if params else None, overrides=rao_sets[label])
+                               parameters=str(params) if params else None,
+                               overrides=list(study.overrides) + rao_sets[label])
             data = path.read_bytes()
             out[label] = (data, hashlib.sha256(data).hexdigest())
     return out
 
 
-def run_case_task(task: dict) -> dict:
-    """Run one study case (on any worker; never raises): the archive travels in the task
-    and is unpacked once per worker process into its temp folder."""
+def run_case_task(task: dict, archives: dict | None = None) -> dict:
+    """Run one study case (on any worker; never raises).  Its controller's archive is
+    ``archives[task['sha256']]`` or ``task['archive']``, and is written once per worker
+    machine to its temp folder under its sha256 (content-addressed: a later case, or study,
+    of the same controller finds it there)."""
+    from dualcrane.cosim import interrupt
     from dualcrane.experiments.request import RunRequest
     from dualcrane.experiments.runner import run_one
     row = {k: task[k] for k in ("label", "controller", "Hs", "Tp", "seed")}
@@ -294,11 +331,14 @@ def run_case_task(task: dict) -> dict:
     try:
         if not archive.is_file():
             part = archive.with_suffix(f".{os.getpid()}.part")
-            part.write_bytes(task["archive"])
+            part.write_bytes(archives[task["sha256"]] if archives is not None else task["archive"])
             os.replace(part, archive)
         req = RunRequest(task["label"], system=str(archive), engine=task["engine"], stop_time=task["duration"],
                          step=task["step"], overrides=list(task["overrides"]))
-        res, metrics = run_one(req)
+        # SIGINT/SIGTERM stop the run at its next step with its rows (reason "interrupted, ..."):
+        # they are written like any case's, and `run_study(resume=True)` runs the case again
+        with interrupt.stop_on_signals():
+            res, metrics = run_one(req)
         cols = res.columns
         t = cols.get("time")
         end = float(t[-1]) if t is not None and len(t) else 0.0
@@ -319,11 +359,11 @@ def run_case_task(task: dict) -> dict:
     return row
 
 
-def _geometry(system, params) -> tuple:
+def _geometry(system, params, overrides=()) -> tuple:
     """((Lb1, Lb2, payload length), rig, ship translation frame) of a controller's base case."""
     from dualcrane.experiments.record import rig_of_values
     from dualcrane.experiments.runner import _geometry_for_metrics, ship_translation_frame
-    values = _base_values(system, params)
+    values = _base_values(system, params, overrides)
     return _geometry_for_metrics(values), rig_of_values(values), ship_translation_frame(values)
 
 
@@ -337,7 +377,8 @@ def case_record(study: Study, task: dict, row: dict, cols: dict, rig: dict, fram
     step = study.step if study.step is not None else (float(t[1] - t[0]) if len(t) > 1 else None)
     stopped = not row["completed"]
     return {"format": FORMAT, "label": row["label"], "csv": csv_name, "system": str(system), "scenario": None,
-            "parameter_sets": [str(params)] if params else [], "overrides": list(task["overrides"]),
+            "parameter_sets": [str(params)] if params else [],
+            "overrides": list(study.overrides) + list(task["overrides"]),
             "engine": study.engine, "step": step, "stop_time": float(study.duration),
             "version": {"dualcrane": __version__, "fmu_core_sha256": None}, "rig": dict(rig),
             "ship_translation_frame": frame, "rows": len(t), "completed": bool(row["completed"]),
@@ -375,17 +416,20 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
     cases_csv = out_dir / "cases.csv"
     if not resume and cases_csv.exists():
         cases_csv.unlink()
-    done = read_cases(cases_csv)
+    # a case a signal stopped is not done: a resumed study runs it again (its new row, later
+    # in cases.csv, is the one `read_cases` keeps)
+    done = {k: r for k, r in read_cases(cases_csv).items() if not is_interrupted(r)}
     todo = [c for c in study.cases() if c["label"] not in done]
     archives = _archive_task_data(study, fmu_dir) if todo else {}
-    geoms = {label: _geometry(system, params) for label, (system, params) in study.controllers.items()}
+    geoms = {label: _geometry(system, params, study.overrides) for label, (system, params) in study.controllers.items()}
     tasks = []
     for c in todo:
-        data, sha = archives[c["controller"]]
+        sha = archives[c["controller"]][1]
         overrides = [f"ship.Hs={c['Hs']!r}", f"ship.Tp={c['Tp']!r}", f"ship.seed={c['seed']}",
                      f"ship.spectrum={study.spectrum}", f"ship.gamma={study.gamma!r}"]
         Lb1, Lb2, Lp = geoms[c["controller"]][0]
-        tasks.append({**c, "archive": data, "sha256": sha, "engine": study.engine, "duration": float(study.duration),
+        tasks.append({**c, "archive": archives[c["controller"]][0], "sha256": sha, "engine": study.engine,
+                      "duration": float(study.duration),
                       "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
     new = not cases_csv.exists()
     fields = CASE_FIELDS
@@ -413,6 +457,11 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
 
         scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress)
     return summarize(study, read_cases(cases_csv), out_dir)
+
+
+def is_interrupted(row) -> bool:
+    """The case row of a run that SIGINT/SIGTERM stopped (reason "interrupted, ...")."""
+    return str(row.get("reason") or "").startswith("interrupted")
 
 
 def stopped_text(row) -> str:
@@ -465,16 +514,20 @@ def summarize(study: Study, rows: dict, out_dir) -> dict:
         "grid": {"Hs_m": list(map(float, study.hs)), "Tp_s": list(map(float, study.tp)),
                  "seeds": list(map(int, study.seeds))},
         "duration_s": float(study.duration), "spectrum": study.spectrum, "gamma": float(study.gamma),
-        "heading_deg": study.heading, "rao_file": study.rao_file, "engine": study.engine,
+        "heading_deg": study.heading, "rao_file": study.rao_file, "overrides": list(study.overrides),
+        "engine": study.engine,
         "controllers": {k: [str(v[0]), str(v[1]) if v[1] else None] for k, v in study.controllers.items()},
         "cells": cells,
         "failed_cases": failed,
     }
     if study.scatter is not None:
-        total = float(sum(study.scatter.values()))
+        total = math.fsum(study.scatter.values())
         summary["operability"] = {
-            ctrl: sum(c["probability"] for c in cells if c["controller"] == ctrl and c["workable"]) / total
+            ctrl: math.fsum(c["probability"] for c in cells if c["controller"] == ctrl and c["workable"]) / total
             for ctrl in study.controllers}
+        if "off" in study.controllers:  # the gain of each controller over the cranes held still
+            summary["operability_gain"] = {ctrl: v - summary["operability"]["off"]
+                                           for ctrl, v in summary["operability"].items() if ctrl != "off"}
     keys = ["controller", "Hs", "Tp", "seeds", "completed", "failed_cases", "stopped"]
     for c in study.criteria:
         keys += [c.name, f"{c.name}_ok"]
@@ -507,10 +560,23 @@ def read_scatter(path) -> dict:
         if (hs, tp) in out:
             raise DataFileError(path, f"the cell Hs {hs:g} m, Tp {tp:g} s appears twice", table.line_of(i))
         out[(hs, tp)] = p
-    total = sum(out.values())
+    total = math.fsum(out.values())  # correctly rounded: 0.4 + 0.3 + 0.2 + 0.1 is 1.0, so p / total is p
     if total <= 0.0:
         raise DataFileError(path, f"the {weight} column sums to {total!r}; nothing to weigh")
     return {k: v / total for k, v in out.items()}
+
+
+#: what a case's result depends on besides its cell and seed: a resumed study must agree on
+#: these (the grid, the seeds, the criteria and the statistic may change: the cases are
+#: looked up by label and the summary is made again from their values)
+RUN_KEYS = ("duration", "controllers", "spectrum", "gamma", "engine", "step", "heading", "rao_file", "overrides")
+
+
+def resume_conflicts(before: dict, study: Study) -> list[str]:
+    """The `RUN_KEYS` on which a study's ``study.json`` (``before``) and ``study`` differ, as
+    'duration: 20.0 before, 10.0 now' texts (empty: the cases already done can be kept)."""
+    now = json.loads(json.dumps(study_parameters(study), default=str))
+    return [f"{k}: {before.get(k)!r} before, {now.get(k)!r} now" for k in RUN_KEYS if before.get(k) != now.get(k)]
 
 
 def study_parameters(study: Study) -> dict:
