@@ -59,6 +59,8 @@ def _run_case(case: RunRequest) -> dict:
            "notes": ""}
     try:
         options = {"output": case.output} if case.output and case.engine != "reference" else {}
+        if case.engine == "fmpy":  # a stop time that is not a multiple of h: a last partial step, said in notes
+            options["end"] = "partial"
         if case.engine == "reference":
             options["progress"] = _stop_on_flag
         res, metrics = run_one(case, **options)
@@ -71,7 +73,8 @@ def _run_case(case: RunRequest) -> dict:
                 res.to_csv(case.output)
             write_record(case.output, build_record(case, res, csv=case.output))
             row["csv"] = case.output
-        row["notes_list"] = list(res.info.get("parameter_notes", []))
+        row["notes_list"] = list(res.info.get("parameter_notes", [])) + (
+            [res.info["note"]] if res.info.get("note") else [])  # the master's: a partial last step, ...
         row["notes"] = "; ".join(row["notes_list"])
         done = completion(res, *limits(case, res))
         row["completed"] = done.completed
