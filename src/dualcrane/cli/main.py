@@ -175,16 +175,9 @@ def _stop_on(reference_progress):
 
 def _read_numeric_columns(csv_path, info) -> dict:
     """The numeric columns of a result CSV (core names), for the plots after a streamed run."""
-    import numpy as np
-
-    from dualcrane.core.results import FROM_CSV
-    names, kinds = info.get("columns"), info.get("kinds")
-    if not names:
-        from dualcrane.core.results import read_csv
-        return read_csv(csv_path)
-    use = [j for j, k in enumerate(kinds) if k != "String"]
-    data = np.loadtxt(csv_path, delimiter=",", skiprows=1, usecols=use, ndmin=2)
-    return {FROM_CSV.get(names[j], names[j]): data[:, i] for i, j in enumerate(use)}
+    from dualcrane.core.results import read_csv
+    names, kinds = info.get("columns") or (), info.get("kinds") or ()
+    return read_csv(csv_path, skip=[n for n, k in zip(names, kinds) if k == "String"])
 
 
 _PRE_RUN = re.compile(r"^(\S+) s simulated, step ")

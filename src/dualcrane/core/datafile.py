@@ -52,10 +52,11 @@ class Table:
         return int(self.lines[row])
 
 
-def read_table(path, what: str = "table", *, finite: bool = True) -> Table:
+def read_table(path, what: str = "table", *, finite: bool = True, skip=()) -> Table:
     """Read ``path``; raise DataFileError on a missing file, an empty table, a row with the
     wrong number of fields, a value that is not a number, or (with ``finite``) a
-    NaN/infinite value."""
+    NaN/infinite value.  Columns named in ``skip`` (e.g. String outputs) are left out
+    unread."""
     path = os.fspath(path)
     try:
         with open(path, encoding="utf-8-sig") as f:
@@ -77,12 +78,13 @@ def read_table(path, what: str = "table", *, finite: bool = True) -> Table:
                 raise DataFileError(path, f"duplicate column {sorted(dup)[0]!r} in the header", no)
             header = fields
             header_line = no
+            keep = [j for j, c in enumerate(header) if c not in skip]
             continue
         if len(fields) != len(header):
             raise DataFileError(path, f"{len(fields)} values but the header (line {header_line}) has "
                                       f"{len(header)} columns", no)
         vals = []
-        for name, v in zip(header, fields):
+        for name, v in ((header[j], fields[j]) for j in keep):
             try:
                 x = float(v)
             except ValueError:
@@ -96,7 +98,8 @@ def read_table(path, what: str = "table", *, finite: bool = True) -> Table:
         raise DataFileError(path, f"the {what} has no header line")
     if not rows:
         raise DataFileError(path, f"the {what} has a header but no data rows")
-    return Table(path, header, np.array(rows, dtype=float), np.array(lines, dtype=int), header_line)
+    return Table(path, [header[j] for j in keep], np.array(rows, dtype=float).reshape(len(rows), len(keep)),
+                 np.array(lines, dtype=int), header_line)
 
 
 def check_increasing(table: Table, name: str) -> None:

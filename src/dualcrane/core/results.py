@@ -76,10 +76,11 @@ TO_CSV = {"time": "time", **_SHIP, **_PLANT, **_ACT, **_IK}
 FROM_CSV = {v: k for k, v in TO_CSV.items()}
 
 
-def read_csv(path) -> dict:
-    """Read a result CSV into {core name: array}; unknown headers keep their own name.
-    Errors (`DataFileError`) name the file, the line and the column."""
-    table = read_table(path, "result file", finite=False)
+def read_csv(path, skip=()) -> dict:
+    """Read a result CSV into {core name: array}; unknown headers keep their own name;
+    columns (headers) in ``skip``, e.g. String outputs, are left out.  Errors
+    (`DataFileError`) name the file, the line and the column."""
+    table = read_table(path, "result file", finite=False, skip=skip)
     if table.columns[0] != "time":
         raise DataFileError(path, f"the first column must be 'time', not {table.columns[0]!r}", table.header_line, "time")
     return {FROM_CSV.get(h, h): table.data[:, i] for i, h in enumerate(table.columns)}
