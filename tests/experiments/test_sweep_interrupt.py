@@ -17,7 +17,9 @@ from dualcrane.experiments.scheduler import Scheduler, TasksInterrupted
 
 def _task(arg):
     """('keeps', folder): counts until the flag is set and returns the count;
-    ('ignores', folder): sleeps 60 s; both mark that they started."""
+    ('ignores', folder): sleeps 60 s, and once more after its first KeyboardInterrupt (as
+    the master turns one into an Interrupted result and a task may go on); both mark that
+    they started."""
     kind, folder = arg
     Path(folder, f"{kind}.started").write_text(str(os.getpid()))
     if kind == "keeps":
@@ -27,6 +29,10 @@ def _task(arg):
                 n += 1
                 time.sleep(0.01)
             return ("stopped after", n, interrupt.requested())
+    try:
+        time.sleep(60)
+    except KeyboardInterrupt:
+        Path(folder, "ignores.caught").write_text("")
     time.sleep(60)
     return "ran to its end"
 
@@ -55,5 +61,6 @@ def test_workers_stop_and_the_keeping_task_returns_what_it_computed(tmp_path, si
     assert [i for i, _ in arrived] == [0] and arrived[0][1][0] == "stopped after" and arrived[0][1][2] == sig
     assert exc.results[0] == arrived[0][1] and exc.results[1:] == [None, None, None]
     assert not (tmp_path / "later.started").exists()  # never started
+    assert (tmp_path / "ignores.caught").exists()  # stopped by the signal sent again
     assert took < 30  # the 60 s task was stopped, not waited for
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handlers came back

@@ -16,8 +16,9 @@ SIGINT and SIGTERM (local processes): the signal goes on to the workers, tasks n
 started are dropped, and the running ones stop -- at their next step with what they
 computed when they run inside `dualcrane.cosim.interrupt.stop_on_signals` (a sweep case:
 its rows, its run record, its summary row), at once otherwise -- and their results arrive
-as usual; then `run` raises `TasksInterrupted` (exit code 130/143).  A second signal kills
-the workers without waiting.  In this process (one worker) the running task stops as it
+as usual (the signal is sent again every `RESIGNAL_S` to a task that caught it); then `run`
+raises `TasksInterrupted` (exit code 130/143).  A second signal kills the workers without
+waiting.  In this process (one worker) the running task stops as it
 does in ``dualcrane run`` and the next one is not started (when the caller keeps the stop
 flag, `interrupt.active`).  A Dask cluster's tasks are cancelled: their results are lost.
 """
@@ -28,6 +29,7 @@ import concurrent.futures as cf
 import multiprocessing as mp
 import os
 import signal
+import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
@@ -36,6 +38,8 @@ from dualcrane.cosim.interrupt import Interrupted
 
 #: seconds between two looks at the stop flag while the workers run
 POLL_S = 0.1
+#: seconds after which the signal goes to the workers again while tasks still run
+RESIGNAL_S = 1.0
 
 
 class SchedulerError(ValueError):
@@ -162,6 +166,12 @@ class Scheduler:
                         fut.cancel()  # not yet handed to a worker: never started
                     running_at_signal = {futures[f] for f in pending}
                     _signal_workers(ex, sig)  # the workers stop their tasks (a Ctrl-C reached them already)
+                    forwarded = time.monotonic()
+                elif running_at_signal is not None and time.monotonic() - forwarded > RESIGNAL_S:
+                    # again: a task outside stop_on_signals may have caught its KeyboardInterrupt
+                    # (the master turns one into an Interrupted result and the task goes on)
+                    _signal_workers(ex, sig)
+                    forwarded = time.monotonic()
                 if running_at_signal is not None and interrupt.count() > 1:
                     for pid in _worker_pids(ex):  # the user insists: do not wait
                         try:
