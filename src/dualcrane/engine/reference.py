@@ -346,6 +346,8 @@ def simulate(sc: Scenario, *, rtol: float | None = None, atol=None, crane_fn=Non
             t_a, t_b = edges[seg], edges[seg + 1]
             if seg > 0:  # restart at a breakpoint: the new segment's modes (and a stuck drive's stop)
                 y = model.enter_segment(t_a, y)
+                if project:  # a drive stuck here stops at once: put the payload back on the velocity constraint
+                    y = model.project(t_a, y)
             restart = True
             while restart:  # a piece of the segment: up to t_b, or to a cable event (then from there)
                 restart = False
