@@ -286,7 +286,7 @@ def _run(args) -> int:
                     r = rec["rig"]
                     meta[key] = {"rig": (r["Lb1"], r["Lb2"], r["dp1"] + r["dp2"]),
                                  "frame": rec["ship_translation_frame"],
-                                 "stopped": None if done.completed else done.describe()}
+                                 "stopped": None if done.completed else done.describe(), "record": rec}
     for k, m in metrics.items():
         extra = f", J_rate {m['J_rate']:.4f} m/s, J_power {m['J_power'] / 1e3:.4f} kW" if "J_rate" in m else ""
         name = ('control ' + k) if k in ('on', 'off') else k
@@ -444,6 +444,7 @@ def cmd_metrics(args) -> int:
 
 def cmd_plot(args) -> int:
     from dualcrane.core.results import read_csv
+    from dualcrane.cli.fault_plots import record_marks
     from dualcrane.cli.plots import plot_runs
     from dualcrane.experiments.record import Completion, ends_early
     runs, meta = {}, {}
@@ -459,7 +460,11 @@ def cmd_plot(args) -> int:
         if rec is not None and ends_early(rec, cols.get("time", [])):
             stopped = Completion.from_record(rec).describe() if not rec.get("completed", True) else \
                 f"CSV ends at t = {float(cols['time'][-1]):.6g} s"
-        meta[label] = {"rig": (Lb1, Lb2, Lp), "frame": frame, "stopped": stopped}
+        # the drives' limit bands, faults and scheduled changes of the run (issue 15), from its record
+        marks = record_marks(rec)
+        if marks.note:
+            print(f"dualcrane plot: {p}: {marks.note}", file=sys.stderr)
+        meta[label] = {"rig": (Lb1, Lb2, Lp), "frame": frame, "stopped": stopped, "marks": marks}
     paths = plot_runs(runs, args.out, title=", ".join(runs), meta=meta)
     for p in paths:
         print(p)
@@ -818,7 +823,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "ends before the stop time)")
     m.set_defaults(func=cmd_metrics)
 
-    pl = sub.add_parser("plot", help="draw the dissertation's figure set for result CSVs as PNG files")
+    pl = sub.add_parser("plot", help="draw the dissertation's figure set for result CSVs as PNG files",
+                        description="Draw the dissertation's figure set for result CSVs (several are overlaid) as PNG "
+                                    "files. With a run record beside a CSV (<name>.run.json) the figures also mark the "
+                                    "drives' fault instants and scheduled changes (the W change) and draw the drives' "
+                                    "rate and position limit bands; drives.png shows them with each drive's position "
+                                    "and rate, the cables' slack intervals and the peak snap tension.")
     pl.add_argument("csv", nargs="+")
     pl.add_argument("--out", default="plots", help="output folder (default plots/)")
     _rig_options(pl)

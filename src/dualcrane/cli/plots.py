@@ -9,6 +9,14 @@ core's signal names (see `dualcrane.core.results`), SI units; plots use deg, kN,
 With the runs' records (`dualcrane.experiments.record`: rig, frame, completion) each
 legend carries the run's J_L+theta on its own rig and frame, and a run that did not
 finish is marked "[stopped at t = ... s (reason)]" with a dotted line at its last time.
+
+Drives, faults and cables (issue 15, `dualcrane.cli.fault_plots`): with a run's record
+(``meta[label]["record"]``, or its ``Marks`` as ``meta[label]["marks"]``) every figure
+marks the fault instants (red dashed) and the scheduled changes such as the W change
+(green dotted, the ramp shaded); crane_motion draws the drives' rate and position limit
+bands; tensions shades the slack intervals of each cable and names the peak snap; and
+drives.png (`fault_plots.fault_figure`) shows payload, tensions and each drive's position
+and rate with all of these, whenever a run has any of them.
 """
 
 from __future__ import annotations
@@ -59,6 +67,7 @@ def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) ->
     "ship" the payload displacements are the dissertation's (`core.metrics.payload_position`),
     the ones its metrics use."""
     from dualcrane.core.metrics import payload_position
+    from dualcrane.cli import fault_plots as fp
     plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -69,11 +78,36 @@ def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) ->
     frames = {names[k]: ((meta or {}).get(k) or {}).get("frame") or "inertial" for k in names}
     stops = [(names[k], float(runs[names[k]]["time"][-1])) for k in names
              if ((meta or {}).get(k) or {}).get("stopped") and len(runs[names[k]]["time"])]
+    # the drives' marks (issue 15) of each run that has a record, within the times it covers
+    per_run = {}
+    for k in names:
+        m = (meta or {}).get(k) or {}
+        mk = m.get("marks")
+        if mk is None and m.get("record"):
+            mk = fp.record_marks(m["record"])
+        t = runs[names[k]].get("time")
+        if mk is not None and t is not None and len(t):
+            per_run[names[k]] = mk.within(float(t[0]), float(t[-1]))
+    faults, ramps, bands = fp.merge_marks(per_run)
+    slack = [sorted({iv for c in runs.values() for iv in fp.slack_intervals(c, i)}) for i in (1, 2)]
+    snaps = [p for c in runs.values() for p in [fp.snap_peak(c)] if p is not None]
 
     def mark_stops(fig):
         for a in fig.axes:
             for _, t in stops:
                 a.axvline(t, color="k", ls=":", lw=0.8)
+            for t, _ in faults:
+                a.axvline(t, color="red", ls="--", lw=1.0)
+            for t0, t1, _ in ramps:
+                if t1 > t0:
+                    a.axvspan(t0, t1, color="tab:green", alpha=0.12, lw=0)
+                a.axvline(t0, color="tab:green", ls=":", lw=1.2)
+        if fig.axes and (faults or ramps):  # what the lines are: named once, at the top of the first panel
+            a = fig.axes[0]
+            for t, lab, colour, ha in [(f[0], f[1], "red", "right") for f in faults] + \
+                    [(r[0], r[2], "tab:green", "left") for r in ramps]:
+                a.text(t, 0.98, " " + lab.split(" (")[0] + " ", transform=a.get_xaxis_transform(), color=colour,
+                       fontsize=6, rotation=90, va="top", ha=ha, clip_on=True, in_layout=False)
 
     def save(fig, name):
         mark_stops(fig)
@@ -123,6 +157,7 @@ def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) ->
             a.set_ylabel(yl)
             a.grid(True, alpha=0.3)
             a.legend(fontsize=7)
+        _draw_bands(ax, bands)
         ax[1, 0].set_xlabel("time (s)")
         ax[1, 1].set_xlabel("time (s)")
         save(fig, "crane_motion")
@@ -138,11 +173,26 @@ def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) ->
             for k in keys:
                 if k in c:
                     ax.plot(c["time"], conv * c[k], lw=0.9, label=f"{k} ({label})")
+        if name == "tensions":
+            for i, (ivs, colour) in enumerate(zip(slack, ("tab:orange", "tab:purple"))):
+                for j, (t0, t1) in enumerate(ivs):
+                    ax.axvspan(t0, t1, color=colour, alpha=0.15, lw=0, label=f"cable {i + 1} slack" if j == 0 else None)
+            if snaps:
+                v, t, kind = max(snaps)
+                ax.axvline(t, color="tab:purple", ls="-.", lw=1.0,
+                           label=f"peak snap tension {v / 1e3:.4g} kN at t = {t:.6g} s (impulse / plant substep)"
+                           if kind == "tension" else f"peak snap impulse {v:.4g} N s at t = {t:.6g} s")
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
         save(fig, name)
+
+    if per_run and any(per_run.values()) or any(slack) or snaps:
+        notes = sorted({m.note for m in per_run.values() if m.note})
+        head = f"{title} - drives, faults and cables" if title else "drives, faults and cables"
+        p = fp.fault_figure(runs, out / "drives.png", faults, ramps, title=head, bands=bands, notes=notes)
+        written.append(p)
 
     legs = [k for k in ("stroke", "rate", "acceleration") if _has(first, f"ship.leg_{k}_1")]
     if legs and np.any(np.asarray(first["ship.leg_stroke_1"]) != 0.0):
@@ -170,3 +220,36 @@ def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) ->
         ax.grid(True, alpha=0.3)
         save(fig, "wave_elevation")
     return written
+
+
+def _draw_bands(ax, bands) -> None:
+    """The drives' limit bands on crane_motion's 2 x 2 panels (beta, beta_dot / L_h,
+    L_h_dot; deg and m): dashed lines at the position and rate limits near the data, named
+    in the panel (a limit far outside the data is named, not drawn)."""
+    from dualcrane.cli.fault_plots import CHANNEL, PLOT_UNIT, _set_ylim
+    panels = {("rad", "position"): ax[0, 0], ("rad", "rate"): ax[0, 1], ("m", "position"): ax[1, 0],
+              ("m", "rate"): ax[1, 1]}
+    texts = {id(a): [] for a in panels.values()}
+    lines = {id(a): [] for a in panels.values()}
+    for d, b in bands.items():
+        unit = CHANNEL[d][1]
+        f, shown = PLOT_UNIT[unit]
+        for kind in ("position", "rate"):
+            a = panels[(unit, kind)]
+            for v, who in b.get(kind, []):
+                ys = (f * v[0], f * v[1]) if kind == "position" else (-f * v, f * v)
+                lines[id(a)] += ys
+                texts[id(a)].append(f"{d} {kind} limit" + (f"s [{ys[0]:.6g}, {ys[1]:.6g}]" if kind == "position"
+                                                           else f" +-{ys[1]:.6g}") + f" {shown}{'/s' if kind == 'rate' else ''}{who}")
+    for a in panels.values():
+        if not lines[id(a)]:
+            continue
+        ys = [y for ln in a.get_lines() for y in np.asarray(ln.get_ydata(), dtype=float).ravel() if np.isfinite(y)]
+        if not ys:
+            continue
+        off = _set_ylim(a, lines[id(a)], min(ys), max(ys))
+        for y in lines[id(a)]:
+            if y not in off:
+                a.axhline(y, color="k", ls="--", lw=0.8)
+        a.text(0.01, 0.02, "; ".join(texts[id(a)]) + ("; off scale: " + ", ".join(f"{y:.6g}" for y in off) if off else ""),
+               transform=a.transAxes, fontsize=6, va="bottom")

@@ -13,6 +13,13 @@ A run is *completed* when no error stopped it and its last row is within one ste
 stop time (a stop time that is not a multiple of the step ends one partial step short in
 the master's default ``end="floor"`` mode; an FMU ending the run early with
 fmi2Terminated is not an error but is not a completed run either).
+
+The record also holds the resolved parameter values (``values``: {instance: {variable: SI
+value}}, the FMUs' start values for what no source gives) and the parameter changes the
+run applied (``schedule``: its files' dualcrane.schedule annotations, then ``--at``, as
+`dualcrane.cosim.schedule.Change` fields), from which `dualcrane plot` and ``run --plots``
+draw the drives' limit bands, fault instants and W changes (#15); an older record has
+neither (None).
 """
 
 from __future__ import annotations
@@ -294,6 +301,10 @@ def build_record(case, res, *, stop_time=None, step=None, csv=None, fmu_dirs=Non
         "parameter_notes": list(info.get("parameter_notes", [])),
         "rows": int(info.get("rows", len(res.columns.get("time", [])))),
         **done.as_dict(),
+        # what the run's plots mark (#15, `dualcrane.cli.fault_plots.record_marks`): the resolved
+        # values {instance: {variable: SI value}} and the parameter changes it applied
+        "values": info.get("values", values),
+        "schedule": info.get("schedule_changes"),
     }
     if extra:
         rec.update(extra)

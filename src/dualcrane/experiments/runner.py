@@ -17,6 +17,8 @@ same message.  The reference engine also refuses components and wiring it does n
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import os
 from pathlib import Path
@@ -534,6 +536,11 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
                                    if k in ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")}
     res.info.update(stop_time=float(stop), step=float(step), system=str(system_dir),
                     parameter_sets=[str(p) for p in parameter_sets], rig=rig, parameter_notes=notes)
+    # for the run record (#15 plots: the drives' limit bands, fault instants and W changes): the
+    # values the FMUs ran with and the changes applied (files' schedules, then --at); not
+    # info["schedule"], which the master fills with the steps it set
+    res.info["values"] = values
+    res.info["schedule_changes"] = [dataclasses.asdict(c) for c in changes]
     if resolution.pose is not None:
         res.info["pose"] = dict(resolution.pose)
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
