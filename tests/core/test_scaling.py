@@ -21,14 +21,14 @@ Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
 * ``RUN_PAYLOAD_TOL = 1e-11`` (m, at full scale): the payload surge history, same runs;
   measured 3.0e-12 (3.3x) on the closed loop's Radau, whose Newton iterations do not
   scale bit for bit with time (4.5e-14 on DOP853).
-* ``DRIVE_RUN_TOL = 1.2e-5`` (relative) and ``DRIVE_PAYLOAD_TOL = 2e-6`` (m, at full scale):
+* ``DRIVE_RUN_TOL = 6e-8`` (relative) and ``DRIVE_PAYLOAD_TOL = 1.5e-9`` (m, at full scale):
   the same for a 3 s run whose drives stick, slow down, lose bandwidth and hit rate,
-  acceleration and position limits, with a W change (issue 15).  The limits' kinks and
-  the stuck drive's jump are not located by the integrator, so the error depends on where
-  its steps fall, which differs between the scales: measured worst metric 4.8e-6 (X_max)
-  and payload 6.9e-7 m on Radau (5.8e-6 and 8.4e-7 m on DOP853).  Most of it is the
-  restart after the stuck drive's jump, which the reference does not project (requested;
-  with a projection there: 1.3e-7 and 1.8e-8 m).
+  acceleration and position limits, with a W change (issue 15).  The limits' kinks are
+  not located by the integrator, so the error depends on where its steps fall, which
+  differs between the scales: measured worst metric 2.2e-8 (theta_max) and payload
+  4.7e-10 m (2.7x, 3.2x).  Before the reference projected the state at a breakpoint (the
+  stuck drive's rate jump left the payload off its velocity constraint for the first step
+  of the segment): 4.8e-6 and 6.9e-7 m.
 """
 
 import math
@@ -56,8 +56,8 @@ MOTION_TOL = 6e-13
 IK_TOL = 8e-12
 RUN_TOL = 1e-6
 RUN_PAYLOAD_TOL = 1e-11
-DRIVE_RUN_TOL = 1.2e-5
-DRIVE_PAYLOAD_TOL = 2e-6
+DRIVE_RUN_TOL = 6e-8
+DRIVE_PAYLOAD_TOL = 1.5e-9
 
 #: (M, L, T) exponents of the SI symbols the units below are written in; rad = m/m
 SI_SYMBOLS = {"1": (0, 0, 0), "rad": (0, 0, 0), "kg": (1, 0, 0), "m": (0, 1, 0), "s": (0, 0, 1),
