@@ -58,24 +58,23 @@ def test_grid_time_is_the_first_communication_point_at_or_after():
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    import os
-    d = os.environ.get("DUALCRANE_FMU_DIR")
-    return [d] if d else None
+def fmu_dirs(fmu_dir):
+    """The session's FMUs of this tree (tests/conftest.py), never a stale build/fmus."""
+    return [fmu_dir]
 
 
-def _run(fmu_dir, sched, stop=0.3, **kw):
+def _run(fmu_dirs, sched, stop=0.3, **kw):
     return simulate_system(systems_dir() / "ik_compensation", stop_time=stop, step=0.01, schedule=sched,
-                           record=["ik.W_11", "ik.beta1_dot_cmd"], fmu_dirs=fmu_dir, build_missing=build_own_fmus,
+                           record=["ik.W_11", "ik.beta1_dot_cmd"], fmu_dirs=fmu_dirs, build_missing=build_own_fmus,
                            **kw)
 
 
-def test_master_sets_a_tunable_parameter_between_steps(fmu_dir):
+def test_master_sets_a_tunable_parameter_between_steps(fmu_dirs):
     """The recorded W_11 follows the staircase on the grid (set before the propagation at
     each point), and the IK's commands change from the first step on, not before."""
     c = Change(0.1, "ik", "W_11", factor=1e6, ramp=0.1, steps=4)
-    r = _run(fmu_dir, (c,))
-    base = _run(fmu_dir, ())
+    r = _run(fmu_dirs, (c,))
+    base = _run(fmu_dirs, ())
     assert r.ok and base.ok
     W0 = base["ik.W_11"][0]
     t = r["time"]
@@ -98,9 +97,9 @@ def test_master_sets_a_tunable_parameter_between_steps(fmu_dir):
     (Change(0.2, "crane3", "W_11", value=1.0), r"change of crane3.W_11 at t = 0.2 s: the system has no component"),
     (Change(0.0, "ik", "W_11", value=1.0), r"change of ik.W_11 at t = 0 s is not after the run's start t = 0 s"),
 ])
-def test_master_refuses_by_name_and_time(fmu_dir, change, msg):
+def test_master_refuses_by_name_and_time(fmu_dirs, change, msg):
     with pytest.raises(ScheduleError, match=msg):
-        _run(fmu_dir, (dataclass_origin(change),))
+        _run(fmu_dirs, (dataclass_origin(change),))
 
 
 def dataclass_origin(c):
@@ -108,28 +107,28 @@ def dataclass_origin(c):
     return dataclasses.replace(c, origin="--at test")
 
 
-def test_an_annotation_in_a_run_file_is_read_and_a_replacing_file_drops_it(fmu_dir, tmp_path):
+def test_an_annotation_in_a_run_file_is_read_and_a_replacing_file_drops_it(fmu_dirs, tmp_path):
     """The schedule of the shipped reweighted run's ik.ssv reaches the master; a user folder
     with its own ik.ssv (here the Default's, no annotation) replaces it, schedule and all."""
     import shutil
     pdir = systems_dir() / "ik_compensation" / "parameters"
     folder = pdir / "Fault_luff1_stuck_reweighted"
     r = simulate_system(systems_dir() / "ik_compensation", parameter_sets=[folder], stop_time=0.02, step=0.01,
-                        record=["ik.W_11"], fmu_dirs=fmu_dir, build_missing=build_own_fmus)
+                        record=["ik.W_11"], fmu_dirs=fmu_dirs, build_missing=build_own_fmus)
     assert r.ok and "schedule" not in r.info  # due at 31 s: nothing yet ...
-    m = _master_steps(fmu_dir, [folder])
+    m = _master_steps(fmu_dirs, [folder])
     assert len(m) == 20 and m[0].time == 31.0 and "Fault_luff1_stuck_reweighted/ik.ssv:" in m[0].origin
     own = tmp_path / "mine"
     own.mkdir()
     shutil.copy(pdir / "Default" / "ik.ssv", own / "ik.ssv")
-    assert _master_steps(fmu_dir, [folder, own]) == []
+    assert _master_steps(fmu_dirs, [folder, own]) == []
     assert math.isclose(m[-1].value, 1e6 * 78713913600.0, rel_tol=1e-15)
 
 
-def _master_steps(fmu_dir, sets):
+def _master_steps(fmu_dirs, sets):
     from dualcrane.cosim import ssp
     from dualcrane.cosim.master import Master
-    with Master(ssp.load_system(systems_dir() / "ik_compensation"), parameter_sets=sets, fmu_dirs=fmu_dir,
+    with Master(ssp.load_system(systems_dir() / "ik_compensation"), parameter_sets=sets, fmu_dirs=fmu_dirs,
                 build_missing=build_own_fmus) as m:
         return list(m._steps)
 
@@ -143,7 +142,7 @@ def test_host_steps_are_the_master_grid_points():
         schedule.host_steps([schedule.Step(0.0, "ik", "W_11", 1.0)], 0.01)
 
 
-def test_resolve_steps_reads_the_factored_folder_as_the_master_does(fmu_dir):
+def test_resolve_steps_reads_the_factored_folder_as_the_master_does(fmu_dirs):
     folder = systems_dir() / "ik_compensation" / "parameters" / "Fault_luff1_stuck_reweighted"
-    assert _master_steps(fmu_dir, [folder]) == schedule.resolve_steps(systems_dir() / "ik_compensation", [folder],
-                                                                      fmu_dirs=fmu_dir)
+    assert _master_steps(fmu_dirs, [folder]) == schedule.resolve_steps(systems_dir() / "ik_compensation", [folder],
+                                                                      fmu_dirs=fmu_dirs)

@@ -168,7 +168,7 @@ def swap_controller(system_dir, out_dir, controller: Controller, *, instance: st
     fmu = _locate(controller, fmu_dirs)
     fvars = _fmu_variables(fmu)
     tree = etree.parse(str(ssd_path))
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    from dualcrane.cosim.ssp import NS as ns
     comp = tree.find(f".//ssd:Elements/ssd:Component[@name='{instance}']", ns)
     if comp is None:
         names = [c.get("name") for c in tree.iterfind(".//ssd:Elements/ssd:Component", ns)]

@@ -49,14 +49,14 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from dualcrane.cosim.ssp import SystemFileError
+from dualcrane.cosim.ssp import NS, SystemFileError
 
 __all__ = ["ANNOTATION", "LAWS", "TIME_TOL", "Change", "ScheduleError", "Step", "check_variables", "from_files",
            "grid_time", "host_steps", "parse_at", "read_ssv", "render_annotation", "resolve_steps", "staircase"]
 
 ANNOTATION = "dualcrane.schedule"
-DC = "urn:dualcrane:ssp:1"
-SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+DC = NS["dc"]
+SSC = NS["ssc"]
 LAWS = ("log-linear", "linear")
 #: steps of a ramp when none are given
 DEFAULT_STEPS = 20

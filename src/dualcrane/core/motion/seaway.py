@@ -60,9 +60,11 @@ from scipy.integrate import quad
 
 from dualcrane.core.datafile import DataFileError, Table, check_increasing, read_table
 from dualcrane.core.errors import ParameterError, check_finite, check_nonnegative, check_positive
+from dualcrane.core.geometry import G_STANDARD
 from dualcrane.core.motion.sinusoids import DOFS, ShipState, ramp
 
-G = 9.81
+#: gravity of the deep-water dispersion relation omega^2 = g k, m/s^2 (the rig's constant)
+G = G_STANDARD
 
 
 # --- spectra -------------------------------------------------------------------------------
