@@ -232,13 +232,16 @@ def _draw_bands(ax, bands) -> None:
     texts = {id(a): [] for a in panels.values()}
     lines = {id(a): [] for a in panels.values()}
     for d, b in bands.items():
-        unit = CHANNEL[d][1]
+        base, unit = CHANNEL[d]
         f, shown = PLOT_UNIT[unit]
         for kind in ("position", "rate"):
             a = panels[(unit, kind)]
+            name = base if kind == "position" else f"{base}_dot"
+            # in the colour of the channel's (first run's) line: a panel holds both cranes' channels
+            colour = next((ln.get_color() for ln in a.get_lines() if str(ln.get_label()).startswith(f"{name} (")), "k")
             for v, who in b.get(kind, []):
                 ys = (f * v[0], f * v[1]) if kind == "position" else (-f * v, f * v)
-                lines[id(a)] += ys
+                lines[id(a)] += [(y, colour) for y in ys]
                 texts[id(a)].append(f"{d} {kind} limit" + (f"s [{ys[0]:.6g}, {ys[1]:.6g}]" if kind == "position"
                                                            else f" +-{ys[1]:.6g}") + f" {shown}{'/s' if kind == 'rate' else ''}{who}")
     for a in panels.values():
@@ -247,9 +250,9 @@ def _draw_bands(ax, bands) -> None:
         ys = [y for ln in a.get_lines() for y in np.asarray(ln.get_ydata(), dtype=float).ravel() if np.isfinite(y)]
         if not ys:
             continue
-        off = _set_ylim(a, lines[id(a)], min(ys), max(ys))
-        for y in lines[id(a)]:
+        off = _set_ylim(a, [y for y, _ in lines[id(a)]], min(ys), max(ys))
+        for y, colour in lines[id(a)]:
             if y not in off:
-                a.axhline(y, color="k", ls="--", lw=0.8)
+                a.axhline(y, color=colour, ls="--", lw=0.9)
         a.text(0.01, 0.02, "; ".join(texts[id(a)]) + ("; off scale: " + ", ".join(f"{y:.6g}" for y in off) if off else ""),
                transform=a.transAxes, fontsize=6, va="bottom")
