@@ -243,6 +243,23 @@ class _RecordingScheduler:
         return [None] * len(self.tasks)
 
 
+#: a case task without its archive: its labels, overrides and geometry (measured 0.6 kB)
+TASK_BYTES_MAX = 2_000
+
+
+def test_archives_travel_once_per_controller_not_once_per_case(fmu_dir, tmp_path):
+    """16 cases of two controllers: the two archives (about 1 MB each) are the scheduler's
+    shared value, sent to each worker once; each task names its archive by sha256 only."""
+    import pickle
+    study = _study(tmp_path, controllers={"on": resolve(SEA, "on"), "off": resolve(SEA, "off")})
+    rec = _RecordingScheduler()
+    op.run_study(study, tmp_path / "x", scheduler=rec, fmu_dir=fmu_dir)
+    assert len(rec.tasks) == 16 and rec.fn is op.run_case_task
+    assert len(rec.shared) == 2 and all(len(v) > 100_000 for v in rec.shared.values())
+    assert {t["sha256"] for t in rec.tasks} == set(rec.shared)
+    assert max(len(pickle.dumps(t)) for t in rec.tasks) < TASK_BYTES_MAX
+
+
 def test_a_case_a_signal_stopped_is_run_again_on_resume(fmu_dir, tmp_path):
     """SIGTERM during a case: the run stops at its next step with its rows and reason
     'interrupted, SIGTERM' (#12); such a row is not done, so --resume runs that case again

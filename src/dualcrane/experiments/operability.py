@@ -13,9 +13,10 @@ that stops early (a slack cable, a motion-base limit, ...) makes its cell non-wo
 and is listed.  With a scatter diagram (probability of occurrence per cell), the
 operability of a controller is the summed probability of its workable cells.
 
-Everything a run needs travels with its task (a self-contained .ssp archive for the FMU
-engine and the reference engine alike), so the study runs on any `scheduler` unchanged;
-every finished case is appended to ``cases.csv`` at once (its time series to
+Everything a run needs travels with the study: one self-contained .ssp archive per
+controller (for the FMU engine and the reference engine alike), sent to each worker once
+(`Scheduler.run`'s ``shared``) while each case's task names it by its sha256, so the study
+runs on any `scheduler` unchanged and the workers need only the package; every finished case is appended to ``cases.csv`` at once (its time series to
 ``cases/<label>.csv`` with its run record ``<label>.run.json``), and ``resume`` skips the
 cases already there.
 """
@@ -319,7 +320,8 @@ def _archive_task_data(study: Study, fmu_dir) -> dict:
 
 def run_case_task(task: dict, archives: dict | None = None) -> dict:
     """Run one study case (on any worker; never raises).  Its controller's archive is
-    ``archives[task['sha256']]`` or ``task['archive']``, and is written once per worker
+    ``archives[task['sha256']]`` (`Scheduler.run`'s ``shared``: sent to each worker once per
+    study, not with every case) or ``task['archive']``, and is written once per worker
     machine to its temp folder under its sha256 (content-addressed: a later case, or study,
     of the same controller finds it there)."""
     from dualcrane.cosim import interrupt
@@ -428,8 +430,7 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
         overrides = [f"ship.Hs={c['Hs']!r}", f"ship.Tp={c['Tp']!r}", f"ship.seed={c['seed']}",
                      f"ship.spectrum={study.spectrum}", f"ship.gamma={study.gamma!r}"]
         Lb1, Lb2, Lp = geoms[c["controller"]][0]
-        tasks.append({**c, "archive": archives[c["controller"]][0], "sha256": sha, "engine": study.engine,
-                      "duration": float(study.duration),
+        tasks.append({**c, "sha256": sha, "engine": study.engine, "duration": float(study.duration),
                       "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
     new = not cases_csv.exists()
     fields = CASE_FIELDS
@@ -455,7 +456,9 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
             if on_case:
                 on_case(row)
 
-        scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress)
+        # the archives go to each worker once (`Scheduler.run`'s shared), the tasks name theirs by sha256
+        shared = {sha: data for data, sha in archives.values()}
+        scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress, shared=shared)
     return summarize(study, read_cases(cases_csv), out_dir)
 
 

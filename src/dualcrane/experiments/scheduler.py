@@ -26,6 +26,7 @@ flag, `interrupt.active`).  A Dask cluster's tasks are cancelled: their results 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import multiprocessing as mp
 import os
 import signal
@@ -64,6 +65,27 @@ class TasksInterrupted(Interrupted):
                                  f"with what they computed, {len(self.not_run)} not run")
 
 
+#: what `Scheduler.run`'s ``shared`` is in this worker process (set once by its initializer)
+_SHARED = {}
+
+
+def _worker_init(shared) -> None:
+    """The initializer of the local worker processes: `interrupt.worker_init`, then keep
+    ``shared`` (pickled once per worker process, not once per task)."""
+    interrupt.worker_init()
+    _SHARED["value"] = shared
+
+
+def _call_shared(fn, task):
+    """``fn(task, shared)`` in a local worker process (the value its initializer kept)."""
+    return fn(task, _SHARED["value"])
+
+
+def _call_with(fn, task, shared):
+    """``fn(task, shared)`` on a Dask worker (``shared``: the scattered value, resolved)."""
+    return fn(task, shared)
+
+
 def _worker_pids(ex) -> list:
     procs = getattr(ex, "_processes", None)  # the executor's own workers (CPython 3.8+)
     if procs is None:  # pragma: no cover - another executor implementation
@@ -94,11 +116,16 @@ class Scheduler:
         return f"{self.kind}:{self.workers}"
 
     def run(self, fn: Callable, tasks: Iterable, on_result: Callable | None = None,
-            on_progress: Callable | None = None) -> list:
+            on_progress: Callable | None = None, shared=None) -> list:
         """``[fn(t) for t in tasks]`` in task order, computed on this scheduler.
         ``on_result(index, task, result)`` as each result arrives (completion order);
         ``on_progress(done, running, total)`` whenever that changes.  An exception raised by
-        ``fn`` propagates (the tasks of a study catch their own errors)."""
+        ``fn`` propagates (the tasks of a study catch their own errors).
+
+        ``shared``: one picklable value every task needs (a study's FMU archives); then
+        ``fn(t, shared)`` is called, and ``shared`` travels to each worker once -- as the
+        initializer's argument of each local worker process, scattered to every worker of a
+        Dask cluster (``client.scatter(broadcast=True)``) -- instead of once per task."""
         tasks = list(tasks)
         out = [None] * len(tasks)
         if not tasks:
@@ -118,22 +145,24 @@ class Scheduler:
             for i, t in enumerate(tasks):
                 if keep and interrupt.requested():
                     raise TasksInterrupted(interrupt.requested(), out, not_run=range(i, len(tasks)))
-                result = fn(t)
+                result = fn(t) if shared is None else fn(t, shared)
                 _arrive_keeping_flag(arrived, i, result, i + 1)
                 if keep and interrupt.requested():
                     raise TasksInterrupted(interrupt.requested(), out, stopped=[i], not_run=range(i + 1, len(tasks)))
         elif self.kind == "processes":
             with interrupt.stop_on_signals():
-                self._run_processes(fn, tasks, out, arrived)
+                self._run_processes(fn, tasks, out, arrived, shared)
         else:
             with interrupt.stop_on_signals(), self._client() as client:
-                self._run_dask(client, fn, tasks, out, arrived)
+                self._run_dask(client, fn, tasks, out, arrived, shared)
         return out
 
-    def _run_processes(self, fn, tasks, out, arrived) -> None:
+    def _run_processes(self, fn, tasks, out, arrived, shared=None) -> None:
         """The local worker processes (`run`), stopping on the flag of `interrupt`."""
         ex = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                    initializer=interrupt.worker_init)
+                                    initializer=_worker_init, initargs=(shared,))
+        if shared is not None:
+            fn = functools.partial(_call_shared, fn)
         futures = {}
         running_at_signal = None  # the indices of the tasks that had not ended when the signal came
         stopped, not_run = [], []
@@ -191,11 +220,15 @@ class Scheduler:
         if running_at_signal is not None:
             raise TasksInterrupted(interrupt.requested(), out, stopped, not_run)
 
-    def _run_dask(self, client, fn, tasks, out, arrived) -> None:
+    def _run_dask(self, client, fn, tasks, out, arrived, shared=None) -> None:
         """A Dask cluster (`run`): on the stop flag the tasks not finished are cancelled
         (what they computed is lost: a Dask worker's task cannot be told to stop)."""
         from distributed import wait
-        futures = client.map(fn, tasks, pure=False)
+        if shared is None:
+            futures = client.map(fn, tasks, pure=False)
+        else:
+            [data] = client.scatter([shared], broadcast=True, hash=False)
+            futures = client.map(functools.partial(_call_with, fn), tasks, shared=data, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         pending, n = set(futures), 0
         try:
