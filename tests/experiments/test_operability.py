@@ -308,3 +308,21 @@ def test_a_study_that_cannot_mean_what_it_says_is_refused(tmp_path):
                                               criteria=[op.parse_criterion("tension_min>=1e4")])) == []
     assert op.resume_conflicts(before, _study(tmp_path, duration=20.0, overrides=["rig.mp=2000"])) == [
         "duration: 10.0 before, 20.0 now", "overrides: [] before, ['rig.mp=2000'] now"]
+
+
+def test_seaway_command_takes_the_heading(tmp_path, capsys):
+    """`dualcrane seaway --rao T --heading 150`: the ship moves half as far as at 180 (the
+    table's 150 deg amplitudes are half); a heading the table lacks is refused by name."""
+    from dualcrane.cli.main import main
+    rao = _two_heading_rao(tmp_path / "rao2.csv", 0.5)
+    cols = {}
+    for h in (180, 150):
+        out = tmp_path / f"sea{h}.csv"
+        assert main(["seaway", "--hs", "2", "--tp", "10", "--duration", "20", "--seed", "3", "--rao", str(rao),
+                     "--heading", str(h), "--output", str(out)]) == 0
+        data = np.loadtxt(out, delimiter=",", skiprows=1)
+        cols[h] = data[:, 2:]
+    np.testing.assert_allclose(cols[150], 0.5 * cols[180], rtol=0, atol=1e-14 * np.max(np.abs(cols[180])))
+    with pytest.raises(SystemExit, match=r"no wave heading 90 deg; the table has 180, 150 deg"):
+        main(["seaway", "--hs", "2", "--tp", "10", "--duration", "20", "--seed", "3", "--rao", str(rao),
+              "--heading", "90", "--output", str(tmp_path / "x.csv")])

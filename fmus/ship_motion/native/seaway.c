@@ -161,16 +161,60 @@ static void np_unwrap(const double *p, double *up, int n) {
 
 static int starts_with(const char *s, const char *prefix) { return strncmp(s, prefix, strlen(prefix)) == 0; }
 
+/* seaway.same_heading: a and b (deg) are the same direction modulo 360 (HEADING_TOL_DEG) */
+static int same_heading(double a, double b) { return fabs(np_mod(a - b + 180.0, 360.0) - 180.0) <= 1e-9; }
+
+/* seaway._select_heading(t, None): a heading_deg column of one heading is read as it is (the
+ * column is then ignored), one of several is refused with the Python flavour's text (the FMU
+ * has no heading parameter: `dualcrane operability --heading` hands it a one-heading table).
+ * Returns the column's index (-1: none) or -2 with err. */
+static int heading_column(const CsvTable *t, ShipError *err) {
+    int hcol = csv_column(t, "heading_deg"), nh = 0, k;
+    size_t i;
+    double *hs;
+    StrBuf m;
+    if (hcol < 0) return -1;
+    hs = (double *)malloc((t->nrow ? t->nrow : 1) * sizeof(double));
+    if (!hs) {
+        ship_fail(err, "MemoryError", "out of memory");
+        return -2;
+    }
+    for (i = 0; i < t->nrow; i++) {
+        double h = csv_value(t, i, hcol);
+        int seen = 0;
+        for (k = 0; k < nh; k++)
+            if (same_heading(h, hs[k])) seen = 1;
+        if (!seen) hs[nh++] = h;
+    }
+    if (nh <= 1) {
+        free(hs);
+        return hcol;
+    }
+    sb_init(&m);
+    sb_printf(&m, "the table has %d wave headings (", nh);
+    for (k = 0; k < nh; k++) {
+        if (k) sb_puts(&m, ", ");
+        sb_num(&m, ".6g", hs[k]); /* Python's f"{h:g}" */
+    }
+    sb_puts(&m, " deg); choose one (the heading to read)");
+    data_file_error(err, t->path, 0, "heading_deg", m.s);
+    sb_free(&m);
+    free(hs);
+    return -2;
+}
+
 static int rao_from_table(SeaRAO *r, const CsvTable *t, const char *source, ShipError *err) {
     static const char *const amp_units[3][2] = {{"m_per_m", NULL}, {"m_per_m", NULL}, {"rad_per_m", "deg_per_m"}};
     static const double amp_factor[3][2] = {{1.0, 0.0}, {1.0, 0.0}, {1.0, PI / 180.0}};
     static const char *const phase_units[2] = {"rad", "deg"};
     static const double phase_factor[2] = {1.0, PI / 180.0};
-    int *known = NULL, d, kind, j, wcol, rc = -1;
+    int *known = NULL, d, kind, j, wcol, hcol, rc = -1;
     size_t i, n = t->nrow;
     StrBuf m;
     sb_init(&m);
     memset(r, 0, sizeof *r);
+    hcol = heading_column(t, err);
+    if (hcol == -2) goto out;
     wcol = csv_column(t, "omega_rad_s");
     if (wcol < 0) {
         int hint = 0;
@@ -189,6 +233,7 @@ static int rao_from_table(SeaRAO *r, const CsvTable *t, const char *source, Ship
     known = (int *)calloc((size_t)t->ncol, sizeof(int));
     if (!known) goto oom;
     known[wcol] = 1;
+    if (hcol >= 0) known[hcol] = 1;
     r->n = (int)n;
     r->omega = (double *)malloc(n * sizeof(double));
     if (!r->omega) goto oom;

@@ -612,7 +612,8 @@ def cmd_seaway(args) -> int:
             if args.gamma != 3.3:
                 raise SystemExit("dualcrane seaway: --gamma applies to --spectrum jonswap only")
             spec = seaway.PiersonMoskowitz(args.hs, args.tp)
-        rao = seaway.RAO.from_csv(args.rao) if args.rao else seaway.example_rao()
+        rao = (seaway.RAO.from_csv(args.rao, heading=args.heading) if args.rao
+               else seaway.RAO.from_csv(seaway.example_rao_path(), heading=args.heading))
         sea = seaway.Seaway(spec, rao, n_components=args.components, seed=args.seed, ramp_time=args.ramp_time)
     except (DualCraneError, OSError, ValueError) as exc:
         raise SystemExit(f"dualcrane seaway: {exc}")
@@ -897,6 +898,8 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--tp", type=float, required=True, help="peak period, s")
     se.add_argument("--gamma", type=float, default=3.3, help="JONSWAP peak enhancement (default 3.3)")
     se.add_argument("--rao", help="RAO table CSV (default: the shipped box-barge example, src/dualcrane/data/)")
+    se.add_argument("--heading", type=float, default=None,
+                    help="wave heading, deg (180 = head seas), of an RAO table with several (a heading_deg column)")
     se.add_argument("--duration", type=float, required=True, help="record length, s")
     se.add_argument("--step", type=float, default=0.1, help="sample interval, s (default 0.1)")
     se.add_argument("--seed", type=int, required=True, help="random seed (same seed, same sea)")
