@@ -111,7 +111,9 @@ def write(report: dict, out_dir) -> Path:
          "the grid k h, so that both Euler sums use the same instants). Relative error of each metric; the "
          f"criterion of the master issue is {100 * TOLERANCE:.0f} % at h = 0.01 s. The IK controller outputs the "
          "rate commands and their time derivatives, and the actuators hold the commands as a first-order (ramp) "
-         "hold; the plant extrapolates its inputs inside a step by their own rates and accelerations.", "",
+         "hold; the plant extrapolates its inputs inside a step by their own rates and accelerations. Wall time: of "
+         "one co-simulation run, with whatever else ran on the machine (a guide; speed is measured in "
+         "benchmarks/).", "",
          "| run | h (s) | J_L+theta | J_rate | J_power | wall time (s) |", "|---|---|---|---|---|---|"]
     for r, rows in report["runs"].items():
         for h, row in rows.items():
