@@ -65,8 +65,11 @@ def test_the_record_holds_the_run(asymmetric):
         assert float(first[col]) == pytest.approx(want, abs=1e-9), col
     from dualcrane import __version__
     assert rec["version"]["dualcrane"] == __version__
-    assert len(rec["version"]["fmu_core_sha256"]) == 64  # one core hash: all FMUs run the same core
-    assert rec["fmus"]["ik"]["file"].endswith("IKController.fmu")
+    # the default flavour: native FMUs, which vendor no Python core (the python flavour's
+    # record carries the core hash: tests/system/test_flavors.py)
+    assert rec["flavor"] == "native" and {f["flavor"] for f in rec["fmus"].values()} == {"native"}
+    assert rec["version"]["fmu_core_sha256"] is None
+    assert rec["fmus"]["ik"]["file"].endswith("-native/IKController.fmu")
     assert rec["rows"] == int(STOP / 0.01) + 1
     assert f"{STOP:g} s simulated" in stdout
 

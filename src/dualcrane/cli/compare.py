@@ -16,7 +16,8 @@ run that did not reach its stop time is marked "stopped at t = ... s (reason)" a
 last, whatever its metrics (#17: a controller that crashes early must not look best).
 
 FMUs are found as by every other command: beside the system (the component's source),
-then the build folder (`dualcrane.cosim.master.find_fmu`, `default_fmu_dir`).
+then the build folder of the ``--flavor`` (native by default:
+`dualcrane.experiments.runner.fmu_dir`; `dualcrane.cosim.master.find_fmu`).
 """
 
 from __future__ import annotations
@@ -99,20 +100,21 @@ def _fmu_variables(path: Path) -> dict:
     return out
 
 
-def _locate(controller: Controller, fmu_dirs) -> Path:
+def _locate(controller: Controller, fmu_dirs, flavor: str = "native") -> Path:
     """The FMU file of a controller as the master finds it (building dualcrane's own FMUs
-    into the build folder if they are missing there, as `dualcrane run` does)."""
-    from dualcrane.cosim.master import OWN_FMUS, default_fmu_dir
+    of ``flavor`` into the build folder if they are missing there, as `dualcrane run` does;
+    ``fmu_dirs`` default: that flavour's build folder)."""
+    from dualcrane.cosim.master import OWN_FMUS
+    from dualcrane.experiments.runner import FmuBuilder, fmu_dir
     if controller.fmu_path is not None:
         return controller.fmu_path
-    dirs = [Path(d) for d in (fmu_dirs or [default_fmu_dir()])]
+    dirs = [Path(d) for d in (fmu_dirs or [fmu_dir(flavor)])]
     for d in dirs:
         if (d / controller.fmu_name).is_file():
             return d / controller.fmu_name
     if controller.fmu_name not in OWN_FMUS:
         raise SwapError(f"{controller.fmu_name} not found in {', '.join(map(str, dirs))}")
-    from dualcrane.experiments.runner import build_own_fmus
-    build_own_fmus(dirs[0])
+    FmuBuilder(flavor)(dirs[0])
     if not (dirs[0] / controller.fmu_name).is_file():
         raise SwapError(f"{controller.fmu_name} not found in {', '.join(map(str, dirs))}")
     return dirs[0] / controller.fmu_name
@@ -149,9 +151,10 @@ def _edit_ssd(text: str, instance: str, source: str, drop_connectors=()) -> str:
 
 
 def swap_controller(system_dir, out_dir, controller: Controller, *, instance: str = INSTANCE, fmu_dirs=None,
-                    replace: bool = False) -> list[str]:
+                    replace: bool = False, flavor: str = "native") -> list[str]:
     """Write a copy of ``system_dir`` into ``out_dir`` with ``controller`` as the
-    component ``instance``; returns notes (what was exposed, dropped, copied)."""
+    component ``instance``; returns notes (what was exposed, dropped, copied).  A shipped
+    controller (ik, hold) is the build of ``flavor`` (`_locate`)."""
     from lxml import etree
 
     from dualcrane.core.units import UNITS
@@ -165,7 +168,7 @@ def swap_controller(system_dir, out_dir, controller: Controller, *, instance: st
         if not replace and any(out_dir.iterdir()):
             raise SwapError(f"--out {out_dir}: exists and is not empty")
         shutil.rmtree(out_dir)
-    fmu = _locate(controller, fmu_dirs)
+    fmu = _locate(controller, fmu_dirs, flavor)
     fvars = _fmu_variables(fmu)
     tree = etree.parse(str(ssd_path))
     from dualcrane.cosim.ssp import NS as ns
@@ -207,7 +210,7 @@ def swap_controller(system_dir, out_dir, controller: Controller, *, instance: st
     # parameter nothing binds)
     try:
         old = system_dir / old_source if old_source and (system_dir / old_source).is_file() else \
-            _locate(Controller("replaced", Path(old_source or "").name), fmu_dirs)
+            _locate(Controller("replaced", Path(old_source or "").name), fmu_dirs, flavor)
         old_vars = _fmu_variables(old)
     except (DualCraneError, OSError):
         old_vars = {}
@@ -310,7 +313,7 @@ def _controller_parameters(system_dir: Path, psets, overrides) -> str:
     return "; ".join(f"{k}={v!r}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items())
 
 
-def _overrides_for(controller: Controller, overrides: list) -> list:
+def _overrides_for(controller: Controller, overrides: list, flavor: str = "native") -> list:
     """The --set values of one controller's run: a controller parameter (``ik.NAME``) that
     this controller's FMU does not have is left out for it, with a note (a variant's gain
     applies to the variant only); everything else applies to every run."""
@@ -321,7 +324,7 @@ def _overrides_for(controller: Controller, overrides: list) -> list:
         inst, _, var = lhs.partition(".")
         if inst == INSTANCE and var:
             if names is None:
-                names = set(_fmu_variables(_locate(controller, None)))
+                names = set(_fmu_variables(_locate(controller, None, flavor)))
             if var not in names:
                 print(f"  {controller.label}: --set {text} left out ({controller.fmu_name} has no {var!r})")
                 continue
@@ -357,15 +360,16 @@ def run_compare(args) -> int:
     keep = [TO_CSV[k] for k in METRIC_SIGNALS]
     rows, runs, meta = [], {}, {}
     print(f"compare: {scenario} ({stop:g} s, step {step:g} s) with {', '.join(c.label for c in controllers)} on the "
-          f"{args.engine} engine")
+          f"{args.engine} engine, {args.flavor} FMUs")
     for c in controllers:
         copy = out / "systems" / c.label
-        for note in swap_controller(system_dir, copy, c, replace=True):
+        for note in swap_controller(system_dir, copy, c, replace=True, flavor=args.flavor):
             print(f"  {c.label}: {note}")
         psets = [_copied(p, system_dir, copy) for p in sets] + list(args.parameters or [])
-        overrides = _overrides_for(c, list(args.set or []))
+        overrides = _overrides_for(c, list(args.set or []), args.flavor)
         case = RunRequest(c.label, system=str(copy), parameters=psets, overrides=overrides,
-                          engine=args.engine, stop_time=stop, step=step, algorithm=args.algorithm)
+                          engine=args.engine, stop_time=stop, step=step, algorithm=args.algorithm,
+                          flavor=args.flavor)
         csv_path = out / f"{c.label}.csv"
         prog = Progress(c.label, enabled=not args.quiet)
         options = dict(output=csv_path, keep=keep, end="partial") if args.engine == "fmpy" else dict(output=csv_path)
@@ -438,7 +442,7 @@ def run_swap(args) -> int:
     if not (system / "SystemStructure.ssd").is_file():
         raise SwapError(f"{system}: not a system folder with a SystemStructure.ssd (a shipped one: "
                         "systems/ik_compensation)")
-    notes = swap_controller(system, Path(args.out), c[0], instance=args.instance)
+    notes = swap_controller(system, Path(args.out), c[0], instance=args.instance, flavor=args.flavor)
     for n in notes:
         print(f"  {n}")
     print(f"wrote {args.out}: run it with `dualcrane run {args.out}` (or --parameters {args.out}/parameters/<set>)")
@@ -446,7 +450,7 @@ def run_swap(args) -> int:
 
 
 def add_parser(sub) -> None:
-    from dualcrane.cli.main import DEFAULT_RUN, _algorithm_option, _quiet_option, _seconds
+    from dualcrane.cli.main import DEFAULT_RUN, _algorithm_option, _quiet_option, _seconds, flavor_option
     p = sub.add_parser("compare", help="run one scenario with several controllers: metrics table and overlay plots",
                        description="Run the same shipped closed-loop scenario with each controller (the ik component's "
                                    "FMU swapped, as `dualcrane swap-controller` does) and write each run's CSV and run "
@@ -464,6 +468,7 @@ def add_parser(sub) -> None:
     p.add_argument("--engine", default="fmpy", choices=("fmpy", "libcosim", "ecos"),
                    help="fmpy: our master (default); libcosim, ecos: the C++ hosts, each run from a flattened .ssp")
     _algorithm_option(p)
+    flavor_option(p)
     p.add_argument("--out", default="results/compare", help="output folder (default results/compare)")
     p.add_argument("--plots", help="folder for the overlay plots (default OUT/plots; 'none' to skip)")
     _quiet_option(p)
@@ -479,5 +484,7 @@ def add_parser(sub) -> None:
     s.add_argument("--fmu", required=True, help="the controller FMU")
     s.add_argument("--out", required=True, help="folder of the copy (must not exist or be empty)")
     s.add_argument("--instance", default=INSTANCE, help=f"the controller component (default {INSTANCE})")
+    s.add_argument("--flavor", choices=("native", "python"), default="native",
+                   help="the build of a shipped controller (--fmu ik or hold): native (default) or python")
     s.set_defaults(func=run_swap)
 

@@ -117,7 +117,7 @@ def _cases(args):
     from dualcrane.cli import schedule as cli_schedule
     common = dict(parameters=list(args.parameters or []), overrides=overrides, engine=args.engine,
                   stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, record=args.record,
-                  schedule=cli_schedule.changes(args))
+                  schedule=cli_schedule.changes(args), flavor=args.flavor)
     if args.system is not None:
         if args.scenario:
             raise UsageError("give either a SYSTEM or --scenario, not both")
@@ -231,7 +231,8 @@ def _run(args) -> int:
             break
         what = case.scenario or case.system
         print(f"{case.label}: {what} [{'control ' + case.control if case.scenario else 'system'}] on the "
-              f"{case.engine} engine" + (f", {case.algorithm}" if case.engine == "fmpy" else ""), flush=True)
+              f"{case.engine} engine" + (f", {case.algorithm}" if case.engine == "fmpy" else "")
+              + (f", {case.flavor} FMUs" if case.engine != "reference" else ""), flush=True)
         csv = csvs[case.label]
         prog = Progress(case.label, enabled=not args.quiet)
         options = {}
@@ -475,7 +476,8 @@ def cmd_sweep(args) -> int:
     from dualcrane.experiments.runner import shipped_scenarios
     from dualcrane.experiments.request import RunRequest
     from dualcrane.experiments.sweep import grid, run_sweep
-    common = dict(engine=args.engine, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm)
+    common = dict(engine=args.engine, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
+                  flavor=args.flavor)
     combos = grid(args.vary or [])
     cases = []
     if args.system:
@@ -513,7 +515,9 @@ def cmd_sweep(args) -> int:
             c.output = str(Path(results).resolve() / n)
     sched = _scheduler(args)
     before = tempfiles.registered()
-    print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine")
+    _prebuild(args.system, args.flavor)
+    print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine"
+          + (f", {args.flavor} FMUs" if args.engine != "reference" else ""))
     prog = Progress("sweep", enabled=not args.quiet)
     from dualcrane.experiments.scheduler import TasksInterrupted
     from dualcrane.experiments.sweep import interrupted_text
@@ -557,6 +561,29 @@ def cmd_accuracy(args) -> int:
     path = accuracy.write(report, args.out)
     print(path.read_text())
     return 0
+
+
+def _prebuild(system_loc, flavor: str) -> None:
+    """Before a sweep hands its cases to workers: dualcrane's FMUs of ``flavor`` built once
+    here if the cases need one that is missing (the shipped scenarios, or a SYSTEM using
+    ours), rather than by every worker at once.  The reference engine needs them too: the
+    parameter reader takes the variable tables from their modelDescriptions."""
+    from dualcrane.cosim import ssp
+    from dualcrane.cosim.master import OWN_FMUS, find_fmu
+    from dualcrane.experiments.runner import ensure_fmus, fmu_dir
+    if system_loc:
+        try:
+            system = ssp.load_system(system_loc)
+        except ssp.SystemFileError:
+            return  # every case reports what is wrong with it
+        try:
+            d = fmu_dir(flavor)
+            if not any(Path(c.source or "").name in OWN_FMUS and find_fmu(c, [d]) is None
+                       for c in system.components.values()):
+                return
+        finally:
+            ssp.release(system)
+    ensure_fmus(flavor, log=print)
 
 
 def _ensure_fmus(system_loc, fmu_dir: Path, what: str) -> None:
@@ -696,6 +723,15 @@ def _algorithm_option(p) -> None:
                         "step; runs any loop); gauss-seidel is the old name of ordered")
 
 
+def flavor_option(p) -> None:
+    """--flavor of the commands that run dualcrane's FMUs (run, sweep, compare, operability)."""
+    p.add_argument("--flavor", choices=("native", "python"), default="native",
+                   help="which build of dualcrane's FMUs runs: native (default: C binaries, no Python at run time; "
+                        "built for this machine into build/fmus-native if missing) or python (the pythonfmu adapters "
+                        "over the Python core, build/fmus); $DUALCRANE_NATIVE_FMU_DIR and $DUALCRANE_FMU_DIR move "
+                        "them; FMUs beside a system are used whatever the flavour")
+
+
 def _jobs_option(p, what: str = "") -> None:
     p.add_argument("--jobs", type=int, default=2, help=f"worker processes{what} (default 2: the machine's cores)")
 
@@ -785,6 +821,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "monolithic core; libcosim, ecos: the FMUs in that C++ host (Jacobi), from a flattened .ssp "
                         "of the same parameters and --set values, the same CSV (t = 0 row included)")
     _algorithm_option(r)
+    flavor_option(r)
     _quiet_option(r)
     r.set_defaults(func=cmd_run)
 
@@ -850,6 +887,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--engine", default="fmpy", choices=("fmpy", "reference", "libcosim", "ecos"),
                     help="fmpy: the FMU co-simulation (default); reference: the monolithic core")
     _algorithm_option(sw)
+    flavor_option(sw)
     sw.add_argument("--stop-time", type=_seconds, help="simulated time, s (default: each run's own)")
     sw.add_argument("--step", type=_seconds, help="communication / output step, s (default: each run's own, else 0.01)")
     _scheduler_option(sw)

@@ -64,6 +64,8 @@ def add_parser(sub, common_scheduler) -> None:
     p.add_argument("--scatter", help="scatter diagram CSV: Hs, Tp, probability (or occurrence)")
     p.add_argument("--engine", choices=("fmpy", "reference"), default="fmpy",
                    help="fmpy: the FMUs on our master (default); reference: the monolithic core")
+    from dualcrane.cli.main import flavor_option
+    flavor_option(p)
     p.add_argument("--step", type=float, default=None, help="communication step, s (default: the scenario's)")
     p.add_argument("--out", default="results/operability", help="output folder (default results/operability)")
     p.add_argument("--no-case-csv", action="store_true", help="do not write each case's time series")
@@ -131,7 +133,7 @@ class StudyProgress:
 
 def cmd_operability(args) -> int:
     from dualcrane.experiments import operability as op
-    from dualcrane.experiments.runner import RunError, build_own_fmus, resolve
+    from dualcrane.experiments.runner import RunError, ensure_fmus, resolve
     from dualcrane.experiments.scheduler import SchedulerError, parse_scheduler
 
     fail = _usage
@@ -196,17 +198,15 @@ def cmd_operability(args) -> int:
         done = sum(1 for k, r in op.read_cases(out / "cases.csv").items() if k in labels and not op.is_interrupted(r))
     try:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "study.json").write_text(json.dumps(op.study_parameters(study), indent=1, default=str) + "\n")
+        (out / "study.json").write_text(json.dumps({**op.study_parameters(study), "flavor": args.flavor}, indent=1,
+                                                   default=str) + "\n")
     except OSError as exc:
         fail(f"cannot write to {out}: {exc}")
-    from dualcrane.cosim.master import default_fmu_dir
-    fmu_dir = default_fmu_dir()
-    if not any(fmu_dir.glob("*.fmu")):
-        print(f"building the FMUs into {fmu_dir}")
-        build_own_fmus(fmu_dir)
+    # the FMUs of the flavour travel with each task, in its controller's .ssp archive
+    fmu_dir = ensure_fmus(args.flavor, log=print)
     n = len(study.cases())
     print(f"operability: {len(hs)} Hs x {len(tp)} Tp x {args.seeds} seeds x {len(controllers)} controllers = {n} runs "
-          f"of {args.duration:g} s on {scheduler} ({args.engine} engine) -> {out}"
+          f"of {args.duration:g} s on {scheduler} ({args.engine} engine, {args.flavor} FMUs) -> {out}"
           + (f" ({done} already done: --resume)" if done else ""))
     for path, heading in sorted({(p, r.heading) for p, r in raos.values()}):
         print(f"  waves: {args.spectrum}{f' gamma {args.gamma:g}' if args.spectrum == 'jonswap' else ''}, "

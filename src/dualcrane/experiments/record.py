@@ -3,8 +3,9 @@ finished (#17).
 
 Every result CSV a command writes (``dualcrane run``, the cases of ``sweep`` and
 ``compare``) gets ``<name>.run.json`` beside ``<name>.csv``: the system, parameter sets
-and overrides, the engine, algorithm, step and stop time, the versions (dualcrane's and
-the FMUs' core hash), the resolved rig (the plant's ds1 ... g), the ship translation
+and overrides, the engine, the FMU flavour asked for (native or python; None on the
+reference engine) and each FMU's own (``fmus``), algorithm, step and stop time, the
+versions (dualcrane's and the Python FMUs' core hash), the resolved rig (the plant's ds1 ... g), the ship translation
 frame, the parameter reader's notes, and whether the run completed, else where and why it
 stopped.  ``dualcrane metrics`` and ``dualcrane plot`` read the rig and the frame from it
 (their flags only override), and warn when the CSV ends before the stop time.
@@ -215,9 +216,40 @@ def rig_of_values(values) -> dict:
     return {k: float(getattr(g, k)) for k in RIG_KEYS}
 
 
+#: modelDescription generationTool of dualcrane's native FMUs (`dualcrane.fmu.native.GENERATION_TOOL`)
+NATIVE_GENERATION_TOOL = "dualcrane native"
+
+
+def fmu_flavor(path) -> str | None:
+    """'native' or 'python' for one of dualcrane's FMUs (its modelDescription's
+    generationTool: 'dualcrane native', or pythonfmu with dualcrane.fmu.build), None for
+    anyone else's."""
+    import zipfile
+    from xml.etree import ElementTree as ET
+    try:
+        with zipfile.ZipFile(path) as zf:
+            tool = ET.fromstring(zf.read("modelDescription.xml")).get("generationTool") or ""
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, ET.ParseError):
+        return None
+    if tool == NATIVE_GENERATION_TOOL:
+        return "native"
+    return "python" if "dualcrane.fmu.build" in tool else None
+
+
+def _md_version(path) -> str | None:
+    import zipfile
+    from xml.etree import ElementTree as ET
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return ET.fromstring(zf.read("modelDescription.xml")).get("version")
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, ET.ParseError):
+        return None
+
+
 def _fmus(system, fmu_dirs) -> dict:
-    """{instance: {file, version, core_sha256}} of the FMUs the master would use (the same
-    lookup: beside the system, then the build folder)."""
+    """{instance: {file, flavor, version, core_sha256}} of the FMUs the master would use (the
+    same lookup: beside the system, then the build folder).  A native FMU vendors no Python
+    core: its version is its modelDescription's (its Python twin's stamp), core_sha256 None."""
     from dualcrane.cosim.master import default_fmu_dir, find_fmu
     from dualcrane.fmu.stamp import read_fmu_stamp
     out = {}
@@ -231,12 +263,13 @@ def _fmus(system, fmu_dirs) -> dict:
             p = None
         if p is None:
             continue
-        entry = {"file": str(Path(p).resolve()), "version": None, "core_sha256": None}
+        entry = {"file": str(Path(p).resolve()), "flavor": fmu_flavor(p), "version": None, "core_sha256": None}
         try:
             s = read_fmu_stamp(p)
             entry.update(version=s.get("version"), core_sha256=s.get("sha256"))
-        except Exception:  # noqa: BLE001 - a third-party FMU carries no stamp
-            pass
+        except Exception:  # noqa: BLE001 - a third-party or native FMU carries no stamp file
+            if entry["flavor"] == "native":
+                entry["version"] = _md_version(p)
         out[name] = entry
     return out
 
@@ -264,6 +297,14 @@ def build_record(case, res, *, stop_time=None, step=None, csv=None, fmu_dirs=Non
             system = ssp.load_system(system_loc)
         except DualCraneError:
             system = None
+    flavor = None
+    if case.engine != "reference":
+        flavor = info.get("flavor") or getattr(case, "flavor", None)
+        if fmu_dirs is None and info.get("fmu_dirs"):
+            fmu_dirs = [Path(d) for d in info["fmu_dirs"]]
+        elif fmu_dirs is None and flavor:
+            from dualcrane.experiments import runner
+            fmu_dirs = [runner.fmu_dir(flavor)]
     try:
         fmus = _fmus(system, fmu_dirs) if case.engine != "reference" else {}
         if stop_time is None and "stop_time" not in info and system is not None:
@@ -289,6 +330,7 @@ def build_record(case, res, *, stop_time=None, step=None, csv=None, fmu_dirs=Non
         "parameter_sets": [str(p) for p in info.get("parameter_sets", psets)],
         "overrides": list(case.overrides),
         "engine": case.engine,
+        "flavor": flavor,
         "algorithm": info.get("algorithm", case.algorithm) if case.engine == "fmpy" else None,
         "step": float(h) if h is not None else None,
         "stop_time": stop,

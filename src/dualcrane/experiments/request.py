@@ -14,7 +14,9 @@ class RunRequest:
     'reference'; control: 'on' or 'off' (a shipped run's open-loop twin); stop_time and
     step (s): None = the run's own; algorithm of the master; record: 'instance.variable'
     names to record (fmpy engine; default all); output: a CSV file a sweep's case writes
-    with its run record beside it (None: the summary row only)."""
+    with its run record beside it (None: the summary row only); flavor: which build of
+    dualcrane's FMUs runs, 'native' (C binaries, the default) or 'python' (pythonfmu), in
+    our master and in the C++ hosts (`dualcrane.experiments.runner.fmu_dir`)."""
 
     label: str
     scenario: str | None = None
@@ -31,6 +33,7 @@ class RunRequest:
     #: timed changes of tunable parameters (`dualcrane.cosim.schedule.Change`, from --at), on
     #: top of the run's own dualcrane.schedule annotations
     schedule: tuple = ()
+    flavor: str = "native"
 
 
 #: engines that run a request in another co-simulation host (a flattened .ssp of the same
@@ -77,8 +80,11 @@ def _run_on_host(case: RunRequest, log=None, output=None):
         step = runner.step_size(case, system, own_sets)
         if log is not None:
             log(f"to t = {stop:g} s, step {step:.6g} s")
+        flavor = runner.check_flavor(case.flavor)
+        fmu_dirs = [runner.fmu_dir(flavor)]
         resolution = runner.resolve_values(system, parameter_sets, list(case.overrides),
-                                           skip_unknown_components=bool(case.scenario), log=log)
+                                           skip_unknown_components=bool(case.scenario), log=log,
+                                           build_missing=runner.FmuBuilder(flavor), fmu_dirs=fmu_dirs)
     finally:
         ssp.release(system)
     values = runner.values_of(resolution)
@@ -92,10 +98,11 @@ def _run_on_host(case: RunRequest, log=None, output=None):
     frame = runner.ship_translation_frame(values)
     res = host.simulate_system(system_dir, parameter_sets=parameter_sets, overrides=list(case.overrides),
                                stop_time=stop, step=step, record=case.record, output=output, log=log,
-                               schedule=tuple(case.schedule))
+                               schedule=tuple(case.schedule), fmu_dirs=fmu_dirs)
     rig = dict(resolution.rig) or rig_of_values(values)
     res.info.update(stop_time=float(stop), step=float(step), system=str(system_dir), ship_translation_frame=frame,
-                    parameter_sets=[str(p) for p in parameter_sets], rig=rig, parameter_notes=notes)
+                    parameter_sets=[str(p) for p in parameter_sets], rig=rig, parameter_notes=notes,
+                    flavor=flavor, fmu_dirs=[str(d) for d in fmu_dirs])
     if resolution.pose is not None:
         res.info["pose"] = dict(resolution.pose)
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}

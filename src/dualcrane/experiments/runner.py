@@ -47,10 +47,63 @@ def systems_dir() -> Path:
     return Path.cwd() / "systems"
 
 
-def build_own_fmus(fmu_dir) -> None:
-    """Build dualcrane's FMUs into ``fmu_dir`` (the master's hook for a missing FMU)."""
-    from dualcrane.fmu.build import build_all
-    build_all(Path(fmu_dir))
+#: the FMU flavours (`dualcrane.fmu.build.FLAVORS`): native C binaries, the default of every
+#: run of the shipped systems, and the pythonfmu adapters over the Python core
+FLAVORS = ("native", "python")
+DEFAULT_FLAVOR = "native"
+
+
+def check_flavor(flavor: str) -> str:
+    if flavor not in FLAVORS:
+        raise RunError(f"FMU flavour {flavor!r} is not one of {', '.join(FLAVORS)}")
+    return flavor
+
+
+def fmu_dir(flavor: str = DEFAULT_FLAVOR) -> Path:
+    """The build folder of dualcrane's FMUs of a flavour: python, `master.default_fmu_dir`
+    ($DUALCRANE_FMU_DIR, else build/fmus of the checkout); native, $DUALCRANE_NATIVE_FMU_DIR,
+    else that folder's sibling ``<name>-native`` (build/fmus-native: where `dualcrane
+    build-fmus --flavor native|both` writes by default)."""
+    from dualcrane.cosim.master import default_fmu_dir
+    base = default_fmu_dir()
+    if check_flavor(flavor) == "python":
+        return base
+    env = os.environ.get("DUALCRANE_NATIVE_FMU_DIR")
+    return Path(env) if env else base.with_name(base.name + "-native")
+
+
+class FmuBuilder:
+    """The master's hook for a missing FMU (``build_missing``): builds dualcrane's FMUs of
+    one flavour into the folder it is given (`dualcrane.fmu.build.build_flavor`: native for
+    this machine's platform only, which keeps a first run's build short)."""
+
+    def __init__(self, flavor: str = DEFAULT_FLAVOR):
+        self.flavor = check_flavor(flavor)
+
+    def __call__(self, fmu_dir) -> None:
+        from dualcrane.fmu.build import build_flavor
+        build_flavor(Path(fmu_dir), self.flavor)
+
+    def __repr__(self):
+        return f"FmuBuilder({self.flavor!r})"
+
+
+def build_own_fmus(fmu_dir, flavor: str = "python") -> None:
+    """Build dualcrane's FMUs of ``flavor`` (default python: the flavour of
+    `master.default_fmu_dir`) into ``fmu_dir`` (the master's hook for a missing FMU)."""
+    FmuBuilder(flavor)(fmu_dir)
+
+
+def ensure_fmus(flavor: str = DEFAULT_FLAVOR, log=None) -> Path:
+    """`fmu_dir` of ``flavor``, with dualcrane's FMUs built into it if one is missing (before
+    a many-run command hands the runs to workers, so that they do not all build them)."""
+    from dualcrane.cosim.master import OWN_FMUS
+    d = fmu_dir(flavor)
+    if not all((d / name).is_file() for name in OWN_FMUS):
+        if log is not None:
+            log(f"building dualcrane's {flavor} FMUs into {d}")
+        FmuBuilder(flavor)(d)
+    return d
 
 
 def shipped_scenarios() -> dict:
@@ -103,12 +156,14 @@ def system_variables(system: ssp.System, fmu_dirs=None, build_missing=None, log=
 
 
 def resolve_values(system: ssp.System, parameter_sets=(), overrides=(), *, variables=None,
-                   skip_unknown_components=False, strict_inputs=None, build_missing=build_own_fmus, log=None):
+                   skip_unknown_components=False, strict_inputs=None, build_missing=build_own_fmus, log=None,
+                   fmu_dirs=None):
     """The `dualcrane.cosim.parameters.Resolution` of a system's values: the one reader, with
-    the variable tables of its FMUs (`system_variables`) unless ``variables`` are given."""
+    the variable tables of its FMUs (`system_variables`: found beside the system, then in
+    ``fmu_dirs``) unless ``variables`` are given."""
     from dualcrane.cosim import parameters
     if variables is None:
-        variables = system_variables(system, build_missing=build_missing, log=log)
+        variables = system_variables(system, fmu_dirs, build_missing=build_missing, log=log)
     return parameters.resolve(system, variables, parameter_sets, overrides, skip_unknown_components,
                               strict_inputs=strict_inputs)
 
@@ -470,8 +525,14 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
     'instance.variable' headers of `dualcrane.core.results` for both engines.  master_options go to
     `dualcrane.cosim.master.simulate_system` (fmpy engine: output, keep, max_steps, end).  schedule:
     `dualcrane.cosim.schedule.Change`s (``--at``; default the request's ``schedule``) on top of
-    those the parameter files give; both engines apply them (the reference: the IK's W only)."""
+    those the parameter files give; both engines apply them (the reference: the IK's W only).
+    The request's ``flavor`` picks the build folder of dualcrane's FMUs (`fmu_dir`; built if
+    one is missing: `FmuBuilder`) unless ``fmu_dirs`` are given; a system's own FMUs beside
+    it are used whatever the flavour.  ``result.info`` says ``flavor`` and ``fmu_dirs``."""
     extra = tuple(schedule if schedule is not None else (getattr(case, "schedule", None) or ()))
+    flavor = check_flavor(getattr(case, "flavor", DEFAULT_FLAVOR))
+    fmu_dirs = [Path(d) for d in (master_options.pop("fmu_dirs", None) or [fmu_dir(flavor)])]
+    builder = FmuBuilder(flavor)
     from dualcrane.core.results import FROM_CSV, TO_CSV
     from dualcrane.core.metrics import all_metrics
     overrides = list(case.overrides)
@@ -491,7 +552,7 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
         log(f"to t = {stop:g} s, step {step:.6g} s")
     # the one reader, for both engines: what the FMU engine refuses, the reference refuses too
     resolution = resolve_values(system, parameter_sets, overrides, skip_unknown_components=bool(case.scenario),
-                                build_missing=build_own_fmus, log=log)
+                                build_missing=builder, log=log, fmu_dirs=fmu_dirs)
     values = values_of(resolution)
     notes = list(resolution.notes)
     warning = listing_warning(values)
@@ -527,11 +588,13 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,
                               stop_time=stop, step=step, algorithm=case.algorithm, progress=progress, log=log,
                               record=getattr(case, "record", None),
-                              skip_unknown_components=bool(case.scenario), build_missing=build_own_fmus,
-                              schedule=extra, **master_options)
+                              skip_unknown_components=bool(case.scenario), build_missing=builder,
+                              schedule=extra, fmu_dirs=fmu_dirs, **master_options)
     else:
         raise RunError(f"engine {case.engine!r} is not 'fmpy' or 'reference'")
     res.info["ship_translation_frame"] = frame  # recorded with the result, both engines
+    if case.engine != "reference":
+        res.info.update(flavor=flavor, fmu_dirs=[str(d) for d in fmu_dirs])
     rig = dict(resolution.rig) or {k: float(v) for k, v in values.get("plant", {}).items()
                                    if k in ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")}
     res.info.update(stop_time=float(stop), step=float(step), system=str(system_dir),

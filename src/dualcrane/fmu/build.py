@@ -42,7 +42,8 @@ An adapter is a ``fmus/<name>/*.py`` defining a class derived directly from ``Fm
 modules imported by module name, README, data -- are shipped in its ``resources/``.
 
 CLI: ``dualcrane build-fmus [--out DIR] [ADAPTER.py ...]`` (no adapter: build all, with
-:func:`build_all`).
+:func:`build_all`).  :func:`build_flavor` builds the shipped FMUs of one flavour (python, or
+native for this machine's platform only): what a run builds when one of them is missing.
 """
 
 from __future__ import annotations
@@ -80,6 +81,9 @@ PYTHON_ENV_FILE = "python_env.txt"
 __all__ = [
     "build_fmu",
     "build_all",
+    "build_flavor",
+    "FLAVORS",
+    "host_platform",
     "build_paths",
     "adapters_of",
     "adapter_files",
@@ -968,6 +972,57 @@ def build_all(
     if len(set(names)) != len(names):
         raise ValueError(f"two adapters produced the same FMU (model class) name: {names}")
     return out
+
+
+# --------------------------------------------------------------------------------------
+# Flavours: what `dualcrane run` builds when one of its FMUs is missing
+# --------------------------------------------------------------------------------------
+#: the FMU flavours: native (C99 binaries, no Python at run time; the default of the runs)
+#: and python (pythonfmu adapters over the Python core: how a controls engineer writes a variant)
+FLAVORS = ("native", "python")
+
+
+def host_platform() -> str:
+    """The FMI 2.0 platform folder of this machine (linux64, win64 or darwin64): the one
+    native target a run here needs."""
+    if sys.platform.startswith("win"):
+        return "win64"
+    if sys.platform == "darwin":
+        return "darwin64"
+    return "linux64"
+
+
+def build_flavor(out_dir: Path, flavor: str, *, targets: Sequence[str] | None = None,
+                 fmus_dir: Path = FMUS_DIR, jobs: int | None = None) -> list[Path]:
+    """Build dualcrane's shipped FMUs of one flavour into ``out_dir``; returns their paths.
+
+    ``python``: `build_all`.  ``native``: the C models of ``fmus/<name>/native``
+    (`dualcrane.fmu.native`) for ``targets`` (default: only `host_platform`, which is all a
+    run on this machine loads, and a third of the time of all three), each with the
+    variables of its Python twin's modelDescription; those twins are built into a private
+    temporary folder first (the modelDescription is generated from the adapters, so it is
+    always current) and are not kept.  The zig compilations run in ``jobs`` threads
+    (default: the number of CPUs, at most 4): each is a subprocess."""
+    import concurrent.futures
+
+    from dualcrane.fmu import native  # native imports this module: import it when used
+
+    if flavor not in FLAVORS:
+        raise ValueError(f"flavor must be one of {', '.join(FLAVORS)}, not {flavor!r}")
+    out_dir = Path(out_dir)
+    if flavor == "python":
+        return build_all(out_dir, fmus_dir=fmus_dir)
+    targets = tuple(targets or (host_platform(),))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="dualcrane-twins-") as tmp:
+        twins = {p.stem: p for p in build_all(Path(tmp), fmus_dir=fmus_dir)}
+        todo = [(mid, Path(fmus_dir) / folder) for mid, folder in native.MODEL_FOLDERS.items()
+                if mid in twins and any((Path(fmus_dir) / folder).glob("*.c"))]
+        workers = max(1, min(jobs or min(os.cpu_count() or 1, 4), len(todo) or 1))
+        with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(native.build_native_fmu, model, twins[mid], out_dir / f"{mid}.fmu", targets)
+                       for mid, model in todo]
+            return [f.result() for f in futures]
 
 
 class BuildPathError(DualCraneError, ValueError):
