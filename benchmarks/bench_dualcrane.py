@@ -178,7 +178,8 @@ def _worker_master(spec: dict) -> dict:
     (initialization + steps + recording every output)."""
     from dualcrane.cosim import ssp
     from dualcrane.cosim.master import Master, simulate_system
-    importlib.import_module("dualcrane.core.metrics")  # (every import before the clock starts)
+    for mod in ("dualcrane.core.metrics", "fmpy", "fmpy.fmi2", "fmpy.model_description"):
+        importlib.import_module(mod)  # every import before the clock starts (the master imports fmpy lazily)
     c0, w0 = time.process_time(), time.perf_counter()
     try:
         system = ssp.load_system(spec["system"])

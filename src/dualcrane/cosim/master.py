@@ -302,6 +302,51 @@ def _ptr(arr: np.ndarray, offset: int, ctype):
     return ctypes.cast(arr.ctypes.data + offset * arr.itemsize, ctypes.POINTER(ctype))
 
 
+#: an FMI function called with ready-made ctypes arguments (c_void_p, arrays, c_size_t,
+#: pointers, c_double): no argtypes, so no conversion or checking per call -- half the
+#: cost of fmpy's prototyped function in the per-step loop
+_RAW = ctypes.CFUNCTYPE(ctypes.c_int)
+
+
+def _raw(fn):
+    """(function, convert): the raw form of an FMI function of an instance (`_RAW`) and
+    the conversion its arguments need; a Python callable in its place (a test's wrapper)
+    is called as it is, with the same ctypes arguments."""
+    if isinstance(fn, ctypes._CFuncPtr):
+        return _RAW(ctypes.cast(fn, ctypes.c_void_p).value)
+    return fn
+
+
+class _Fast:
+    """The per-step plan of a system without String connections or recordings, for
+    `Master._propagate`: per level the batched reads, one gather of every consumer's
+    values (``R.take``: one per level and array instead of one per consumer) and the
+    batched sets, as raw calls (`_raw`) on ctypes arguments made once."""
+
+    def __init__(self, plan: "_Plan"):
+        self.levels = []
+        for reads, sets in plan.levels:
+            fr = [(_raw(fn), ctypes.c_void_p(c), vr, ctypes.c_size_t(n), ptr, inst, name)
+                  for fn, c, vr, n, ptr, inst, name in reads]
+            gathers, fs = [], []
+            for kind, src in (("R", plan.R), ("I", plan.I)):
+                mine = [s for s in sets if s[11] == kind]
+                if not mine:
+                    continue
+                idx = np.concatenate([s[7] for s in mine]).astype(np.intp)
+                buf = np.zeros(idx.size, dtype=src.dtype)
+                ctype = ctypes.c_double if kind == "R" else ctypes.c_int
+                scale, at = [], 0
+                for fn, c, vr, n, _ptr_, inst, name, _idx, _buf, f, o, _k in mine:
+                    view = buf[at:at + n]
+                    if f is not None or o is not None:
+                        scale.append((view, f, o))  # per consumer, as before (a sign of zero kept)
+                    fs.append((_raw(fn), ctypes.c_void_p(c), vr, ctypes.c_size_t(n), _ptr(buf, at, ctype), inst, name))
+                    at += n
+                gathers.append((src.take, idx, buf, scale))
+            self.levels.append((fr, gathers, fs))
+
+
 class Master:
     """Instantiate a system's FMUs, apply parameters and connections, and step them."""
 
@@ -599,7 +644,9 @@ class Master:
                 arr, idx = plan.slot(inst, v)
                 first = idx if first is None else first
             groups.append((lv, inst, typ, reads[key], first))
-        plan.R = np.zeros(max(plan.counts["R"], 1))
+        # one more Real slot after the read ones: the time, so that a recorded row is one take
+        plan.t_slot = plan.counts["R"]
+        plan.R = np.zeros(plan.counts["R"] + 1)
         plan.I = np.zeros(max(plan.counts["I"], 1), dtype=np.int32)
         plan.S = [b""] * plan.counts["S"]
         level_reads = [[] for _ in range(nlev)]
@@ -639,6 +686,7 @@ class Master:
                 level_sets[lv].append((fn, inst.c, vr, n, None, inst, _SET[typ], idx, None, None, None, "S"))
         plan.levels = list(zip(level_reads, level_sets))
         plan.read_at = read_at
+        plan.fast = None if plan.counts["S"] else _Fast(plan)
         return plan
 
     # --- executing plans -------------------------------------------------------------------
@@ -681,9 +729,28 @@ class Master:
     def _propagate(self, t, plan, snapshot=False):  # noqa: ARG002 - snapshot: the plan knows its algorithm
         """Set every input from its producer at t (the algorithm's way) and read every
         recorded variable into the plan's buffers."""
-        for reads, sets in plan.levels:
-            self._do_reads(reads, plan, t)
-            self._do_sets(sets, plan, t)
+        fast = plan.fast
+        if fast is None:
+            for reads, sets in plan.levels:
+                self._do_reads(reads, plan, t)
+                self._do_sets(sets, plan, t)
+            return
+        for reads, gathers, sets in fast.levels:
+            for fn, c, vr, n, ptr, inst, name in reads:
+                st = fn(c, vr, n, ptr)
+                if st > 1:
+                    inst.fail(name, st, t)
+            for take, idx, buf, scale in gathers:
+                take(idx, out=buf)
+                for view, f, o in scale:
+                    if f is not None:
+                        view *= f
+                    if o is not None:
+                        view += o
+            for fn, c, vr, n, ptr, inst, name in sets:
+                st = fn(c, vr, n, ptr)
+                if st > 1:
+                    inst.fail(name, st, t)
 
     # --- initialization --------------------------------------------------------------------
     def _record_spec(self, record):
@@ -864,16 +931,19 @@ class Master:
             recorder.open()  # the CSV: before the first step
             if interrupt.requested():
                 raise Interrupted(interrupt.requested(), None)
-            steppers = [(i.f["fmi2DoStep"], i.c, i) for i in self.instances.values()]
+            # raw calls (`_raw`): the arguments as ctypes objects, the times made once per step
+            steppers = [(_raw(i.f["fmi2DoStep"]), ctypes.c_void_p(i.c), i) for i in self.instances.values()]
+            h_c, true_c = ctypes.c_double(step), ctypes.c_int(1)
             self.applied_schedule = getattr(self, "applied_schedule", [])
             due = self._steps[self._steps_done].time if self._steps_done < len(self._steps) else math.inf
+            tol = _schedule.TIME_TOL
             add, propagate, state = recorder.add, self._propagate, interrupt.STATE
             jacobi = self.algorithm == "jacobi"
             loop0 = _time.perf_counter()
             t = t0
             for k in range(n + 1):
                 t = t0 + k * step
-                if t >= due - _schedule.TIME_TOL:  # tunable parameters set between steps
+                if t >= due - tol:  # tunable parameters set between steps
                     due = self._apply_schedule(t)
                 if k:
                     propagate(t, plan, jacobi)
@@ -882,8 +952,9 @@ class Master:
                     raise Interrupted(state[0], t)
                 if k == n:
                     break
+                t_c = ctypes.c_double(t)
                 for fn, c, inst in steppers:
-                    st = fn(c, t, step, 1)
+                    st = fn(c, t_c, h_c, true_c)
                     if st > 1:
                         if st == 2 and inst.terminated():
                             ended = f"{inst.name} ended the simulation at t = {t:.9g} s (fmi2Discard, fmi2Terminated)"
@@ -895,8 +966,9 @@ class Master:
                 if progress is not None:
                     progress(k + 1, n)
             if partial:
+                t_c, p_c = ctypes.c_double(t), ctypes.c_double(partial)
                 for fn, c, inst in steppers:
-                    st = fn(c, t, partial, 1)
+                    st = fn(c, t_c, p_c, true_c)
                     if st > 1:
                         inst.fail("fmi2DoStep", st, t)
                 t = float(stop_time)
@@ -1014,18 +1086,21 @@ class _Recorder:
     def bind(self, plan, slots):
         self.plan = plan
         self.simple = all(s[0] == "R" for s in slots)
-        self.ridx = np.array([s[1] for s in slots], dtype=np.intp)
+        # a row of Reals: the time (plan.t_slot) and the recorded slots, one take of plan.R
+        self.ridx = np.array([plan.t_slot] + [s[1] for s in slots], dtype=np.intp)
+        self._take, self._t_slot = plan.R.take, plan.t_slot
         self.cols = [(j + 1, s[0], s[1]) for j, s in enumerate(slots)]
         self.kind_of = self.kinds
 
     def add(self, t):
         i = self.i
-        row = self.block[i]
-        row[0] = t
         plan = self.plan
         if self.simple:
-            np.take(plan.R, self.ridx, out=row[1:])
+            plan.R[self._t_slot] = t
+            self._take(self.ridx, out=self.block[i])
         else:
+            row = self.block[i]
+            row[0] = t
             strings = []
             for j, arr, idx in self.cols:
                 if arr == "R":
@@ -1039,8 +1114,6 @@ class _Recorder:
                     if j in self.kept_strings:
                         self.kept_strings[j][self.count] = s
             self.block_strings[i] = strings
-        if self.kept is not None:
-            np.take(row, self.kidx, out=self.kept[self.count])
         self.count += 1
         self.last_time = t
         self.i = i + 1
@@ -1048,8 +1121,19 @@ class _Recorder:
             if self.i == self.brows or _time.perf_counter() - self.last_flush > FLUSH_SECONDS:
                 self.flush(t)
 
+    def _keep(self):
+        """The kept columns of the block's rows (a block at a time, not a row at a time)."""
+        n = self.i
+        if self.kept is not None and n:
+            first = self.count - n
+            np.take(self.block[:n], self.kidx, axis=1, out=self.kept[first:first + n])
+
     def flush(self, t=None):
-        if self.sink is None or self.i == 0:
+        if self.i == 0:
+            return
+        self._keep()
+        if self.sink is None:  # the CSV was not opened (refused): the kept rows only
+            self.i = 0
             return
         n, self.i = self.i, 0
         self.last_flush = _time.perf_counter()
