@@ -326,3 +326,19 @@ def test_seaway_command_takes_the_heading(tmp_path, capsys):
     with pytest.raises(SystemExit, match=r"no wave heading 90 deg; the table has 180, 150 deg"):
         main(["seaway", "--hs", "2", "--tp", "10", "--duration", "20", "--seed", "3", "--rao", str(rao),
               "--heading", "90", "--output", str(tmp_path / "x.csv")])
+
+
+def test_fmus_built_from_other_sources_are_refused_before_the_study(fmu_dir, tmp_path):
+    """An IKController.fmu without the variables the system connects (here: another FMU
+    under its name) would make every case fail alike on the workers: refused at once, naming
+    the FMU and the variable, with the rebuild command."""
+    import shutil
+    from dualcrane.cosim.ssp import SystemFileError
+    stale = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, stale)
+    shutil.copy(stale / "LuffActuator.fmu", stale / "IKController.fmu")
+    study = _study(tmp_path)
+    with pytest.raises(SystemFileError, match=r"controller 'on': the FMU .*IKController.fmu of 'ik' has no variable "
+                                              r"'\w+' that the system connects \(\d+ missing\).*dualcrane build-fmus"):
+        op.run_study(study, tmp_path / "x", scheduler=_RecordingScheduler(), fmu_dir=stale)
+    op.check_fmus(study, fmu_dir)  # the session's FMUs are the systems'

@@ -303,6 +303,27 @@ def _rao_overrides(study: Study, tmp) -> dict:
     return out
 
 
+def check_fmus(study: Study, fmu_dir) -> None:
+    """Refuse FMUs that lack a variable a controller's system connects (a build older or
+    newer than the systems, e.g. after a pull): otherwise every case of the study would fail
+    alike, on the workers.  Reads the modelDescriptions only."""
+    from dualcrane.cosim import parameters as prm
+    from dualcrane.cosim import ssp
+    from dualcrane.cosim.master import find_fmu
+    for label, (system, _) in study.controllers.items():
+        for name, comp in ssp.load_system(system).components.items():
+            fmu = find_fmu(comp, [Path(fmu_dir)] if fmu_dir is not None else [])
+            if fmu is None:
+                continue  # package_ssp names what is missing
+            have = prm.variables_of(fmu)
+            missing = [c.name for c in comp.connectors.values() if c.name not in have]
+            if missing:
+                raise ssp.SystemFileError(
+                    f"{comp.origin}: controller {label!r}: the FMU {fmu} of {name!r} has no variable "
+                    f"{missing[0]!r} that the system connects ({len(missing)} missing): it was built from other "
+                    f"sources; rebuild the FMUs (dualcrane build-fmus --out {fmu.parent})")
+
+
 def _archive_task_data(study: Study, fmu_dir) -> dict:
     """{controller: (archive bytes, sha256)}: one self-contained .ssp per controller."""
     from dualcrane.cosim.ssp_package import package_ssp
@@ -422,6 +443,8 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
     # in cases.csv, is the one `read_cases` keeps)
     done = {k: r for k, r in read_cases(cases_csv).items() if not is_interrupted(r)}
     todo = [c for c in study.cases() if c["label"] not in done]
+    if todo:
+        check_fmus(study, fmu_dir)
     archives = _archive_task_data(study, fmu_dir) if todo else {}
     geoms = {label: _geometry(system, params, study.overrides) for label, (system, params) in study.controllers.items()}
     tasks = []
