@@ -25,11 +25,14 @@ def slow_system(tmp_path, fmu_cache):
     return cfmu.write_system(tmp_path / "slow", {"slow": SLOW}, cache_dir=fmu_cache, stop_time=100.0, step=0.01)
 
 
-@pytest.mark.parametrize("sig, code, name", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGINT, 130, "SIGINT")])
-def test_a_signal_keeps_the_rows_of_the_running_cases(slow_system, tmp_path, sig, code, name):
+@pytest.mark.parametrize("sig, code, name, scheduler", [
+    (signal.SIGTERM, 143, "SIGTERM", "processes:2"), (signal.SIGINT, 130, "SIGINT", "processes:2"),
+    # a Dask LocalCluster: the flag is set in its workers (about 10 s more to start it)
+    pytest.param(signal.SIGTERM, 143, "SIGTERM", "local:2", marks=pytest.mark.slow)])
+def test_a_signal_keeps_the_rows_of_the_running_cases(slow_system, tmp_path, sig, code, name, scheduler):
     out, results = tmp_path / "sweep.csv", tmp_path / "cases"
-    p = _start(["sweep", slow_system, "--vary", "slow.x=1,2", "--jobs", "2", "--output", out, "--results", results,
-                "--quiet"], tmp_path)
+    p = _start(["sweep", slow_system, "--vary", "slow.x=1,2", "--scheduler", scheduler, "--output", out,
+                "--results", results, "--quiet"], tmp_path)
     csvs = [results / "slow.x=1.csv", results / "slow.x=2.csv"]
     t0 = time.monotonic()
     while not all(len(_rows(c)) >= 2 for c in csvs):  # both cases are running in their workers
@@ -41,7 +44,7 @@ def test_a_signal_keeps_the_rows_of_the_running_cases(slow_system, tmp_path, sig
     stopped_in = time.monotonic() - t1
     assert p.returncode == code, stdout + stderr
     assert stopped_in < 10.0  # stopped at the next step, not run to the end (20 s); measured 0.3-1 s
-    assert "Traceback" not in stderr
+    assert "Traceback" not in stderr, stderr
     summary = {r["label"]: r for r in csv.DictReader(open(out))}
     assert sorted(summary) == ["slow.x=1", "slow.x=2"]
     for label, path in zip(("slow.x=1", "slow.x=2"), csvs):

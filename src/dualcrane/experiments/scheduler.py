@@ -20,7 +20,9 @@ as usual (the signal is sent again every `RESIGNAL_S` to a task that caught it);
 raises `TasksInterrupted` (exit code 130/143).  A second signal kills the workers without
 waiting.  In this process (one worker) the running task stops as it
 does in ``dualcrane run`` and the next one is not started (when the caller keeps the stop
-flag, `interrupt.active`).  A Dask cluster's tasks are cancelled: their results are lost.
+flag, `interrupt.active`).  On a Dask cluster the flag is set in every worker process
+(a sweep case there stops at its next step); a task that does not stop within
+`DASK_GRACE_S` is cancelled and its result lost.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ from dualcrane.cosim.interrupt import Interrupted
 POLL_S = 0.1
 #: seconds after which the signal goes to the workers again while tasks still run
 RESIGNAL_S = 1.0
+#: seconds a Dask cluster's running tasks get to stop after a signal, then they are cancelled
+DASK_GRACE_S = 10.0
 
 
 class SchedulerError(ValueError):
@@ -81,9 +85,15 @@ def _call_shared(fn, task):
     return fn(task, _SHARED["value"])
 
 
-def _call_with(fn, task, shared):
-    """``fn(task, shared)`` on a Dask worker (``shared``: the scattered value, resolved)."""
-    return fn(task, shared)
+_NOT_SHARED = object()
+
+
+def _dask_task(fn, task, shared=_NOT_SHARED):
+    """(True, ``fn(task)`` or ``fn(task, shared)``) on a Dask worker, or (False, 'not
+    started') once the study's stop flag is set there (`Scheduler._run_dask`)."""
+    if interrupt.requested():
+        return False, "not started"
+    return True, (fn(task) if shared is _NOT_SHARED else fn(task, shared))
 
 
 def _worker_pids(ex) -> list:
@@ -221,16 +231,20 @@ class Scheduler:
             raise TasksInterrupted(interrupt.requested(), out, stopped, not_run)
 
     def _run_dask(self, client, fn, tasks, out, arrived, shared=None) -> None:
-        """A Dask cluster (`run`): on the stop flag the tasks not finished are cancelled
-        (what they computed is lost: a Dask worker's task cannot be told to stop)."""
+        """A Dask cluster (`run`).  On the stop flag the tasks not yet started are cancelled
+        and the stop flag is set in every worker process (`interrupt.request` there): a task
+        running the master (a sweep case) stops at its next step and its result arrives; a
+        task that does not stop within `DASK_GRACE_S` (or on a second signal) is cancelled
+        and its result lost.  The workers' flags are cleared afterwards."""
         from distributed import wait
         if shared is None:
-            futures = client.map(fn, tasks, pure=False)
+            futures = client.map(functools.partial(_dask_task, fn), tasks, pure=False)
         else:
             [data] = client.scatter([shared], broadcast=True, hash=False)
-            futures = client.map(functools.partial(_call_with, fn), tasks, shared=data, pure=False)
+            futures = client.map(functools.partial(_dask_task, fn), tasks, shared=data, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         pending, n = set(futures), 0
+        stop_at, running, stopped, not_run = None, set(), [], []
         try:
             while pending:
                 try:
@@ -238,13 +252,44 @@ class Scheduler:
                 except TimeoutError:
                     done = set()
                 for fut in sorted(done, key=lambda f: index[f.key]):
+                    i = index[fut.key]
+                    if fut.status == "cancelled":
+                        not_run.append(i)
+                        continue
+                    ran, result = fut.result()
+                    if not ran:
+                        not_run.append(i)
+                        continue
                     n += 1
-                    _arrive_keeping_flag(arrived, index[fut.key], fut.result(), n)
-                if interrupt.requested() and pending:
-                    raise TasksInterrupted(interrupt.requested(), out, not_run=[index[f.key] for f in pending])
+                    if i in running:
+                        stopped.append(i)
+                    _arrive_keeping_flag(arrived, i, result, n)
+                sig = interrupt.requested()
+                if sig and stop_at is None:
+                    stop_at = time.monotonic()
+                    busy = set().union(*client.processing().values()) if pending else set()
+                    queued = [f for f in pending if f.key not in busy]
+                    client.cancel(queued)  # never started
+                    not_run.extend(index[f.key] for f in queued)
+                    pending = pending - set(queued)
+                    running = {index[f.key] for f in pending}
+                    client.run(interrupt.request, sig)  # the running tasks stop at their next step
+                if stop_at is not None and pending and (interrupt.count() > 1
+                                                        or time.monotonic() - stop_at > DASK_GRACE_S):
+                    not_run.extend(index[f.key] for f in pending)
+                    client.cancel(list(pending))
+                    pending = set()
         except BaseException:
             client.cancel(list(pending))
             raise
+        finally:
+            if stop_at is not None:
+                try:
+                    client.run(interrupt.clear)  # a cluster that lives on must not stop the next study
+                except Exception:  # noqa: BLE001 - the cluster may be going away
+                    pass
+        if stop_at is not None:
+            raise TasksInterrupted(interrupt.requested(), out, stopped, not_run)
 
     def _slots(self) -> int:
         return self.workers or 1
