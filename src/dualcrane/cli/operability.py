@@ -41,7 +41,8 @@ def add_parser(sub, common_scheduler) -> None:
                         "JONSWAP through the box-barge RAOs)")
     p.add_argument("--controllers", default="on,off",
                    help="comma list: 'on' (the scenario's controller), 'off' (cranes held still), or system folders "
-                        "(a controller variant; with the scenario's parameter set); default on,off")
+                        "(a controller variant, e.g. from `dualcrane swap-controller`: its own parameters/<scenario> "
+                        "if it has one, else the scenario's set); default on,off")
     p.add_argument("--hs", help="significant wave heights, m: 'a,b,c' or 'start:stop:step' (default: the scatter's)")
     p.add_argument("--tp", help="peak periods, s: 'a,b,c' or 'start:stop:step' (default: the scatter's)")
     p.add_argument("--spectrum", choices=("jonswap", "pierson-moskowitz"), default="jonswap",
@@ -167,11 +168,12 @@ def cmd_operability(args) -> int:
                 system, params = resolve(args.scenario, c)
                 controllers[c] = (system, params)
             else:
-                path = Path(c)
+                path = Path(c).resolve()
                 if not (path / "SystemStructure.ssd").is_file():
                     fail(f"--controllers {c!r}: not 'on', 'off' or a system folder with SystemStructure.ssd")
                 _, params = resolve(args.scenario, "on")
-                controllers[path.name] = (path, params)
+                own = path / "parameters" / Path(params).name  # a copy's own set (swap-controller adapts its ik.ssv)
+                controllers[path.name] = (path, own if own.is_dir() else params)
     except RunError as exc:
         fail(exc)
     study = op.Study(hs=hs, tp=tp, seeds=list(range(1, args.seeds + 1)), duration=args.duration,
