@@ -174,14 +174,16 @@ static void pc_ends(const cg_geometry *geom, double theta_p, double e[2][4], int
     e[1][3] = geom->dp2 * c;
 }
 
-void pc_solve(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
-              double out[5], int *err)
+/* plant._solve_terms: the constraint rows k_i, rhs_i, |r_i|, the applied forces and M^-1, in
+ * the Python core's operation order; pc_solve (both cables taut) and pc_solve_active share it. */
+static void pc_solve_terms(const pc_params *p, const double y[6], const pc_ship *ship,
+                           const double crane[PC_NCRANE], double k[2][3], double rhs[2], double rn[2],
+                           double f[3], double minv[3], int *err)
 {
     const cg_geometry *geom = &p->geom;
     double x8 = y[0], z8 = y[1], th = y[2], xd = y[3], zd = y[4], thd = y[5];
-    double tips[2][6], ends[2][4], k[2][3], rhs[2], rn[2], minv[3];
+    double tips[2][6], ends[2][4];
     double mp = geom->mp, Jp = geom->Jp;
-    double fx, fz, ft, a11, a12, a22, b1, b2, det, lam1, lam2;
     int i;
     pc_tip_kinematics(p, ship, crane, tips, err);
     pc_ends(geom, th, ends, err);
@@ -199,21 +201,32 @@ void pc_solve(const pc_params *p, const double y[6], const pc_ship *ship, const 
         rhs[i] = rx * (ax - cx) + rz * (az - cz) + rdx * rdx + rdz * rdz - Ld * Ld - L * Ldd;
         rn[i] = cg_hypot(rx, rz);
     }
-    fx = -p->c_x * xd;
-    fz = mp * geom->g - p->c_z * zd;
-    ft = -p->c_theta * thd;
+    f[0] = -p->c_x * xd;
+    f[1] = mp * geom->g - p->c_z * zd;
+    f[2] = -p->c_theta * thd;
     if (p->ship_frame == PC_FRAME_SHIP) {
         pc_ship sh;
         double fict[2];
         pc_ship_frame(p, ship, &sh, fict);
         if (fict[0] != 0.0 || fict[1] != 0.0) { /* an exact zero is skipped: no signed-zero differences */
-            fx = fx + mp * fict[0];
-            fz = fz + mp * fict[1];
+            f[0] = f[0] + mp * fict[0];
+            f[1] = f[1] + mp * fict[1];
         }
     }
     minv[0] = 1.0 / mp;
     minv[1] = 1.0 / mp;
     minv[2] = 1.0 / Jp;
+}
+
+void pc_solve(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
+              double out[5], int *err)
+{
+    double k[2][3], rhs[2], rn[2], f[3], minv[3];
+    double fx, fz, ft, a11, a12, a22, b1, b2, det, lam1, lam2;
+    pc_solve_terms(p, y, ship, crane, k, rhs, rn, f, minv, err);
+    fx = f[0];
+    fz = f[1];
+    ft = f[2];
     a11 = k[0][0] * k[0][0] * minv[0] + k[0][1] * k[0][1] * minv[1] + k[0][2] * k[0][2] * minv[2];
     a12 = k[0][0] * k[1][0] * minv[0] + k[0][1] * k[1][1] * minv[1] + k[0][2] * k[1][2] * minv[2];
     a22 = k[1][0] * k[1][0] * minv[0] + k[1][1] * k[1][1] * minv[1] + k[1][2] * k[1][2] * minv[2];
@@ -469,50 +482,6 @@ void pc_rk4_step(const pc_params *p, const double y0[6], double t, double h, con
  * snap_impulse, project_active and PlantSimulator.rk4_substep / _event / _apply_events /
  * _integrate_unilateral, expression for expression.
  * ====================================================================================== */
-
-/* plant._solve_terms: the constraint rows k_i, rhs_i, |r_i|, the applied forces and M^-1 (the
- * first half of pc_solve, in its operation order). */
-static void pc_solve_terms(const pc_params *p, const double y[6], const pc_ship *ship,
-                           const double crane[PC_NCRANE], double k[2][3], double rhs[2], double rn[2],
-                           double f[3], double minv[3], int *err)
-{
-    const cg_geometry *geom = &p->geom;
-    double x8 = y[0], z8 = y[1], th = y[2], xd = y[3], zd = y[4], thd = y[5];
-    double tips[2][6], ends[2][4];
-    double mp = geom->mp, Jp = geom->Jp;
-    int i;
-    pc_tip_kinematics(p, ship, crane, tips, err);
-    pc_ends(geom, th, ends, err);
-    for (i = 0; i < 2; i++) {
-        double px = tips[i][0], pz = tips[i][1], vx = tips[i][2], vz = tips[i][3];
-        double ax = tips[i][4], az = tips[i][5];
-        double ex = ends[i][0], ez = ends[i][1], gx = ends[i][2], gz = ends[i][3];
-        double L = crane[6 + 3 * i], Ld = crane[7 + 3 * i], Ldd = crane[8 + 3 * i];
-        double rx = px - x8 - ex, rz = pz - z8 - ez;
-        double rdx = vx - xd - gx * thd, rdz = vz - zd - gz * thd;
-        double cx = -thd * thd * ex, cz = -thd * thd * ez;
-        k[i][0] = rx;
-        k[i][1] = rz;
-        k[i][2] = rx * gx + rz * gz;
-        rhs[i] = rx * (ax - cx) + rz * (az - cz) + rdx * rdx + rdz * rdz - Ld * Ld - L * Ldd;
-        rn[i] = cg_hypot(rx, rz);
-    }
-    f[0] = -p->c_x * xd;
-    f[1] = mp * geom->g - p->c_z * zd;
-    f[2] = -p->c_theta * thd;
-    if (p->ship_frame == PC_FRAME_SHIP) {
-        pc_ship sh;
-        double fict[2];
-        pc_ship_frame(p, ship, &sh, fict);
-        if (fict[0] != 0.0 || fict[1] != 0.0) {
-            f[0] = f[0] + mp * fict[0];
-            f[1] = f[1] + mp * fict[1];
-        }
-    }
-    minv[0] = 1.0 / mp;
-    minv[1] = 1.0 / mp;
-    minv[2] = 1.0 / Jp;
-}
 
 void pc_solve_active(const pc_params *p, const double y[6], const pc_ship *ship, const double crane[PC_NCRANE],
                      const int engaged[2], double out[5], int *err)
