@@ -2,7 +2,7 @@
 """Speed of dualcrane, measured side by side in one run (these machines are noisy: only
 the ratios printed at the end of each section are meant to be compared between runs).
 
-    python benchmarks/bench_dualcrane.py            # all sections, about 6 minutes on 2 cores
+    python benchmarks/bench_dualcrane.py            # all sections, about 4 minutes on 2 cores
     python benchmarks/bench_dualcrane.py engines    # one section: engines | ship | wrapper | run37
     python benchmarks/bench_dualcrane.py run37 --fmus build/fmus --native-fmus build/fmus-native
 
@@ -10,7 +10,8 @@ Each section runs its variants interleaved (A B C A B C ...) ``--repeat`` times 
 reports the median wall time of each and its ratio to the section's first variant.
 
 * engines: Run37 (IK control on, 20 s simulated) on the monolithic reference engine and
-  through the seven FMUs with our master (Gauss-Seidel and Jacobi, h = 0.01 s);
+  through the seven FMUs with our master: the native flavour (ordered and Jacobi) and the
+  Python flavour (ordered), h = 0.01 s, as `dualcrane run` runs them (runner.run_one);
 * ship: 2000 doStep + getReal of ShipMotion.fmu alone per motion source: sinusoids, a
   200-component JONSWAP sea, a recorded record (quintic spline), sinusoids at 1/32 with the
   hexapod legs;
@@ -78,17 +79,19 @@ def report(title: str, times: dict, unit: str = "s") -> None:
 
 
 def engines(env, repeat: int) -> None:
-    env.python_fmus()  # DUALCRANE_FMU_DIR
+    python_dir, native_dir = env.python_fmus(), env.native_fmus()  # built before the clock
     from dualcrane.experiments import runner
     from dualcrane.experiments.request import RunRequest
 
-    def run(engine, algorithm="gauss-seidel"):
+    def run(engine, algorithm="ordered", flavor="native"):
+        fmu_dir = native_dir if flavor == "native" else python_dir
         return lambda: runner.run_one(RunRequest("Run37", scenario="Run37", engine=engine, stop_time=20.0,
-                                                 algorithm=algorithm))
-    report("engines: Run37, control on, 20 s simulated (2000 steps of 0.01 s)",
-           measure({"reference engine (monolithic, DOP853 rtol 1e-10)": run("reference"),
-                    "FMUs, our master, Gauss-Seidel": run("fmpy"),
-                    "FMUs, our master, Jacobi": run("fmpy", "jacobi")}, repeat))
+                                                 algorithm=algorithm, flavor=flavor), fmu_dirs=[fmu_dir])
+    report("engines: Run37, control on, 20 s simulated (2000 steps of 0.01 s), in this process",
+           measure({"reference engine (monolithic, Radau IIA)": run("reference"),
+                    "native FMUs, our master, ordered": run("fmpy"),
+                    "native FMUs, our master, Jacobi": run("fmpy", "jacobi"),
+                    "Python FMUs, our master, ordered": run("fmpy", flavor="python")}, repeat))
 
 
 def _ship_steps(fmu: Path, params: dict, n: int = 2000, h: float = 0.01):
