@@ -37,8 +37,10 @@ def _task(arg):
     return "ran to its end"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_workers_stop_and_the_keeping_task_returns_what_it_computed(tmp_path, sig):
+def test_workers_stop_and_the_keeping_task_returns_what_it_computed(tmp_path):
+    # SIGTERM: what `kill PID` sends to this process only (SIGINT takes the same path;
+    # tests/cosim/test_interrupt_sweep.py sends both through the command line)
+    sig = signal.SIGTERM
     tasks = [("keeps", tmp_path), ("ignores", tmp_path), ("later", tmp_path), ("later", tmp_path)]
     arrived = []
 
