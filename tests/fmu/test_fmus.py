@@ -375,7 +375,7 @@ def test_plant_equals_PlantSimulator_step_with_the_same_sampled_inputs(fmus):
             # projected onto the extrapolated constraints (core tolerance 1e-13 m; 1e-9 m leaves room
             # for rounding in |P4/6| ~ 20 m and is far below the coupling error, ~1e-6 m)
             assert abs(o["residual1"]) < 1e-9
-            # Gauss-Seidel master: after the inputs at t + h are set, the outputs follow them
+            # an ordered master: after the inputs at t + h are set, the outputs follow them
             p.set_many(plant_inputs(t + h))
             o = core_plant.outputs(params, y, ship_at(t + h), crane_at(t + h))
             assert_close_all(p.get_many(PLANT_FT), [o[key] for key in PLANT_FT], f"GS outputs t={t + h}")
@@ -446,7 +446,7 @@ def test_ik_equals_IKController_rates_for_the_current_inputs(fmus):
             t = t0 + k * h
             u = ik_inputs(t)
             ik.set_many(u)
-            # read WITHOUT stepping (a Gauss-Seidel master): the map of the inputs just set
+            # read WITHOUT stepping (an ordered master): the map of the inputs just set
             want = core_ik_rates(ctrl, t, u)
             assert_close_all(ik.get_many(IK_OUT), want, f"t={t}")
             ik.step(t, h)
@@ -732,7 +732,7 @@ def test_many_instantiations_in_one_process(fmus):
 # the seven instances together (contract check across the FMUs)
 # --------------------------------------------------------------------------------------
 def gauss_seidel(fmus, sc, h):
-    """Minimal Gauss-Seidel master: ship, 2 luff + 2 hoist actuators, plant, IK; at each
+    """Minimal ordered (sequential) master: ship, 2 luff + 2 hoist actuators, plant, IK; at each
     t_k the IK reads the outputs at t_k, its commands are held over [t_k, t_k + h]."""
     c = sc.configuration()
     comps = {(q.dof, 1): q for q in sc.ship.components}

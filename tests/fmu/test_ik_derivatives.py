@@ -197,7 +197,7 @@ def test_predict_outputs_without_a_step_and_with_a_gauss_seidel_master_changes_n
     try:
         assert a.get_many(CMD + DCMD) == b.get_many(CMD + DCMD)  # initialization: no step yet
         for k in range(0, 60, 3):
-            for inst in (a, b):  # Gauss-Seidel: every connected input set before reading
+            for inst in (a, b):  # ordered: every connected input set before reading
                 inst.set_many(sample(cols, k))
             assert a.get_many(CMD + DCMD) == b.get_many(CMD + DCMD), k
             for inst in (a, b):

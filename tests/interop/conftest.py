@@ -75,7 +75,7 @@ def jacobi_sampled_after_transfer(location, *, stop_time, step, fmu_dirs=None, p
 RTOL, ATOL = 1e-9, 1e-12
 SCALE = {"plant.payload_x_ddot": 9.81, "plant.payload_z_ddot": 9.81, "plant.payload_theta_ddot": 9.81}
 
-#: Metrics of a Jacobi host (libcosim, Ecos) against our default Gauss-Seidel master on
+#: Metrics of a Jacobi host (libcosim, Ecos) against our default ordered master on
 #: ik_compensation/Run37, 20 s at h = 0.01 s: that is the difference of the two coupling
 #: algorithms (the host itself equals our Jacobi master to RTOL).  Measured J_L+theta
 #: +0.35 %, J_rate +0.0079 %, J_power -0.66 % (libcosim) and -0.61 % (Ecos, which samples

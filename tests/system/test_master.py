@@ -24,13 +24,13 @@ from dualcrane.experiments.request import RunRequest
 
 ROOT = Path(__file__).resolve().parents[2]
 SYSTEMS = ROOT / "systems"
-#: fmpy master (Gauss-Seidel, h = 0.01 s) against the monolithic reference, 100 s of Run07,
+#: fmpy master (ordered, h = 0.01 s) against the monolithic reference, 100 s of Run07,
 #: Run21J, Run24J: measured J_L+theta 4.1e-5 (Run21J), J_rate 1.7e-5 (Run24J), J_power
 #: 6.8e-4 (Run24J), relative.
 COSIM_TOL = {"J_l_theta": 1.3e-4, "J_rate": 5e-5, "J_power": 2.1e-3}
-#: Jacobi against Gauss-Seidel, both fmpy at h = 0.01 s, 30 s of Run07: measured J_rate
+#: Jacobi against ordered, both fmpy at h = 0.01 s, 30 s of Run07: measured J_rate
 #: 6.6e-5, J_L+theta 1.5e-3, J_power 1.6e-3 (Jacobi's one-step lag, compensated to first
-#: order by the IK's predict_outputs; Gauss-Seidel is within 2.1e-4 of the reference here).
+#: order by the IK's predict_outputs; ordered is within 2.1e-4 of the reference here).
 JACOBI_TOL = {"J_rate": 2e-4, "J_l_theta": 5e-3, "J_power": 5e-3}
 #: `dualcrane run` on both engines, 20 s of Run21J: measured J_rate 1.1e-5, J_power 2.6e-5,
 #: J_L+theta 3.3e-4.

@@ -27,7 +27,7 @@ class RunRequest:
     control: str = "on"
     stop_time: float | None = None
     step: float | None = None
-    algorithm: str = "gauss-seidel"
+    algorithm: str = "ordered"
     record: list | None = None
     output: str | None = None
     #: timed changes of tunable parameters (`dualcrane.cosim.schedule.Change`, from --at), on
