@@ -143,6 +143,9 @@ CATALOGUE = [
     ("archive over the size limit", lambda t, g, c, m: m.setattr(tempfiles, "MAX_BYTES", 2**20) or [
         _ssp(t, {"SystemStructure.ssd": "<x/>", "resources/big.bin": b"\0" * (3 * 2**20)})], 2,
      r"x\.ssp: would extract to 3 MiB, more than the limit of 1 MiB"),
+    ("extraction limit that is not a number", lambda t, g, c, m: m.setenv("DUALCRANE_EXTRACT_MAX_MB", "abc") or [
+        _ssp(t, {"SystemStructure.ssd": "<x/>"})], 2,
+     r"\$DUALCRANE_EXTRACT_MAX_MB='abc' is not a positive number \(the default is 2048\)"),
     ("archive with too many entries", lambda t, g, c, m: m.setattr(tempfiles, "MAX_ENTRIES", 5) or [
         _ssp(t, {f"f{i}": "" for i in range(6)})], 2, r"x\.ssp: 6 entries, more than the limit of 5"),
     ("archive entry escaping", lambda t, g, c, m: [_ssp(t, {"SystemStructure.ssd": "<x/>", "../evil": "x"})], 2,

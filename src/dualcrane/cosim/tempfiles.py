@@ -25,8 +25,12 @@ from pathlib import Path, PurePosixPath
 from dualcrane.core.errors import DualCraneError
 
 _DIRS: set = set()
-MAX_BYTES = int(float(os.environ.get("DUALCRANE_EXTRACT_MAX_MB", "2048")) * 2**20)
-MAX_ENTRIES = int(os.environ.get("DUALCRANE_EXTRACT_MAX_ENTRIES", "20000"))
+#: extraction limits; None: from $DUALCRANE_EXTRACT_MAX_MB / $DUALCRANE_EXTRACT_MAX_ENTRIES,
+#: read at each extraction (a bad value is then an error naming the variable, not a failed import)
+MAX_BYTES = None
+MAX_ENTRIES = None
+DEFAULT_MAX_MB = 2048
+DEFAULT_MAX_ENTRIES = 20000
 _CHUNK = 1 << 20
 
 
@@ -34,6 +38,33 @@ class ArchiveError(DualCraneError, ValueError):
     """An archive that cannot or may not be extracted; the message names it."""
 
     exit_code = 2
+
+
+def _env_limit(var: str, default, integer: bool) -> float:
+    text = os.environ.get(var)
+    if text is None or not text.strip():
+        return default
+    try:
+        v = int(text) if integer else float(text)
+    except ValueError:
+        v = None
+    if v is None or not (v > 0) or v == float("inf"):
+        raise ArchiveError(f"${var}={text!r} is not a positive {'whole ' if integer else ''}number "
+                           f"(the default is {default})")
+    return v
+
+
+def limits() -> tuple:
+    """(bytes, entries): the extraction limits in force (`MAX_BYTES`, `MAX_ENTRIES`)."""
+    max_bytes = MAX_BYTES if MAX_BYTES is not None else int(
+        _env_limit("DUALCRANE_EXTRACT_MAX_MB", DEFAULT_MAX_MB, False) * 2**20)
+    max_entries = MAX_ENTRIES if MAX_ENTRIES is not None else _env_limit(
+        "DUALCRANE_EXTRACT_MAX_ENTRIES", DEFAULT_MAX_ENTRIES, True)
+    return max_bytes, max_entries
+
+
+def _mib(n) -> str:
+    return f"{n / 2**20:.4g} MiB"
 
 
 def make(prefix: str = "dualcrane-") -> Path:
@@ -76,8 +107,10 @@ atexit.register(remove_all)
 def extract(archive, dest, *, what: str = "archive", max_bytes: int | None = None,
             max_entries: int | None = None) -> Path:
     """Extract the zip ``archive`` into ``dest`` (created), within the limits."""
-    max_bytes = MAX_BYTES if max_bytes is None else max_bytes
-    max_entries = MAX_ENTRIES if max_entries is None else max_entries
+    if max_bytes is None or max_entries is None:
+        env_bytes, env_entries = limits()
+        max_bytes = env_bytes if max_bytes is None else max_bytes
+        max_entries = env_entries if max_entries is None else max_entries
     archive = Path(archive)
     dest = Path(dest).resolve()
     try:
@@ -95,8 +128,8 @@ def extract(archive, dest, *, what: str = "archive", max_bytes: int | None = Non
                                "($DUALCRANE_EXTRACT_MAX_ENTRIES); refused")
         declared = sum(i.file_size for i in infos)
         if declared > max_bytes:
-            raise ArchiveError(f"{archive}: would extract to {declared / 2**20:.0f} MiB, more than the limit of "
-                               f"{max_bytes / 2**20:.0f} MiB ($DUALCRANE_EXTRACT_MAX_MB); refused")
+            raise ArchiveError(f"{archive}: would extract to {_mib(declared)}, more than the limit of "
+                               f"{_mib(max_bytes)} ($DUALCRANE_EXTRACT_MAX_MB); refused")
         targets = []
         for info in infos:
             name = info.filename
@@ -123,7 +156,7 @@ def extract(archive, dest, *, what: str = "archive", max_bytes: int | None = Non
                         total += len(chunk)
                         if total > max_bytes:
                             raise ArchiveError(f"{archive}: entry {info.filename!r} extracts to more than the limit "
-                                               f"of {max_bytes / 2**20:.0f} MiB ($DUALCRANE_EXTRACT_MAX_MB); refused")
+                                               f"of {_mib(max_bytes)} ($DUALCRANE_EXTRACT_MAX_MB); refused")
                         out.write(chunk)
             except ArchiveError:
                 raise
