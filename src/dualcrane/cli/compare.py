@@ -342,6 +342,7 @@ def run_compare(args) -> int:
     from dualcrane.experiments.request import RunRequest
     from dualcrane.experiments.request import run as run_request
     controllers = parse_controllers(args.controllers)
+    runner.ensure_fmus(args.flavor, log=print)  # ours built (or rebuilt if stale) before any is copied
     scenario = args.scenario
     system_dir, sets = scenario_sets(scenario, "on")
     probe = RunRequest(scenario, scenario=scenario, stop_time=args.stop_time, step=args.step)

@@ -570,7 +570,8 @@ def _prebuild(system_loc, flavor: str) -> None:
     parameter reader takes the variable tables from their modelDescriptions."""
     from dualcrane.cosim import ssp
     from dualcrane.cosim.master import OWN_FMUS, find_fmu
-    from dualcrane.experiments.runner import ensure_fmus, fmu_dir
+    from dualcrane.experiments.runner import ensure_fmus, fmu_dir, refresh_stale_fmus
+    refresh_stale_fmus(flavor, log=print)  # the default build folder's, once, not by every worker
     if system_loc:
         try:
             system = ssp.load_system(system_loc)

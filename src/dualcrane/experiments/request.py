@@ -81,6 +81,7 @@ def _run_on_host(case: RunRequest, log=None, output=None):
         if log is not None:
             log(f"to t = {stop:g} s, step {step:.6g} s")
         flavor = runner.check_flavor(case.flavor)
+        runner.refresh_stale_fmus(flavor, log)
         fmu_dirs = [runner.fmu_dir(flavor)]
         resolution = runner.resolve_values(system, parameter_sets, list(case.overrides),
                                            skip_unknown_components=bool(case.scenario), log=log,

@@ -94,11 +94,42 @@ def build_own_fmus(fmu_dir, flavor: str = "python") -> None:
     FmuBuilder(flavor)(fmu_dir)
 
 
+def user_fmu_dir(flavor: str = DEFAULT_FLAVOR) -> bool:
+    """Whether the build folder of ``flavor`` is one the user named ($DUALCRANE_FMU_DIR;
+    for native also $DUALCRANE_NATIVE_FMU_DIR): its FMUs are never rebuilt."""
+    return bool(os.environ.get("DUALCRANE_FMU_DIR")
+                or (check_flavor(flavor) == "native" and os.environ.get("DUALCRANE_NATIVE_FMU_DIR")))
+
+
+def refresh_stale_fmus(flavor: str = DEFAULT_FLAVOR, log=None) -> list:
+    """Rebuild dualcrane's FMUs of ``flavor`` in its default build folder (build/fmus,
+    build/fmus-native) when one there was built from other sources than this checkout's
+    (`dualcrane.fmu.build.stale_fmus`: after a `git pull`, an old IKController.fmu lacks the
+    new variables), saying which and why; returns their names.  A folder the user named
+    (`user_fmu_dir`, or ``fmu_dirs`` given to `run_one`) and anyone else's FMU are never
+    rebuilt."""
+    if user_fmu_dir(flavor):
+        return []
+    from dualcrane.cosim.master import OWN_FMUS
+    from dualcrane.fmu.build import stale_fmus
+    d = fmu_dir(flavor)
+    stale = stale_fmus(d, flavor, sorted(OWN_FMUS))
+    if stale:
+        if log is not None:
+            whys = list(dict.fromkeys(stale.values()))
+            log(f"rebuilding stale {', '.join(stale)} in {d} ({'; '.join(whys)})")
+        FmuBuilder(flavor)(d)
+    return list(stale)
+
+
 def ensure_fmus(flavor: str = DEFAULT_FLAVOR, log=None) -> Path:
-    """`fmu_dir` of ``flavor``, with dualcrane's FMUs built into it if one is missing (before
-    a many-run command hands the runs to workers, so that they do not all build them)."""
+    """`fmu_dir` of ``flavor``, with dualcrane's FMUs built into it if one is missing or
+    stale (`refresh_stale_fmus`), before a many-run command hands the runs to workers, so
+    that they do not all build them."""
     from dualcrane.cosim.master import OWN_FMUS
     d = fmu_dir(flavor)
+    if refresh_stale_fmus(flavor, log):
+        return d
     if not all((d / name).is_file() for name in OWN_FMUS):
         if log is not None:
             log(f"building dualcrane's {flavor} FMUs into {d}")
@@ -531,7 +562,10 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
     it are used whatever the flavour.  ``result.info`` says ``flavor`` and ``fmu_dirs``."""
     extra = tuple(schedule if schedule is not None else (getattr(case, "schedule", None) or ()))
     flavor = check_flavor(getattr(case, "flavor", DEFAULT_FLAVOR))
-    fmu_dirs = [Path(d) for d in (master_options.pop("fmu_dirs", None) or [fmu_dir(flavor)])]
+    given = master_options.pop("fmu_dirs", None)
+    if not given:
+        refresh_stale_fmus(flavor, log)  # the default build folder only
+    fmu_dirs = [Path(d) for d in (given or [fmu_dir(flavor)])]
     builder = FmuBuilder(flavor)
     from dualcrane.core.results import FROM_CSV, TO_CSV
     from dualcrane.core.metrics import all_metrics

@@ -83,6 +83,8 @@ __all__ = [
     "build_all",
     "build_flavor",
     "FLAVORS",
+    "stale_fmus",
+    "native_source_key",
     "host_platform",
     "build_paths",
     "adapters_of",
@@ -1019,10 +1021,102 @@ def build_flavor(out_dir: Path, flavor: str, *, targets: Sequence[str] | None = 
         todo = [(mid, Path(fmus_dir) / folder) for mid, folder in native.MODEL_FOLDERS.items()
                 if mid in twins and any((Path(fmus_dir) / folder).glob("*.c"))]
         workers = max(1, min(jobs or min(os.cpu_count() or 1, 4), len(todo) or 1))
+        key = native_source_key(fmus_dir)  # before the build: the sources it reads
         with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
             futures = [pool.submit(native.build_native_fmu, model, twins[mid], out_dir / f"{mid}.fmu", targets)
                        for mid, model in todo]
-            return [f.result() for f in futures]
+            built = [f.result() for f in futures]
+    _write_native_manifest(out_dir, key, built)
+    return built
+
+
+# --------------------------------------------------------------------------------------
+# Stale FMUs: ours, built from other sources than the checkout's (after a `git pull`)
+# --------------------------------------------------------------------------------------
+#: in a native build folder: the source key each native FMU `build_flavor` wrote was built
+#: from (a native FMU holds its binaries and modelDescription only, no stamp file)
+NATIVE_MANIFEST = ".dualcrane-native.json"
+
+
+def native_source_key(fmus_dir: Path = FMUS_DIR, package_dir: Path = PACKAGE_DIR) -> str:
+    """sha256 of what a native FMU is built from: the vendored tree (its Python twin's
+    modelDescription is generated from it), the adapters' folders and the C sources
+    (fmus/_native, fmus/<name>/native), caches and hidden files left out."""
+    h = hashlib.sha256(_tree_sha256(package_dir).encode() + b"\0")
+    root = Path(fmus_dir)
+    for f in sorted(p for p in root.rglob("*") if p.is_file()):
+        rel = f.relative_to(root)
+        if not _vendorable(rel.parts) or rel.parts[0] in ("_toy", "_wrapper"):
+            continue
+        h.update(rel.as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _md_attrs(fmu: Path) -> dict:
+    with zipfile.ZipFile(fmu) as zf:
+        return dict(ET.fromstring(zf.read("modelDescription.xml")).attrib)
+
+
+def _write_native_manifest(out_dir: Path, key: str, fmus: Iterable[Path]) -> None:
+    path = Path(out_dir) / NATIVE_MANIFEST
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        old = {}
+    entries = dict(old.get("fmus", {})) if isinstance(old, dict) else {}
+    for f in fmus:
+        entries[Path(f).stem] = {"guid": _md_attrs(Path(f)).get("guid"), "key": key}
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps({"fmus": entries}, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, path)  # atomic: concurrent builds into one folder
+
+
+def stale_fmus(folder: Path, flavor: str, names: Iterable[str], *, fmus_dir: Path = FMUS_DIR,
+               package_dir: Path = PACKAGE_DIR) -> dict:
+    """{file name: why} of dualcrane's FMUs ``names`` in ``folder`` that were built from
+    other sources than these (missing ones are not listed; anyone else's FMU never is).
+    python: the stamp's sha256 of the vendored tree differs from the tree's now.  native:
+    `build_flavor` recorded another source key for it (`native_source_key`, the folder's
+    `NATIVE_MANIFEST`); one it did not build (``dualcrane build-fmus --flavor native``) is
+    judged by its modelDescription version, its Python twin's stamp, against `source_version`
+    (the same commit and dirty state: current)."""
+    folder = Path(folder)
+    present = [folder / n for n in names if (folder / n).is_file()]
+    out = {}
+    if not present:
+        return out
+    if flavor == "python":
+        tree = _tree_sha256(package_dir)
+        for f in present:
+            try:
+                stamp = read_fmu_stamp(f)
+            except Exception:  # noqa: BLE001 - not one of ours (or not an FMU): not ours to rebuild
+                continue
+            if stamp.get("sha256") != tree:
+                out[f.name] = f"built from another core (sha256 {str(stamp.get('sha256'))[:12]}, now {tree[:12]})"
+        return out
+    try:
+        manifest = json.loads((folder / NATIVE_MANIFEST).read_text(encoding="utf-8")).get("fmus", {})
+    except (OSError, ValueError, AttributeError):
+        manifest = {}
+    key = version = None
+    for f in present:
+        try:
+            attrs = _md_attrs(f)
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile, ET.ParseError):
+            continue
+        if attrs.get("generationTool") != "dualcrane native":
+            continue
+        entry = manifest.get(f.stem) if isinstance(manifest, dict) else None
+        if isinstance(entry, dict) and entry.get("guid") == attrs.get("guid"):
+            key = key or native_source_key(fmus_dir, package_dir)
+            if entry.get("key") != key:
+                out[f.name] = "built from other sources (native source key differs)"
+            continue
+        version = version or source_version(package_dir)
+        if attrs.get("version") != version or version.endswith(".dirty"):
+            out[f.name] = f"built from version {attrs.get('version')}, the sources are {version}"
+    return out
 
 
 class BuildPathError(DualCraneError, ValueError):
