@@ -812,9 +812,9 @@ def build_parser() -> argparse.ArgumentParser:
                                               "0.01 s at full scale, 0.01/sqrt(32) s for the lab model; else the "
                                               "system's osp:FixedStepAlgorithm baseStepSize; else 0.01)")
     r.add_argument("--output", help="CSV file for a single run (default: OUT/<run>.csv)")
-    r.add_argument("--record", nargs="+", metavar="INSTANCE.VAR",
-                   help="record only these outputs (default: every output of every FMU); the metrics need "
-                        "the plant's and actuators' outputs")
+    r.add_argument("--record", nargs="+", action="extend", metavar="INSTANCE.VAR",
+                   help="record only these outputs (default: every output of every FMU; repeatable, the lists "
+                        "add up); the metrics need the plant's and actuators' outputs")
     r.add_argument("--out", default="results/default", help="output folder (default results/default)")
     r.add_argument("--plots", help="folder for PNG plots (default OUT/plots; 'none' to skip)")
     r.add_argument("--engine", default="fmpy", choices=("fmpy", "reference", "libcosim", "ecos"),
