@@ -49,15 +49,19 @@ FMI 2.0 uses to access it; an ssv:Enumeration value names an item of the FMU's t
 conversions and ssc:LinearTransformation apply to Real connections only.
 
 Speed: per step, one batched ``fmi2GetReal`` per FMU (and per dependency level in the
-ordered algorithm) for everything connected or recorded, one ``fmi2SetReal`` per
-consumer, values in preallocated arrays, FMI functions called through ctypes directly.
+ordered algorithm) for everything connected or recorded, one gather of every consumer's
+inputs per level (``take`` into one preallocated buffer), one ``fmi2SetReal`` per
+consumer, one ``fmi2DoStep`` per FMU, each FMI function called raw (`_raw`: no argtypes
+conversion, the arguments made once as ctypes objects); a recorded row is one ``take``.
+With zero-cost FMUs a step of Run37's seven costs 12-14 us, against 28-30 us in libcosim
+(benchmarks/README.md): the FMI calls themselves, about 0.7 us each through ctypes.
 
 Time grid, recording, stopping
 ------------------------------
 Communication points are t_k = t0 + k h, k counted in integers.  ``end="refuse"`` refuses
-a stop time that is not a multiple of h after t0 (the command line does), ``"floor"`` (the
-API's default, as before) ends at the last full step, ``"partial"`` takes a last, shorter
-step to the stop time; both say so in ``result.info["note"]``.  A stop time before the
+a stop time that is not a multiple of h after t0, ``"floor"`` (the API's default, as
+before) ends at the last full step, ``"partial"`` (what ``dualcrane run`` and ``sweep``
+use) takes a last, shorter step to the stop time; both say so in ``result.info["note"]``.  A stop time before the
 start time, NaN or infinite is refused, and ``max_steps`` bounds the number of steps.
 
 Rows go to a preallocated block; with ``output=`` (a CSV path, opened and checked before
