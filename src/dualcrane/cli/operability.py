@@ -250,10 +250,13 @@ def _report(summary: dict) -> None:
                 line += f" ({100 * summary['operability_gain'][ctrl]:+.1f} points over off)"
         print(line)
     if summary["failed_cases"]:
-        print(f"  {len(summary['failed_cases'])} runs stopped early (their cells are not workable):")
+        n = len(summary["failed_cases"])
+        print(f"  {n} run{'s' if n != 1 else ''} stopped early (their cells are not workable):")
         from dualcrane.experiments.operability import stopped_text
         for f in summary["failed_cases"][:20]:
             print(f"    {stopped_text(f)}: {f['error']}")
+        if n > 20:
+            print(f"    ... and {n - 20} more (all in summary.json, failed_cases, and cases.csv)")
 
 
 def plot_heatmaps(summary: dict, out_dir) -> list[Path]:
