@@ -342,3 +342,32 @@ def test_fmus_built_from_other_sources_are_refused_before_the_study(fmu_dir, tmp
                                               r"'\w+' that the system connects \(\d+ missing\).*dualcrane build-fmus"):
         op.run_study(study, tmp_path / "x", scheduler=_RecordingScheduler(), fmu_dir=stale)
     op.check_fmus(study, fmu_dir)  # the session's FMUs are the systems'
+
+
+def test_the_archive_cache_of_a_worker_is_bounded(tmp_path, monkeypatch):
+    """Content-addressed archives in the temp folder: written once, found again; writing a
+    new one keeps the CACHE_KEEP newest (itself included) and any used recently."""
+    import os
+    import tempfile
+    import time
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    old = time.time() - 10 * op.CACHE_GRACE_S
+    for i in range(op.CACHE_KEEP + 5):
+        f = tmp_path / f"{op.CACHE_PREFIX}{i:016x}.ssp"
+        f.write_bytes(b"x")
+        os.utime(f, (old + i, old + i))
+    recent = tmp_path / f"{op.CACHE_PREFIX}{'f' * 16}.ssp"
+    recent.write_bytes(b"y")  # used just now by another case
+    calls = []
+    path = op.cached_archive("ab" * 32, lambda: calls.append(1) or b"archive")
+    assert path.read_bytes() == b"archive" and calls == [1]
+    assert op.cached_archive("ab" * 32, lambda: calls.append(1) or b"other") == path and calls == [1]
+    left = sorted(p.name for p in tmp_path.glob(f"{op.CACHE_PREFIX}*.ssp"))
+    newest_old = [f"{op.CACHE_PREFIX}{i:016x}.ssp" for i in range(5 + 2, op.CACHE_KEEP + 5)]
+    assert left == sorted([path.name, recent.name] + newest_old)  # CACHE_KEEP - 2 old ones + recent + new
+    # archives used within CACHE_GRACE_S are never removed, however many there are
+    for i in range(2 * op.CACHE_KEEP):
+        (tmp_path / f"{op.CACHE_PREFIX}{i:015x}g.ssp").write_bytes(b"z")
+    before = set(tmp_path.glob(f"{op.CACHE_PREFIX}*g.ssp"))
+    op.cached_archive("cd" * 32, lambda: b"third")
+    assert set(tmp_path.glob(f"{op.CACHE_PREFIX}*g.ssp")) == before

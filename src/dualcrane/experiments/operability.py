@@ -339,6 +339,48 @@ def _archive_task_data(study: Study, fmu_dir) -> dict:
     return out
 
 
+#: how many controller archives a worker machine keeps in its temp folder (about 1 MB each);
+#: older ones are removed when a new one is written (a new build of the FMUs is a new one)
+CACHE_KEEP = 16
+#: an archive used this recently is never removed (a case may be about to open it)
+CACHE_GRACE_S = 600.0
+CACHE_PREFIX = "dualcrane-case-"
+
+
+def cached_archive(sha256: str, data) -> Path:
+    """The temp-folder file of the archive ``sha256`` (content-addressed, shared by the
+    worker processes of a machine), written from ``data()`` if it is not there yet; using
+    it marks it as recent.  Writing one removes the oldest beyond `CACHE_KEEP` (never one
+    used in the last `CACHE_GRACE_S`): without that every new FMU build would leave 1 MB
+    per controller in the temp folder for good."""
+    import time
+    folder = Path(tempfile.gettempdir())
+    path = folder / f"{CACHE_PREFIX}{sha256[:16]}.ssp"
+    if path.is_file():
+        try:
+            os.utime(path)
+        except OSError:  # another process removed it just now: write it again
+            pass
+        else:
+            return path
+    part = path.with_suffix(f".{os.getpid()}.part")
+    part.write_bytes(data())
+    os.replace(part, path)
+    now = time.time()
+    try:
+        old = sorted(((f.stat().st_mtime, f) for f in folder.glob(f"{CACHE_PREFIX}*.ssp") if f != path),
+                     reverse=True)
+    except OSError:
+        return path
+    for mtime, f in old[CACHE_KEEP - 1:]:
+        if now - mtime > CACHE_GRACE_S:
+            try:
+                f.unlink()
+            except OSError:
+                pass
+    return path
+
+
 def run_case_task(task: dict, archives: dict | None = None) -> dict:
     """Run one study case (on any worker; never raises).  Its controller's archive is
     ``archives[task['sha256']]`` (`Scheduler.run`'s ``shared``: sent to each worker once per
@@ -350,12 +392,9 @@ def run_case_task(task: dict, archives: dict | None = None) -> dict:
     from dualcrane.experiments.runner import run_one
     row = {k: task[k] for k in ("label", "controller", "Hs", "Tp", "seed")}
     row.update(completed=False, stopped_at="", reason="", error="")
-    archive = Path(tempfile.gettempdir()) / f"dualcrane-case-{task['sha256'][:16]}.ssp"
     try:
-        if not archive.is_file():
-            part = archive.with_suffix(f".{os.getpid()}.part")
-            part.write_bytes(archives[task["sha256"]] if archives is not None else task["archive"])
-            os.replace(part, archive)
+        archive = cached_archive(task["sha256"], lambda: archives[task["sha256"]] if archives is not None
+                                 else task["archive"])
         req = RunRequest(task["label"], system=str(archive), engine=task["engine"], stop_time=task["duration"],
                          step=task["step"], overrides=list(task["overrides"]))
         # SIGINT/SIGTERM stop the run at its next step with its rows (reason "interrupted, ..."):
