@@ -186,14 +186,24 @@ def system_variables(system: ssp.System, fmu_dirs=None, build_missing=None, log=
     return {name: parameters.variables_of(p) for name, p in paths.items()}
 
 
+_DEFAULT_BUILD = object()
+
+
 def resolve_values(system: ssp.System, parameter_sets=(), overrides=(), *, variables=None,
-                   skip_unknown_components=False, strict_inputs=None, build_missing=build_own_fmus, log=None,
+                   skip_unknown_components=False, strict_inputs=None, build_missing=_DEFAULT_BUILD, log=None,
                    fmu_dirs=None):
     """The `dualcrane.cosim.parameters.Resolution` of a system's values: the one reader, with
     the variable tables of its FMUs (`system_variables`: found beside the system, then in
-    ``fmu_dirs``) unless ``variables`` are given."""
+    ``fmu_dirs``) unless ``variables`` are given.  Default ``fmu_dirs``: both flavours'
+    build folders, the default flavour's first (their modelDescriptions have the same
+    variables: whichever holds the FMUs serves); default ``build_missing``: the default
+    flavour's `FmuBuilder` (None: build nothing)."""
     from dualcrane.cosim import parameters
     if variables is None:
+        if fmu_dirs is None:
+            fmu_dirs = [fmu_dir(DEFAULT_FLAVOR), fmu_dir("python")]
+        if build_missing is _DEFAULT_BUILD:
+            build_missing = FmuBuilder(DEFAULT_FLAVOR)
         variables = system_variables(system, fmu_dirs, build_missing=build_missing, log=log)
     return parameters.resolve(system, variables, parameter_sets, overrides, skip_unknown_components,
                               strict_inputs=strict_inputs)
