@@ -128,9 +128,14 @@ SHARED_FILES = {
     "ik_compensation": {"rig": ("ik", "plant"), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2")},
     "lab_model": {"rig": ("ik", "plant"), "plant": ("plant",), "drives": ("luff1", "luff2", "hoist1", "hoist2")},
 }
-#: a run's own file for one component, written only where the run has values for it: the
-#: fault runs' luff1.ssv (fault_mode, fault_time; issue 15) goes on top of luff1's bindings
-RUN_COMPONENT_FILES = {"open_loop": {}, "ik_compensation": {"luff1": ("luff1",)}, "lab_model": {}}
+#: a run's own file for one component, written only where the run has values for it: a
+#: drive's limits and fault (issue 15: the fault runs' luff1.ssv, the limits runs' four
+#: files; a rate limit has the channel's unit, so it cannot go into the shared drives.ssv)
+#: go on top of the drive's bindings
+RUN_COMPONENT_FILES = {"open_loop": {},
+                       "ik_compensation": {"luff1": ("luff1",), "luff2": ("luff2",), "hoist1": ("hoist1",),
+                                           "hoist2": ("hoist2",)},
+                       "lab_model": {}}
 RUN_FILES = {"open_loop": {"ship": ("ship",), "pose": ()},
              "ik_compensation": {"ship": ("ship",), "ik": ("ik",), "pose": ()},
              "lab_model": {"ship": ("ship",), "ik": ("ik",), "pose": ()}}
@@ -162,6 +167,9 @@ def parameter_sets() -> dict:
     ik[paper.ASYM_NAME] = paper.asym_scenario()
     for reweight in (False, True):  # issue 15: a stuck luff drive, without and with reweighting on line
         sc = paper.fault_scenario(reweight)
+        ik[sc.name] = sc
+    for aware in (True, False):  # issue 15: rate limits told to the IK, and told only to the drives
+        sc = paper.limits_scenario(aware)
         ik[sc.name] = sc
     lab = {case: labmodel.lab_scenario(case) for case in labmodel.CASES}
     return {"open_loop": open_loop, "ik_compensation": ik, "lab_model": lab}
@@ -249,21 +257,41 @@ def ik_parameters(sc):
             ("predict_outputs", True),
             # operator commands: inputs left unconnected, so given explicitly (0: hold the payload still)
             ("x8_dot_cmd", float(sc.x8_dot)), ("z8_dot_cmd", float(sc.z8_dot))]
+    if sc.ik_rate_limits is not None:  # the drives' rate limits the IK knows (issue 15; 0 = none)
+        out += [(f"rate_limit_{q}", float(r)) for q, r in zip(("beta1", "beta2", "Lh1", "Lh2"), sc.ik_rate_limits)]
     return out
 
 
-def luff1_parameters(sc):
-    """luff1's fault (issue 15) where the run has one; [] (no file) otherwise."""
-    if sc.drives is None or sc.drives[0].fault_mode == "none":
+def drive_parameters(sc, index):
+    """A drive's fault and limits (issue 15) where the run has any, as parameters of its
+    actuator FMU: what differs from the FMU's defaults (`dualcrane.core.actuators.Drive`),
+    position_min/max whenever position_limits is on; [] (no file) otherwise."""
+    from dualcrane.core.actuators import Drive
+    if sc.drives is None:
         return []
-    d = sc.drives[0]
-    out = [("fault_mode", d.fault_mode), ("fault_time", float(d.fault_time))]
-    if d.fault_mode != "stuck":
-        out.append(("fault_factor", float(d.fault_factor)))
+    d, d0 = sc.drives[index], Drive()
+    out = []
+    if d.fault_mode != "none":
+        out += [("fault_mode", d.fault_mode), ("fault_time", float(d.fault_time))]
+        if d.fault_mode != "stuck":
+            out.append(("fault_factor", float(d.fault_factor)))
+    for name in ("rate_limit", "acceleration_limit"):
+        if getattr(d, name) != getattr(d0, name):
+            out.append((name, float(getattr(d, name))))
+    if d.position_limits:
+        out += [("position_limits", True), ("position_min", float(d.position_min)),
+                ("position_max", float(d.position_max))]
+    if d.position_limit_time != d0.position_limit_time:
+        out.append(("position_limit_time", float(d.position_limit_time)))
+    # the shared drives.ssv (or the run's copy) gives bandwidth and damping
+    if (d.bandwidth, d.damping) != (float(sc.actuator_bandwidth), float(sc.actuator_damping)):
+        raise ValueError(f"{sc.name}: drive {index + 1} has its own bandwidth/damping; drives.ssv binds one for all")
     return out
 
 
-FILE_PARAMETERS = {"luff1": luff1_parameters, "rig": rig_parameters, "plant": plant_parameters, "drives": drives_parameters,
+FILE_PARAMETERS = {"luff1": lambda sc: drive_parameters(sc, 0), "luff2": lambda sc: drive_parameters(sc, 1),
+                   "hoist1": lambda sc: drive_parameters(sc, 2), "hoist2": lambda sc: drive_parameters(sc, 3),
+                   "rig": rig_parameters, "plant": plant_parameters, "drives": drives_parameters,
                    "luff_commands": commands_parameters, "hoist_commands": commands_parameters, "ship": ship_parameters, "ik": ik_parameters,
                    "pose": pose_parameters}
 
@@ -412,6 +440,18 @@ def _typed(system, stem, params, interfaces):
     return out
 
 
+def _drive_what(component, sc):
+    """What a run's file for one drive holds (issue 15): its fault and / or limits."""
+    names = {n for n, _ in drive_parameters(sc, ("luff1", "luff2", "hoist1", "hoist2").index(component))}
+    parts = []
+    if "fault_mode" in names:
+        parts.append("fault (fault_mode from fault_time on, issue 15)")
+    limits = [n for n in ("rate_limit", "acceleration_limit", "position_limits") if n in names]
+    if limits:
+        parts.append(f"limits ({', '.join(limits)}; issue 15)")
+    return f"the {component} drive's {' and '.join(parts) or 'fault and limits (issue 15)'}, over its drives.ssv"
+
+
 def _description(system, set_name, stem, sc, shared):
     comps = SHARED_FILES[system].get(stem) or RUN_FILES[system].get(stem) or RUN_COMPONENT_FILES[system].get(stem)
     bound = f"bound to {', '.join(comps)}" if comps else "bound to no FMU: the master configures the crane from it"
@@ -422,7 +462,7 @@ def _description(system, set_name, stem, sc, shared):
             "hoist_commands": "the hoist drives' rate commands, unconnected in open loop: 0 (the hoists hold still)",
             "ship": "the ship motion", "ik": "the IK controller: weighting, payload sensing, row 3, predicted outputs, "
                                            "operator commands 0",
-            "luff1": "the luff1 drive's fault (fault_mode from fault_time on, issue 15), on top of its drives.ssv",
+            **{c: _drive_what(c, sc) for c in ("luff1", "luff2", "hoist1", "hoist2")},
             "pose": "the payload pose: height above the jib hinges (m), theta_p, rho_I1 (rad)"
                     + ("" if sc.rho_I2 is not None else ", rho_I2 from static equilibrium (Eq. IV.1)")}[stem]
     if shared:

@@ -60,8 +60,9 @@ RIG = ("ds1", "ds2", "Lb1", "Lb2", "dp1", "dp2", "mp", "Jp", "g")
 SSD_FILES = sorted(SYSTEMS.glob("*/SystemStructure.ssd"))
 SSV_FILES = sorted(SYSTEMS.glob("*/parameters/*.ssv")) + sorted(SYSTEMS.glob("*/parameters/*/*.ssv"))
 SHARED_STEMS = {"rig", "plant", "drives", "luff_commands", "hoist_commands"}
-#: a run's own file for one component, on top of its bindings (the fault runs' luff1.ssv, #15)
-RUN_COMPONENT_STEMS = {"luff1"}
+#: a run's own file for one component, on top of its bindings (a drive's fault and limits, #15:
+#: the fault runs' luff1.ssv, the limits runs' four drive files)
+RUN_COMPONENT_STEMS = {"luff1", "luff2", "hoist1", "hoist2"}
 
 
 def load_generator():
@@ -157,9 +158,11 @@ def test_the_three_systems_and_a_parameter_set_for_every_run():
     sets = {s: [d.name for d in run_dirs(s)] for s in SYSTEM_NAMES}
     # 25 Table 2 rows + the default's control-off twin
     assert sorted(sets["open_loop"]) == sorted(["Default_off"] + [paper.table2_scenario(*r[:2]).name for r in pd.TABLE2])
-    # every Table 4 run, the default run, the irregular-sea and the asymmetric example, the fault runs (#15)
+    # every Table 4 run, the default run, the irregular-sea and the asymmetric example, the fault and
+    # the drive-limits runs (#15)
     assert sets["ik_compensation"] == sorted(list(pd.TABLE4) + ["Default", "Sea_JONSWAP_Hs2_Tp10", "Asym_example",
-                                                                paper.FAULT_NAME, paper.REWEIGHT_NAME])
+                                                                paper.FAULT_NAME, paper.REWEIGHT_NAME,
+                                                                paper.LIMITS_NAME, paper.LIMITS_UNAWARE_NAME])
     assert sets["lab_model"] == sorted(labmodel.CASES)  # the five Table 6 scenarios
     for s in SYSTEM_NAMES:
         readme = (SYSTEMS / s / "README.md").read_text(encoding="utf-8")
@@ -391,6 +394,8 @@ def scenario_of(system, set_name, control=None):
         return paper.asym_scenario(control)
     if set_name in (paper.FAULT_NAME, paper.REWEIGHT_NAME):
         return paper.fault_scenario(set_name == paper.REWEIGHT_NAME, control=control)
+    if set_name in (paper.LIMITS_NAME, paper.LIMITS_UNAWARE_NAME):
+        return paper.limits_scenario(set_name == paper.LIMITS_NAME, control=control)
     return paper.run_scenario(set_name, control)
 
 
@@ -401,9 +406,13 @@ def assert_resolves_to(res, sc, where):
     for inst in ("plant", "ik"):
         if inst in v:
             assert {n: v[inst][n] for n in RIG} == {n: float(getattr(sc.geom, n)) for n in RIG}, (where, inst)
+    from dualcrane.core.actuators import Drive
+    from dualcrane.fmu.interface import drives_from_values
     for comp, pos in zip(ACTUATORS, (c.beta1, c.beta2, c.Lh1, c.Lh2)):
         assert (v[comp]["position0"], v[comp]["bandwidth"], v[comp]["damping"]) == \
             (pos, sc.actuator_bandwidth, sc.actuator_damping), (where, comp)
+    # each drive's limits and fault (#15) as the reference engine reads them
+    assert drives_from_values(v) == (sc.drives or (Drive(sc.actuator_bandwidth, sc.actuator_damping),) * 4), where
     plant = v["plant"]
     assert (plant["payload_x0"], plant["payload_z0"], plant["payload_theta0"]) == (c.x8, c.z8, c.theta_p), where
     assert (plant["c_x"], plant["c_z"], plant["c_theta"], plant["Ib1"], plant["Ib2"]) == \
@@ -417,6 +426,8 @@ def assert_resolves_to(res, sc, where):
         assert np.count_nonzero(W - np.diag(np.diag(W))) == 0
         assert (ik["row3"], ik["payload_sensing"], ik["predict_outputs"], ik["x8_dot_cmd"], ik["z8_dot_cmd"]) == \
             (sc.ik_row3, sc.payload_sensing, True, sc.x8_dot, sc.z8_dot), where
+        limits = tuple(ik.get(f"rate_limit_{q}", 0.0) for q in ("beta1", "beta2", "Lh1", "Lh2"))
+        assert limits == (sc.ik_rate_limits or (0.0,) * 4), where  # the drives' rate limits the IK knows
     ship = v["ship"]
     if sc.name in labmodel.CASES:  # the full-scale motion, scaled by the FMU (Table 7)
         motion_def = labmodel.full_scale_ship(sc.name)

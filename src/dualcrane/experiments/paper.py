@@ -212,6 +212,43 @@ def fault_scenario(reweight: bool, fault_time: float = FAULT_TIME, reweight_time
     return sc
 
 
+#: The shipped drive-limits runs (issue 15): the default run with rate limits on all four
+#: drives below what it needs.  Its peak rates (fmpy, h = 0.01 s, 100 s): luff 0.107 /
+#: 0.134 rad/s, hoist 3.58 / 4.22 m/s (cranes 1 / 2).  LIMITS_RATES is ~90 % of the larger
+#: peak of each kind, rounded, one value per kind as for two cranes of one make: crane 2's
+#: drives need more than that for ~6 s of the 100 s, crane 1's stay below it.  Not lower:
+#: the uncompensated share of the ship motion excites the payload's pendulum, which builds
+#: up over the run -- at 60 % (0.08 rad/s, 2.5 m/s) the payload swings by 11 m and cable 1
+#: goes slack at 85 s, at 80 % by 6 m.  LIMITS_NAME: the IK knows the limits
+#: (Scenario.ik_rate_limits: one factor on the whole command vector, ik.compensation_factor
+#: < 1 while one binds); LIMITS_UNAWARE_NAME: only the drives know them (each clips its
+#: own command, the IK's compensation_factor stays 1).  The healthy twin is `Default`.
+LIMITS_NAME = "Limits_rate"
+LIMITS_UNAWARE_NAME = "Limits_rate_ik_unaware"
+LIMITS_RATES = (0.12, 0.12, 3.8, 3.8)  # beta1, beta2 (rad/s), Lh1, Lh2 (m/s)
+
+
+def limits_scenario(ik_aware: bool = True, rates=LIMITS_RATES, duration: float = CLOSED_LOOP_DURATION,
+                    control: str = "ik") -> Scenario:
+    """LIMITS_NAME (``ik_aware``) or LIMITS_UNAWARE_NAME: the default run with the rate limits
+    ``rates`` (beta1, beta2 in rad/s, Lh1, Lh2 in m/s) on its four drives and, if
+    ``ik_aware``, told to the IK.  Other durations make the short copies the tests run;
+    control 'off': the open-loop twin (the limited drives, holding still)."""
+    from dualcrane.core.actuators import Drive
+    base = default_scenario(control)
+    rates = tuple(float(r) for r in rates)
+    drives = tuple(Drive(base.actuator_bandwidth, base.actuator_damping, rate_limit=r) for r in rates)
+    name = LIMITS_NAME if ik_aware else LIMITS_UNAWARE_NAME
+    what = (f"rate limits {rates[0]:g}/{rates[1]:g} rad/s (luff 1/2), {rates[2]:g}/{rates[3]:g} m/s (hoist 1/2) on "
+            "the drives, " + ("told to the IK (one factor on its command vector)" if ik_aware
+                              else "not told to the IK (each drive clips its command)"))
+    sc = base.with_(name=name if control == "ik" else f"{name}_off", drives=drives, duration=float(duration),
+                    description=f"the default run with {what}")
+    if ik_aware and control == "ik":
+        sc = sc.with_(ik_rate_limits=rates)
+    return sc
+
+
 #: {run: its schedule} of the shipped runs that change parameters during the run
 SCHEDULES = {REWEIGHT_NAME: reweight_changes()}
 
