@@ -564,6 +564,39 @@ def render_ssd(system, sets, interfaces) -> str:
     return "\n".join(lines)
 
 
+#: the ik_compensation README's section on the drive-limits runs (issue 15); the numbers are
+#: measured (tests/system/test_limits_scenario.py checks them under slow)
+LIMITS_README = """### The drive-limits runs (issue 15)
+
+`{a}` is `Default` with rate limits on all four drives: {luff:g} rad/s ({luff_deg:.2f} deg/s) on the luffs, \
+{hoist:g} m/s on the hoists, about 90 % of the largest peak of each kind that `Default` needs (luff 0.107 / \
+0.134 rad/s, hoist 3.58 / 4.22 m/s, cranes 1 / 2), so crane 2's drives need more than the limit for a few \
+seconds of the 100 s and crane 1's never do. The limits are in each drive's own file (`luff1.ssv` ... \
+`hoist2.ssv`: `rate_limit`, over `drives.ssv`) and in `ik.ssv` (`rate_limit_beta1` ... `rate_limit_Lh2`), so \
+the IK scales its whole command vector by one factor k as soon as one command would exceed its limit (the \
+direction is kept) and outputs k as `compensation_factor`. `{u}` has the same drives with an IK that does not \
+know the limits: each drive clips its own command. `dualcrane run --scenario {a} --control on` writes \
+`drives.png` with the limit bands; `--engine reference` gives the same numbers.
+
+Measured (100 s, h = 0.01 s; the FMUs and the reference engine agree to the digits shown):
+
+| run | J_L+theta (m) | X_max (m) | Z_max (m) | theta_max (deg) | IK scaling (k < 1) | min k | drives clipping |
+| --- | --- | --- | --- | --- | --- | --- | --- |
+| `Default` | 0.0438 | 0.161 | 0.0077 | 0.104 | never | 1 | never |
+| `{a}` | 0.3916 | 1.376 | 0.0505 | 1.894 | 11.2 s | 0.862 | 0.50 s (luff2 0.32 s, hoist2 0.18 s) |
+| `{u}` | 0.1871 | 0.522 | 0.1677 | 0.680 | never | 1 | 12.6 s (luff2 6.96 s, hoist2 5.65 s) |
+
+What it shows: limits that bind on one crane for a few seconds cost 4 to 9 times the J_L+theta of the free \
+run, because the part of the ship motion left uncompensated excites the payload's pendulum, which builds up \
+over the run (payload x within 0.21 m over 0-20 s, 1.35 m over 80-100 s in `{a}`). Scaling the whole vector \
+(the IK that knows) keeps the compensation consistent across the channels -- the vertical motion stays \
+smaller (Z_max 0.05 against 0.17 m) and the drives get commands within their limits, clipping only where \
+the first-order hold crosses a kink of k within a step -- but every channel gives up the share 1 - k, not \
+only the one at its limit, so the horizontal swing and J_L+theta are larger than with the drives clipping \
+alone. Lower limits make it worse: at 60 % of the peaks (0.08 rad/s, 2.5 m/s) the payload swings by 11 m \
+and cable 1 goes slack at t = 85 s in the run with the IK that knows; at 80 % it swings by 6 m."""
+
+
 def render_readme(system, sets) -> str:
     spec = SYSTEMS[system]
     default_name = next(iter(sets))
@@ -633,6 +666,10 @@ def render_readme(system, sets) -> str:
               "`dualcrane lab` runs all ten cases and compares them with Table 6. Note: `dualcrane run` "
               "prints J_L+theta with the lever dp1 + dp2 of Chapter III; Table 6's values (and `dualcrane lab`) "
               "need half of it (`dualcrane.experiments.labmodel.metric_lever`, evidence in validation/report_lab.md)."]
+    if system == "ik_compensation":
+        L += ["", LIMITS_README.format(a=paper.LIMITS_NAME, u=paper.LIMITS_UNAWARE_NAME,
+                                       luff=paper.LIMITS_RATES[0], hoist=paper.LIMITS_RATES[2],
+                                       luff_deg=math.degrees(paper.LIMITS_RATES[0]))]
     if system == "open_loop":
         L += ["", "The control-off variant of a closed-loop set is this system with the closed-loop system's "
               "shared folder and then the set's folder (`../ik_compensation/parameters/`, then "

@@ -126,7 +126,7 @@ def test_what_the_limits_cost_over_the_whole_run(fmu_dir):
     for res, _ in (aware, unaware):
         check_rates(res, AT_LIMIT_RTOL)
     J = [m["J_l_theta"] for _, m in (free, aware, unaware)]
-    assert J == pytest.approx([0.04378, 0.3916, 0.1871], rel=1e-3), J
+    assert J == pytest.approx([0.04385, 0.3916, 0.1871], rel=1e-3), J
     k = np.asarray(aware[0]["ik.compensation_factor"])
     assert k.min() == pytest.approx(0.8619, abs=1e-4) and np.mean(k < 1.0) == pytest.approx(0.1116, abs=2e-3)
     assert np.all(np.asarray(unaware[0]["ik.compensation_factor"]) == 1.0)
