@@ -106,6 +106,14 @@ def _run_on_host(case: RunRequest, log=None, output=None):
                     flavor=flavor, fmu_dirs=[str(d) for d in fmu_dirs])
     if resolution.pose is not None:
         res.info["pose"] = dict(resolution.pose)
+    # for the run record, as run_one gives it (#15 plots: limit bands, faults, W changes): the
+    # resolved values and the changes the host applied (the files' schedules, then --at)
+    import dataclasses
+
+    from dualcrane.cosim import schedule as _schedule
+    res.info["values"] = values
+    res.info["schedule_changes"] = [dataclasses.asdict(c)
+                                    for c in _schedule.from_files(resolution) + list(case.schedule)]
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
     try:
         metrics = (all_metrics(core, rig["Lb1"], rig["Lb2"], rig["dp1"] + rig["dp2"], ship_translation_frame=frame)
