@@ -20,6 +20,21 @@ SLOW = Model("Slow", [Var("x", causality="parameter", start=1.0), Var("y", causa
 CHEAP = Model("Cheap", [Var("a", causality="parameter", start=1.0), Var("y", causality="output", depends=[]),
                         Var("z", causality="output", depends=[])],
               hooks={"calc": "V(y) = V(a) * T; V(z) = -T;"})
+#: a cheap stand-in of our crane system: every signal the metrics read (core.metrics.SIGNALS,
+#: under the CSV names of core.results: plant.payload_x, luff1.rate, ship.theta, ...), so a
+#: run that kept them in memory for its metrics would grow with its length
+_PLANT_OUT = ("payload_x", "payload_z", "payload_theta", "F1", "F2", "tau1", "tau2", "power")
+CHEAP_PLANT = Model("CheapPlant", [Var(n, causality="output", depends=[]) for n in _PLANT_OUT],
+                    prelude="#include <math.h>",
+                    hooks={"calc": " ".join(f"V({n}) = {j + 1}.0 * sin(0.01 * T + {j});"
+                                            for j, n in enumerate(_PLANT_OUT))})
+CHEAP_DRIVE = Model("CheapDrive", [Var("rate", causality="output", depends=[])],
+                    prelude="#include <math.h>", hooks={"calc": "V(rate) = cos(0.02 * T);"})
+CHEAP_SHIP = Model("CheapShip", [Var(n, causality="output", depends=[]) for n in ("x", "z", "theta")],
+                   prelude="#include <math.h>",
+                   hooks={"calc": "V(x) = 0.1 * T; V(z) = sin(T); V(theta) = 0.01 * cos(T);"})
+CHEAP_CRANE = {"plant": CHEAP_PLANT, "luff1": CHEAP_DRIVE, "luff2": CHEAP_DRIVE, "hoist1": CHEAP_DRIVE,
+               "hoist2": CHEAP_DRIVE, "ship": CHEAP_SHIP}
 
 
 def _start(args, cwd, env=None):
@@ -124,22 +139,31 @@ def _peak_kib(system, stop, step, out, cwd):
                        text=True, cwd=cwd, timeout=1800)
     line = [ln for ln in p.stdout.splitlines() if ln.startswith("VMHWM")]
     assert line and line[0].split()[2] == "0", p.stdout + p.stderr
-    return int(line[0].split()[1])
+    return int(line[0].split()[1]), p.stdout
 
 
 def _memory_check(tmp_path, fmu_cache, step):
-    d = cfmu.write_system(tmp_path / "cheap", {"cheap": CHEAP}, cache_dir=fmu_cache)
-    short = _peak_kib(d, 100.0, step, tmp_path / "short.csv", tmp_path)
-    long = _peak_kib(d, 10000.0, step, tmp_path / "long.csv", tmp_path)
+    d = cfmu.write_system(tmp_path / "cheap", CHEAP_CRANE, cache_dir=fmu_cache)
+    short, _ = _peak_kib(d, 100.0, step, tmp_path / "short.csv", tmp_path)
+    long, out = _peak_kib(d, 10000.0, step, tmp_path / "long.csv", tmp_path)
     n = len(open(tmp_path / "long.csv").readlines()) - 1
     assert n == int(round(10000 / step)) + 1
     print(f"\npeak memory: 100 s {short} KiB, 10,000 s {long} KiB ({n} rows)")
     assert long <= 1.10 * short, (short, long)
+    # the metrics were computed (summed on line, core.metrics.MetricSums), and are those of
+    # the written CSV (core.metrics.all_metrics; the printed 4 decimals agree)
+    from dualcrane.core.geometry import CraneGeometry
+    from dualcrane.core.metrics import all_metrics
+    from dualcrane.core.results import read_csv
+    g = CraneGeometry()
+    m = all_metrics(read_csv(tmp_path / "long.csv"), g.Lb1, g.Lb2, g.payload_length)
+    assert f"J_L+theta {m['J_l_theta']:.4f} m" in out and f"J_power {m['J_power'] / 1e3:.4f} kW" in out, out
 
 
 def test_memory_does_not_grow_with_the_run(tmp_path, fmu_cache):
-    """10,000 s against 100 s (h = 0.1 s: 100,001 rows against 1,001) through `dualcrane run`:
-    the same peak memory within 10 %."""
+    """10,000 s against 100 s (h = 0.1 s: 100,001 rows against 1,001) through `dualcrane run`
+    of a system with every signal the metrics read: the same peak memory within 10 %
+    (measured: 100 s 48488 KiB, 10,000 s 48236 KiB; keeping the columns: 64032 KiB)."""
     _memory_check(tmp_path, fmu_cache, 0.1)
 
 

@@ -333,9 +333,9 @@ def _overrides_for(controller: Controller, overrides: list, flavor: str = "nativ
 
 
 def run_compare(args) -> int:
-    from dualcrane.cli.main import METRIC_SIGNALS, Progress, UsageError, _read_numeric_columns
+    from dualcrane.cli.main import Progress, UsageError, _read_numeric_columns
     from dualcrane.cli.plots import plot_runs
-    from dualcrane.core.results import FROM_CSV, TO_CSV
+    from dualcrane.core.results import FROM_CSV
     from dualcrane.cosim.output import check_output_folder
     from dualcrane.experiments import runner
     from dualcrane.experiments.record import Completion, build_record, scenario_sets, write_record
@@ -358,7 +358,7 @@ def run_compare(args) -> int:
         ssp.release(system)
     out = Path(args.out)
     check_output_folder(out, "--out folder")
-    keep = [TO_CSV[k] for k in METRIC_SIGNALS]
+    keep = ()  # every row streams to the CSV; the metrics are summed on line (memory flat, #12)
     rows, runs, meta = [], {}, {}
     print(f"compare: {scenario} ({stop:g} s, step {step:g} s) with {', '.join(c.label for c in controllers)} on the "
           f"{args.engine} engine, {args.flavor} FMUs")
@@ -396,7 +396,7 @@ def run_compare(args) -> int:
             row[f"{k}_1"], row[f"{k}_2"] = v
         rows.append(row)
         print(f"  {c.label}: {done.describe()}" + (f": {done.error}" if done.error else ""), flush=True)
-        if len(res.columns.get("time", [])) > 1:
+        if res.info.get("rows", len(res.columns.get("time", []))) > 1:
             runs[c.label] = _read_numeric_columns(csv_path, res.info) if args.engine == "fmpy" else \
                 {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
             r = rec["rig"]

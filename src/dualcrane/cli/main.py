@@ -58,10 +58,6 @@ class UsageError(DualCraneErrorBase, ValueError):
     exit_code = 2
 
 
-#: what `dualcrane run` keeps in memory of an FMU run for the metrics (the rest streams to
-#: the CSV only): the signals `dualcrane.core.metrics.all_metrics` reads
-METRIC_SIGNALS = ("time", "payload_x", "payload_z", "payload_theta", "beta1_dot", "beta2_dot", "Lh1_dot", "Lh2_dot",
-                  "F1", "F2", "tau1", "tau2", "power", "x_s", "z_s", "theta_s")
 #: more steps than this need --force
 MAX_STEPS = 10**7
 
@@ -202,7 +198,7 @@ def cmd_run(args) -> int:
 
 def _run(args) -> int:
     from dualcrane.cli.plots import plot_runs
-    from dualcrane.core.results import FROM_CSV, TO_CSV
+    from dualcrane.core.results import FROM_CSV
     from dualcrane.cosim import interrupt
     from dualcrane.cosim.output import check_output_folder, check_output_path
     from dualcrane.experiments.record import Completion, build_record, record_path, write_record
@@ -223,7 +219,7 @@ def _run(args) -> int:
     if args.plots != "none":
         plots_dir = Path(args.plots) if args.plots else out_dir / "plots"
         check_output_folder(plots_dir, "--plots folder", create=False)
-    keep = [TO_CSV[k] for k in METRIC_SIGNALS]
+    keep = ()  # every row streams to the CSV; the metrics are summed on line (memory flat, #12)
     status = 0
     results, metrics, stopped, meta = {}, {}, {}, {}
     for case in cases:

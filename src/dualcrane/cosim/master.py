@@ -886,13 +886,16 @@ class Master:
 
     # --- running -------------------------------------------------------------------------
     def run(self, stop_time: float, step: float, *, start_time: float = 0.0, record=None, progress=None,
-            output=None, keep=None, max_steps=None, end: str = "floor") -> Result:
+            output=None, keep=None, max_steps=None, end: str = "floor", observe=None) -> Result:
         """Run from start_time to stop_time with communication step ``step`` (s).
 
         record: 'instance.variable' names (default: every output of every FMU).  output: a
         CSV file the rows stream to (checked and opened before the first step); keep: the
-        column names kept in memory as well (default all; with ``output``, ``()`` keeps
-        none, so memory does not grow with the run; ``time`` is kept only with others).
+        column names kept in memory (default all; ``()`` keeps none, so memory does not grow
+        with the run, with or without ``output``; ``time`` is kept only with others).
+        observe: called as ``observe(names, rows)`` with each block of rows (a 2-D float
+        array, a view valid during the call; String columns are 0) as it is written, e.g.
+        metrics summed on line (`dualcrane.core.metrics.MetricSums`).
         end: what a stop time that is not a multiple of the step means (module docstring);
         max_steps: refuse more steps than this.  The result has a ``time`` column and one
         per recorded variable (every row computed, also when ``error`` says the run
@@ -917,7 +920,7 @@ class Master:
         names = ["time"] + [f"{i.name}.{v.name}" for i, v in rec]
         kinds = ["Real"] + [wire_type(v.type) for _, v in rec]
         rows = n + 1 + (1 if partial else 0)
-        recorder = _Recorder(names, kinds, rows, output, keep)
+        recorder = _Recorder(names, kinds, rows, output, keep, observe)
         error = None
         wall0 = loop0 = _time.perf_counter()
         t0 = float(start_time)
@@ -1001,7 +1004,7 @@ class Master:
         loop = _time.perf_counter() - loop0
         cols = recorder.columns()
         info = {"wall_time_s": _time.perf_counter() - wall0, "loop_s": loop, "steps": max(recorder.count - 1, 0),
-                "rows": recorder.count, "algorithm": self.algorithm, "step": step}
+                "rows": recorder.count, "end_time": recorder.last_time, "algorithm": self.algorithm, "step": step}
         if ended:
             note = f"{note}; {ended}" if note else ended
             self.log(ended)
@@ -1053,8 +1056,12 @@ class _Recorder:
     """Rows of a run: a preallocated block per ``BLOCK_ROWS`` (streamed to a CSV) and/or
     the kept columns for the whole run, all preallocated (no lists of rows)."""
 
-    def __init__(self, names, kinds, rows, output, keep):
+    def __init__(self, names, kinds, rows, output, keep, observe=None):
         self.names, self.kinds = names, kinds
+        self.observe = observe
+        # blocks (not the whole run in one array) when rows stream to a CSV or only some
+        # columns are kept in memory
+        self.streaming = output is not None or keep is not None
         self.count = 0
         self.last_time = None
         self.output = output
@@ -1069,7 +1076,7 @@ class _Recorder:
                 keep_idx = []  # time alone is not worth keeping
         self.string_cols = [j for j, k in enumerate(kinds) if k == "String"]
         self.keep_idx = keep_idx
-        if output is None:
+        if not self.streaming:
             self.block = np.empty((rows, ncol))  # the block is the whole run
             self.kept = None
             self.brows = rows
@@ -1121,7 +1128,7 @@ class _Recorder:
         self.count += 1
         self.last_time = t
         self.i = i + 1
-        if self.output is not None:
+        if self.streaming:
             if self.i == self.brows or _time.perf_counter() - self.last_flush > FLUSH_SECONDS:
                 self.flush(t)
 
@@ -1136,6 +1143,8 @@ class _Recorder:
         if self.i == 0:
             return
         self._keep()
+        if self.observe is not None:
+            self.observe(self.names, self.block[:self.i])
         if self.sink is None:  # the CSV was not opened (refused): the kept rows only
             self.i = 0
             return
@@ -1149,7 +1158,7 @@ class _Recorder:
 
     def columns(self) -> dict:
         n = self.count
-        if self.output is None:
+        if not self.streaming:
             data, idx = self.block[:n], list(range(len(self.names)))
         elif self.kept is not None:
             data, idx = self.kept[:n], self.keep_idx
@@ -1175,7 +1184,7 @@ class _Recorder:
 def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None, step=None,
                     algorithm="ordered", record=None, progress=None, fmu_dirs=None, log=None,
                     skip_unknown_components=False, build_missing=None, output=None, keep=None,
-                    max_steps=None, end="floor", ssd=None, strict_inputs=None, schedule=()) -> Result:
+                    max_steps=None, end="floor", ssd=None, strict_inputs=None, schedule=(), observe=None) -> Result:
     """Load a system (folder, .ssd, .ssp, .fmu, OspSystemStructure.xml, or a loaded
     `ssp.System`), run it, close it; returns the result.  stop_time/step default to the
     system's DefaultExperiment (else 10 s and 0.01 s).  Bad input (files, parameters, the
@@ -1187,14 +1196,15 @@ def simulate_system(location, *, parameter_sets=(), overrides=(), stop_time=None
     try:
         return _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, record, progress, fmu_dirs,
                          log, skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs,
-                         schedule)
+                         schedule, observe)
     finally:
         if owned:
             ssp.release(system)  # an extracted .ssp: removed now (it was extracted once for this run)
 
 
 def _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, record, progress, fmu_dirs, log,
-              skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs=None, schedule=()):
+              skip_unknown_components, build_missing, output, keep, max_steps, end, strict_inputs=None, schedule=(),
+              observe=None):
     stop = stop_time if stop_time is not None else (system.stop_time if system.stop_time is not None else 10.0)
     h = step if step is not None else (system.step if system.step is not None else 0.01)
     start = system.start_time or 0.0
@@ -1203,4 +1213,4 @@ def _simulate(system, parameter_sets, overrides, stop_time, step, algorithm, rec
                 algorithm=algorithm, log=log, skip_unknown_components=skip_unknown_components,
                 build_missing=build_missing, strict_inputs=strict_inputs, schedule=schedule) as m:
         return m.run(stop, h, start_time=start, record=record, progress=progress, output=output, keep=keep,
-                     max_steps=max_steps, end=end)
+                     max_steps=max_steps, end=end, observe=observe)

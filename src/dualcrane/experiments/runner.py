@@ -578,8 +578,9 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
     fmu_dirs = [Path(d) for d in (given or [fmu_dir(flavor)])]
     builder = FmuBuilder(flavor)
     from dualcrane.core.results import FROM_CSV, TO_CSV
-    from dualcrane.core.metrics import all_metrics
+    from dualcrane.core.metrics import MetricSums, all_metrics
     overrides = list(case.overrides)
+    sums = None  # MetricSums of a run that keeps no series
     if case.scenario:
         system_dir, own_sets = scenario_parameter_sets(case.scenario, case.control)
         parameter_sets = own_sets + list(case.parameters)
@@ -629,6 +630,11 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
         ship_extras(res, sc.ship, base)
     elif case.engine == "fmpy":
         from dualcrane.cosim.master import simulate_system
+        # the metrics summed on line as the rows are written: a run that keeps only some
+        # columns in memory (keep=(): none, #12) still has them, bit for bit
+        if master_options.get("keep") is not None and "observe" not in master_options:
+            sums = MetricSums(Lb1, Lb2, Lp, frame)
+            master_options["observe"] = sums.observer(FROM_CSV)
         res = simulate_system(system_dir, parameter_sets=parameter_sets, overrides=overrides,
                               stop_time=stop, step=step, algorithm=case.algorithm, progress=progress, log=log,
                               record=getattr(case, "record", None),
@@ -652,8 +658,11 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
         res.info["pose"] = dict(resolution.pose)
     core = {FROM_CSV.get(k, k): v for k, v in res.columns.items()}
     try:
-        metrics = (all_metrics(core, Lb1, Lb2, Lp, ship_translation_frame=frame)
-                   if len(core.get("time", [])) > 1 else {})
+        if sums is not None:
+            metrics = sums.result()
+        else:
+            metrics = (all_metrics(core, Lb1, Lb2, Lp, ship_translation_frame=frame)
+                       if len(core.get("time", [])) > 1 else {})
     except KeyError:  # a --record selection without the signals the metrics need
         metrics = {}
     return res, metrics

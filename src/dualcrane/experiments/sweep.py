@@ -61,6 +61,9 @@ def _run_case(case: RunRequest) -> dict:
         options = {"output": case.output} if case.output and case.engine != "reference" else {}
         if case.engine == "fmpy":  # a stop time that is not a multiple of h: a last partial step, said in notes
             options["end"] = "partial"
+            # no column in memory (rows stream to the case's CSV, if any): the metrics are
+            # summed on line, so a case's memory does not grow with its length (#12)
+            options["keep"] = ()
         if case.engine == "reference":
             options["progress"] = _stop_on_flag
         res, metrics = run_one(case, **options)
@@ -76,7 +79,7 @@ def _run_case(case: RunRequest) -> dict:
         row["notes_list"] = list(res.info.get("parameter_notes", [])) + (
             [res.info["note"]] if res.info.get("note") else [])  # the master's: a partial last step, ...
         row["notes"] = "; ".join(row["notes_list"])
-        done = completion(res, *limits(case, res))
+        done = completion(_with_end_time(res), *limits(case, res))
         row["completed"] = done.completed
         row["status"] = "completed" if done.completed else done.describe()
         if not done.completed:
@@ -97,6 +100,15 @@ def _run_case(case: RunRequest) -> dict:
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         row["status"] = "failed: " + (row["error"] if len(row["error"]) <= 80 else row["error"][:77] + "...")
     return row
+
+
+def _with_end_time(res):
+    """The result for `completion`: a master's run that kept no columns says its last row's
+    time in ``info["end_time"]`` (the summary row needs no CSV for it)."""
+    if "time" in res.columns or res.info.get("end_time") is None:
+        return res
+    import types
+    return types.SimpleNamespace(columns={"time": [res.info["end_time"]]}, error=res.error, info=res.info)
 
 
 #: completed: True only for a run that reached its stop time; status: "completed",
