@@ -371,3 +371,21 @@ def test_the_archive_cache_of_a_worker_is_bounded(tmp_path, monkeypatch):
     before = set(tmp_path.glob(f"{op.CACHE_PREFIX}*g.ssp"))
     op.cached_archive("cd" * 32, lambda: b"third")
     assert set(tmp_path.glob(f"{op.CACHE_PREFIX}*g.ssp")) == before
+
+
+def test_a_study_leaves_no_temporary_files(fmu_dir, tmp_path, monkeypatch):
+    """#12: nothing is left in the temp folder, in this process or in worker processes: the
+    study's archive copies are removed at its end (without that, one per controller and
+    study stayed), a case's extracted archive and FMUs after it (the master and the ssp
+    reader remove their own; run_case_task removes whatever else a case registered, since a
+    worker process ends with os._exit and never runs atexit)."""
+    import tempfile
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    monkeypatch.setenv("TMPDIR", str(tmp))  # the worker processes' temp folder too
+    study = _study(tmp_path, hs=[1.0, 2.0], tp=[10.0], seeds=[1], duration=1.0)
+    for sched in ("processes:1", "processes:2"):
+        s = op.run_study(study, tmp_path / sched.replace(":", ""), scheduler=parse_scheduler(sched), fmu_dir=fmu_dir)
+        assert [c["completed"] for c in s["cells"]] == [1, 1]
+        assert sorted(p.name for p in tmp.iterdir()) == [], sched

@@ -347,15 +347,16 @@ CACHE_GRACE_S = 600.0
 CACHE_PREFIX = "dualcrane-case-"
 
 
-def cached_archive(sha256: str, data) -> Path:
-    """The temp-folder file of the archive ``sha256`` (content-addressed, shared by the
-    worker processes of a machine), written from ``data()`` if it is not there yet; using
-    it marks it as recent.  Writing one removes the oldest beyond `CACHE_KEEP` (never one
-    used in the last `CACHE_GRACE_S`): without that every new FMU build would leave 1 MB
-    per controller in the temp folder for good."""
+def cached_archive(sha256: str, data, study: str = "") -> Path:
+    """The temp-folder file of the archive ``sha256`` of the study ``study`` (a token of
+    `run_study`; shared by the worker processes of a machine), written from ``data()`` if
+    it is not there yet; using it marks it as recent.  `run_study` removes its study's
+    files from its machine's temp folder when it ends; for other machines' workers (and a
+    study that was killed), writing one removes the oldest beyond `CACHE_KEEP` (never one
+    used in the last `CACHE_GRACE_S`)."""
     import time
     folder = Path(tempfile.gettempdir())
-    path = folder / f"{CACHE_PREFIX}{sha256[:16]}.ssp"
+    path = folder / f"{CACHE_PREFIX}{study + '-' if study else ''}{sha256[:16]}.ssp"
     if path.is_file():
         try:
             os.utime(path)
@@ -392,9 +393,11 @@ def run_case_task(task: dict, archives: dict | None = None) -> dict:
     from dualcrane.experiments.runner import run_one
     row = {k: task[k] for k in ("label", "controller", "Hs", "Tp", "seed")}
     row.update(completed=False, stopped_at="", reason="", error="")
+    from dualcrane.cosim import tempfiles
+    before = tempfiles.registered()
     try:
         archive = cached_archive(task["sha256"], lambda: archives[task["sha256"]] if archives is not None
-                                 else task["archive"])
+                                 else task["archive"], task.get("study", ""))
         req = RunRequest(task["label"], system=str(archive), engine=task["engine"], stop_time=task["duration"],
                          step=task["step"], overrides=list(task["overrides"]))
         # SIGINT/SIGTERM stop the run at its next step with its rows (reason "interrupted, ..."):
@@ -418,6 +421,9 @@ def run_case_task(task: dict, archives: dict | None = None) -> dict:
     except Exception as exc:  # noqa: BLE001 - one failing case must not stop the study
         row["error"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         row.update({k: math.nan for k in CRITERIA})
+    finally:
+        # the run's extracted archive and FMUs: a worker process ends with os._exit (no atexit)
+        tempfiles.remove_since(before)
     return row
 
 
@@ -487,12 +493,13 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
     archives = _archive_task_data(study, fmu_dir) if todo else {}
     geoms = {label: _geometry(system, params, study.overrides) for label, (system, params) in study.controllers.items()}
     tasks = []
+    token = os.urandom(4).hex()  # names this study's archive files on the workers (cached_archive)
     for c in todo:
         sha = archives[c["controller"]][1]
         overrides = [f"ship.Hs={c['Hs']!r}", f"ship.Tp={c['Tp']!r}", f"ship.seed={c['seed']}",
                      f"ship.spectrum={study.spectrum}", f"ship.gamma={study.gamma!r}"]
         Lb1, Lb2, Lp = geoms[c["controller"]][0]
-        tasks.append({**c, "sha256": sha, "engine": study.engine, "duration": float(study.duration),
+        tasks.append({**c, "sha256": sha, "study": token, "engine": study.engine, "duration": float(study.duration),
                       "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
     new = not cases_csv.exists()
     fields = CASE_FIELDS
@@ -520,7 +527,14 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
 
         # the archives go to each worker once (`Scheduler.run`'s shared), the tasks name theirs by sha256
         shared = {sha: data for data, sha in archives.values()}
-        scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress, shared=shared)
+        try:
+            scheduler.run(run_case_task, tasks, on_result=arrived, on_progress=on_progress, shared=shared)
+        finally:  # this machine's copies of the study's archives (local workers, or this process)
+            for f in Path(tempfile.gettempdir()).glob(f"{CACHE_PREFIX}{token}-*.ssp"):
+                try:
+                    f.unlink()
+                except OSError:
+                    pass
     return summarize(study, read_cases(cases_csv), out_dir)
 
 
