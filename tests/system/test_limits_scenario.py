@@ -133,3 +133,29 @@ def test_what_the_limits_cost_over_the_whole_run(fmu_dir):
     # the drives' own limits (s): the aware IK leaves them little, the unaware one all of it
     t_aware, t_unaware = (float(np.sum(columns(r, "time_in_limits")[-1])) for r, _ in (aware, unaware))
     assert t_aware == pytest.approx(0.50, abs=0.02) and t_unaware == pytest.approx(12.61, abs=0.05)
+
+
+def test_the_drives_figure_shows_the_loss_of_compensation(short):
+    """drives.png of a limits run (`dualcrane.cli.fault_plots.fault_axes`): a last row with
+    the IK's compensation_factor and the drives' time in limits, their extremes named, and
+    the rate bands named in deg/s with the SI value."""
+    import matplotlib.pyplot as plt
+
+    from dualcrane.cli import fault_plots as fp
+    runs = {n: short[n, "fmpy"][0].columns for n in NAMES}
+    bands = {n: {"rate": [(r, "")]} for n, r in zip(DRIVES, paper.LIMITS_RATES)}
+    fig = fp.fault_axes(runs, bands=bands)
+    try:
+        panel = {ax.get_ylabel(): ax for ax in fig.axes}
+        assert len(fig.axes) == 14
+        k_ax = panel["IK compensation factor k (1)"]
+        k = np.asarray(runs[paper.LIMITS_NAME]["ik.compensation_factor"])
+        assert np.array_equal(k_ax.get_lines()[0].get_ydata(), k)
+        text = " ".join(t.get_text() for t in k_ax.texts)
+        assert f"min k {k.min():.4g}" in text and paper.LIMITS_UNAWARE_NAME not in text  # its k stays 1
+        t_ax = panel["drives' time in limits (s)"]
+        clipped = float(np.asarray(runs[paper.LIMITS_UNAWARE_NAME]["luff2.time_in_limits"])[-1])
+        assert f"luff2 {clipped:.4g} s" in " ".join(t.get_text() for t in t_ax.texts)
+        assert "rate limit \u00b16.875 deg/s (0.12 rad/s)" in " ".join(t.get_text() for t in panel["luff2 rate (deg/s)"].texts)
+    finally:
+        plt.close(fig)

@@ -7,6 +7,9 @@ tensions and each drive's position and rate, with
 * each fault instant (a drive's fault_mode from fault_time) as a red dashed line;
 * each scheduled parameter change (the W change of reweighting on line: the run's
   ``dualcrane.schedule`` annotations and ``--at``) as a green dotted line, its ramp shaded;
+* where a limit acted, a last row with the IK's compensation_factor k (the share 1 - k of
+  its command given up to stay within the rate limits it knows) and each drive's
+  time_in_limits (its own clipping);
 * the intervals in which a cable is slack (the plant's cable1_slack / cable2_slack
   columns) shaded, and the peak snap tension (the plant FMU's peak_snap_tension; the
   reference engine, which has no substep, gives the snap impulse) named with its time.
@@ -29,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DRIVES", "Marks", "drive_bands", "fault_figure", "fault_axes", "marks", "merge_marks", "record_marks",
-           "slack_intervals", "snap_peak"]
+__all__ = ["DRIVES", "Marks", "drive_bands", "fault_figure", "fault_axes", "limit_text", "marks", "merge_marks",
+           "record_marks", "slack_intervals", "snap_peak"]
 
 #: the drive instances of the shipped systems and their channel (core column name, position unit)
 DRIVES = ("luff1", "luff2", "hoist1", "hoist2")
@@ -236,6 +239,15 @@ def _core(cols: dict) -> dict:
     return {FROM_CSV.get(k, k): v for k, v in cols.items()}
 
 
+def limit_text(v: float, unit: str, per: str = "") -> str:
+    """A limit (SI ``v`` in ``unit``, rad or m, ``per`` "/s" or "/s2") as a plot names it: in
+    the plot's unit to 4 digits, with the SI value beside a converted one
+    ("6.875 deg/s (0.12 rad/s)")."""
+    f, shown = PLOT_UNIT[unit]
+    text = f"{f * v:.4g} {shown}{per}"
+    return text if f == 1.0 else f"{text} ({v:.4g} {unit}{per})"
+
+
 def _set_ylim(ax, lines, data_lo, data_hi):
     """y limits of the data, widened to the band lines within one data span of it; returns
     the lines left off the scale."""
@@ -280,7 +292,9 @@ def fault_axes(runs: dict, faults=(), ramps=(), bands=None, title: str | None = 
 
     runs = {k: _core(v) for k, v in runs.items()}
     bands = bands or {}
-    fig, axes = plt.subplots(6, 2, sharex=True, figsize=(13, 16), layout="constrained")
+    limits_row = any(_limits_acted(c) for c in runs.values())
+    fig, axes = plt.subplots(7 if limits_row else 6, 2, sharex=True, figsize=(13, 18.5 if limits_row else 16),
+                             layout="constrained")
     colour = {lab: f"C{i % 10}" for i, lab in enumerate(runs)}  # one colour per run in every panel
     slack_colours = ("tab:orange", "tab:purple")
     slack = []
@@ -342,14 +356,14 @@ def fault_axes(runs: dict, faults=(), ramps=(), bands=None, title: str | None = 
                         text = f"position limits [{ys[0]:.6g}, {ys[1]:.6g}] {shown}{who}"
                     else:
                         ys = (-f * v, f * v)
-                        text = f"rate limit +-{f * v:.6g} {shown}/s{who}"
+                        text = f"rate limit \u00b1{limit_text(v, unit, '/s')}{who}"
                     for y in ys:
                         ax.axhline(y, color="k", ls="--", lw=0.9)
                     lines += ys
                     texts.append(text)
             if col == 1:  # the acceleration limit has no panel of its own: named on the rate panel
                 for v, who in band_list(b, "acceleration"):
-                    texts.append(f"acceleration limit {f * v:.6g} {shown}/s2{who}")
+                    texts.append(f"acceleration limit {limit_text(v, unit, '/s2')}{who}")
             if math.isfinite(lo):
                 off = _set_ylim(ax, lines, lo, hi)
                 if off:
@@ -357,6 +371,8 @@ def fault_axes(runs: dict, faults=(), ramps=(), bands=None, title: str | None = 
             if texts:
                 ax.text(0.01, 0.97, "; ".join(texts), transform=ax.transAxes, fontsize=7, va="top")
             ax.set_ylabel(ylabel, fontsize=8)
+    if limits_row:
+        _limits_panels(axes[6, 0], axes[6, 1], runs, colour)
     for i, ax in enumerate(axes.flat):
         _draw_events(ax, faults, ramps, slack, snap, label=(i == 0))
         ax.grid(True, alpha=0.3)
@@ -371,6 +387,50 @@ def fault_axes(runs: dict, faults=(), ramps=(), bands=None, title: str | None = 
     if title or notes:
         fig.suptitle("\n".join(([title] if title else []) + list(notes)), fontsize=10 if not notes else 9)
     return fig
+
+
+def _limits_acted(cols: dict) -> bool:
+    """Whether a run's limits acted: the IK scaled its commands (compensation_factor < 1) or
+    a drive limited itself (time_in_limits > 0; the actuator FMUs' outputs)."""
+    k = cols.get("compensation_factor")
+    if k is not None and len(k) and np.min(np.asarray(k, dtype=float)) < 1.0:
+        return True
+    return any(len(cols.get(f"{d}.time_in_limits", ())) and float(np.asarray(cols[f"{d}.time_in_limits"])[-1]) > 0.0
+               for d in DRIVES)
+
+
+def _limits_panels(ax_k, ax_t, runs: dict, colour: dict) -> None:
+    """The loss of compensation (issue 15): the IK's compensation_factor k (1 - k of its
+    command given up to stay within the rate limits it knows) and each drive's time in
+    limits (its own clipping), with their extremes named."""
+    texts = []
+    for lab, c in runs.items():
+        k = c.get("compensation_factor")
+        if k is None or not len(k):
+            continue
+        k, t = np.asarray(k, dtype=float), np.asarray(c["time"], dtype=float)
+        ax_k.plot(t, k, lw=1.0, color=colour[lab])
+        i = int(np.argmin(k))
+        if k[i] < 1.0:
+            dt = float(np.sum(np.diff(t)[k[:-1] < 1.0])) if len(t) > 1 else 0.0
+            texts.append(f"min k {k[i]:.4g} at t = {t[i]:.6g} s, k < 1 for {dt:.4g} s"
+                         + (f" ({lab.split(',')[0]})" if len(runs) > 1 else ""))
+    ax_k.set_ylabel("IK compensation factor k (1)", fontsize=8)
+    if texts:
+        ax_k.text(0.01, 0.03, "; ".join(texts), transform=ax_k.transAxes, fontsize=7, va="bottom")
+    styles = dict(zip(DRIVES, ("-", "--", "-.", ":")))
+    named = []
+    for lab, c in runs.items():
+        for d in DRIVES:
+            y = c.get(f"{d}.time_in_limits")
+            if y is None or not len(y) or float(np.asarray(y)[-1]) <= 0.0:
+                continue
+            ax_t.plot(c["time"], y, lw=1.0, ls=styles[d], color=colour[lab])
+            named.append(f"{d} {float(np.asarray(y)[-1]):.4g} s ({styles[d]})"
+                         + (f" ({lab.split(',')[0]})" if len(runs) > 1 else ""))
+    ax_t.set_ylabel("drives' time in limits (s)", fontsize=8)
+    ax_t.text(0.01, 0.97, "; ".join(named) if named else "no drive limited itself", transform=ax_t.transAxes,
+              fontsize=7, va="top")
 
 
 def fault_figure(runs: dict, path, faults=(), ramps=(), title: str | None = None, t_range=None, bands=None,

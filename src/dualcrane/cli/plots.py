@@ -225,12 +225,13 @@ def plot_runs(runs: dict, out_dir, title: str = "", meta: dict | None = None) ->
 def _draw_bands(ax, bands) -> None:
     """The drives' limit bands on crane_motion's 2 x 2 panels (beta, beta_dot / L_h,
     L_h_dot; deg and m): dashed lines at the position and rate limits near the data, named
-    in the panel (a limit far outside the data is named, not drawn)."""
-    from dualcrane.cli.fault_plots import CHANNEL, PLOT_UNIT, _set_ylim
+    in the panel's legend (one entry for the drives that share a limit); a limit far outside
+    the data is named in the panel, not drawn."""
+    from dualcrane.cli.fault_plots import CHANNEL, PLOT_UNIT, _set_ylim, limit_text
     panels = {("rad", "position"): ax[0, 0], ("rad", "rate"): ax[0, 1], ("m", "position"): ax[1, 0],
               ("m", "rate"): ax[1, 1]}
-    texts = {id(a): [] for a in panels.values()}
-    lines = {id(a): [] for a in panels.values()}
+    # per panel: {the limit's text: (its lines [(y, colour)], the drives that have it)}
+    found = {id(a): {} for a in panels.values()}
     for d, b in bands.items():
         base, unit = CHANNEL[d]
         f, shown = PLOT_UNIT[unit]
@@ -240,19 +241,31 @@ def _draw_bands(ax, bands) -> None:
             # in the colour of the channel's (first run's) line: a panel holds both cranes' channels
             colour = next((ln.get_color() for ln in a.get_lines() if str(ln.get_label()).startswith(f"{name} (")), "k")
             for v, who in b.get(kind, []):
-                ys = (f * v[0], f * v[1]) if kind == "position" else (-f * v, f * v)
-                lines[id(a)] += [(y, colour) for y in ys]
-                texts[id(a)].append(f"{d} {kind} limit" + (f"s [{ys[0]:.6g}, {ys[1]:.6g}]" if kind == "position"
-                                                           else f" +-{ys[1]:.6g}") + f" {shown}{'/s' if kind == 'rate' else ''}{who}")
+                if kind == "position":
+                    ys = (f * v[0], f * v[1])
+                    text = f"position limits [{ys[0]:.6g}, {ys[1]:.6g}] {shown}{who}"
+                else:
+                    ys = (-f * v, f * v)
+                    text = f"rate limit \u00b1{limit_text(v, unit, '/s')}{who}"
+                lines, drives = found[id(a)].setdefault(text, ([], []))
+                lines += [(y, colour) for y in ys]
+                drives.append(d)
     for a in panels.values():
-        if not lines[id(a)]:
+        if not found[id(a)]:
             continue
         ys = [y for ln in a.get_lines() for y in np.asarray(ln.get_ydata(), dtype=float).ravel() if np.isfinite(y)]
         if not ys:
             continue
-        off = _set_ylim(a, [y for y, _ in lines[id(a)]], min(ys), max(ys))
-        for y, colour in lines[id(a)]:
-            if y not in off:
-                a.axhline(y, color=colour, ls="--", lw=0.9)
-        a.text(0.01, 0.02, "; ".join(texts[id(a)]) + ("; off scale: " + ", ".join(f"{y:.6g}" for y in off) if off else ""),
-               transform=a.transAxes, fontsize=6, va="bottom")
+        off = _set_ylim(a, [y for lines, _ in found[id(a)].values() for y, _ in lines], min(ys), max(ys))
+        far = []
+        for text, (lines, drives) in found[id(a)].items():
+            label = f"{', '.join(drives)} {text}"
+            for y, colour in lines:
+                if y not in off:
+                    a.axhline(y, color=colour, ls="--", lw=0.9, label=label)
+                    label = None  # one legend entry per limit
+            if any(y in off for y, _ in lines):
+                far.append(f"{', '.join(drives)} {text}")
+        if far:
+            a.text(0.01, 0.02, "off scale: " + "; ".join(far), transform=a.transAxes, fontsize=6, va="bottom")
+        a.legend(fontsize=7)
