@@ -417,7 +417,8 @@ def _limits_panels(ax_k, ax_t, runs: dict, colour: dict) -> None:
                          + (f" ({lab.split(',')[0]})" if len(runs) > 1 else ""))
     ax_k.set_ylabel("IK compensation factor k (1)", fontsize=8)
     if texts:
-        ax_k.text(0.01, 0.03, "; ".join(texts), transform=ax_k.transAxes, fontsize=7, va="bottom")
+        ax_k.text(0.01, 0.03, ("; " if len(runs) == 1 else "\n").join(texts), transform=ax_k.transAxes, fontsize=7,
+                  va="bottom")
     styles = dict(zip(DRIVES, ("-", "--", "-.", ":")))
     named = []
     for lab, c in runs.items():
@@ -429,7 +430,8 @@ def _limits_panels(ax_k, ax_t, runs: dict, colour: dict) -> None:
             named.append(f"{d} {float(np.asarray(y)[-1]):.4g} s ({styles[d]})"
                          + (f" ({lab.split(',')[0]})" if len(runs) > 1 else ""))
     ax_t.set_ylabel("drives' time in limits (s)", fontsize=8)
-    ax_t.text(0.01, 0.97, "; ".join(named) if named else "no drive limited itself", transform=ax_t.transAxes,
+    sep = "; " if len(runs) == 1 else "\n"  # one line per drive and run when several runs are drawn
+    ax_t.text(0.01, 0.97, sep.join(named) if named else "no drive limited itself", transform=ax_t.transAxes,
               fontsize=7, va="top")
 
 
