@@ -473,7 +473,7 @@ def cmd_sweep(args) -> int:
     from dualcrane.experiments.request import RunRequest
     from dualcrane.experiments.sweep import grid, run_sweep
     common = dict(engine=args.engine, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                  flavor=args.flavor)
+                  flavor=args.flavor, max_steps=None if args.force else MAX_STEPS)
     combos = grid(args.vary or [])
     cases = []
     if args.system:
@@ -887,6 +887,7 @@ def build_parser() -> argparse.ArgumentParser:
     flavor_option(sw)
     sw.add_argument("--stop-time", type=_seconds, help="simulated time, s (default: each run's own)")
     sw.add_argument("--step", type=_seconds, help="communication / output step, s (default: each run's own, else 0.01)")
+    sw.add_argument("--force", action="store_true", help=f"run cases of more than {MAX_STEPS:.0e} steps")
     _scheduler_option(sw)
     sw.add_argument("--output", default="sweep.csv", help="summary CSV (default sweep.csv)")
     sw.add_argument("--results", metavar="DIR",

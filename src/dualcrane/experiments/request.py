@@ -16,7 +16,10 @@ class RunRequest:
     names to record (fmpy engine; default all); output: a CSV file a sweep's case writes
     with its run record beside it (None: the summary row only); flavor: which build of
     dualcrane's FMUs runs, 'native' (C binaries, the default) or 'python' (pythonfmu), in
-    our master and in the C++ hosts (`dualcrane.experiments.runner.fmu_dir`)."""
+    our master and in the C++ hosts (`dualcrane.experiments.runner.fmu_dir`); max_steps:
+    a run of more steps is refused before its first step (`dualcrane.cosim.master.
+    check_time_grid`: "... give --force to run them"; `dualcrane sweep` sets 10^7 unless
+    --force; None: no bound)."""
 
     label: str
     scenario: str | None = None
@@ -34,6 +37,7 @@ class RunRequest:
     #: top of the run's own dualcrane.schedule annotations
     schedule: tuple = ()
     flavor: str = "native"
+    max_steps: int | None = None
 
 
 #: engines that run a request in another co-simulation host (a flattened .ssp of the same
@@ -78,6 +82,9 @@ def _run_on_host(case: RunRequest, log=None, output=None):
     try:
         stop = runner.stop_time(case, system, own_sets)
         step = runner.step_size(case, system, own_sets)
+        if getattr(case, "max_steps", None) is not None:  # before the host loads anything
+            from dualcrane.cosim.master import check_time_grid
+            check_time_grid(system.start_time or 0.0, stop, step, max_steps=case.max_steps, end="partial")
         if log is not None:
             log(f"to t = {stop:g} s, step {step:.6g} s")
         flavor = runner.check_flavor(case.flavor)

@@ -632,6 +632,8 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
         from dualcrane.cosim.master import simulate_system
         # the metrics summed on line as the rows are written: a run that keeps only some
         # columns in memory (keep=(): none, #12) still has them, bit for bit
+        if getattr(case, "max_steps", None) is not None:  # refused before the first step
+            master_options.setdefault("max_steps", case.max_steps)
         if master_options.get("keep") is not None and "observe" not in master_options:
             sums = MetricSums(Lb1, Lb2, Lp, frame)
             master_options["observe"] = sums.observer(FROM_CSV)
