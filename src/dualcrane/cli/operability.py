@@ -193,6 +193,8 @@ def cmd_operability(args) -> int:
             fail(f"--resume: cannot read {out / 'study.json'} ({exc}); without it the cases in {out / 'cases.csv'} "
                  "cannot be told to belong to this study")
         conflicts = op.resume_conflicts(before, study)
+        if before.get("flavor", args.flavor) != args.flavor:  # the flavours agree to ~1e-12, not bit for bit
+            conflicts.append(f"flavor: {before['flavor']!r} before, {args.flavor!r} now")
         if conflicts:
             fail(f"--resume: the cases in {out / 'cases.csv'} were run with other settings ({'; '.join(conflicts)}); "
                  "give the same ones, or another --out")
