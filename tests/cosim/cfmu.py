@@ -17,7 +17,9 @@ An FMU is described by its variables and a few C snippets (``hooks``):
   fmi2DoStep; ``t`` and ``h`` are the communication point and step);
 * ``V(name)`` is a variable's storage (``double``, ``int`` or ``const char*``),
   ``S(i)`` the i-th of 16 doubles of scratch state, ``T`` the FMU's time;
-  ``FAIL("fmt", ...)`` logs the message with fmi2Error and returns fmi2Error.
+  ``FAIL("fmt", ...)`` logs the message with fmi2Error and returns fmi2Error;
+  ``TERMINATE(at)`` (in ``step``) ends the step at time ``at`` (fmi2LastSuccessfulTime)
+  with fmi2Discard and fmi2Terminated true.
 
 Everything is exported (all 34 fmi2 functions), so FMI Library based hosts (libcosim)
 load them too.  Builds are cached by content in ``cache_dir``.
@@ -194,6 +196,7 @@ typedef struct {
     double scratch[16];
     double time;
     int mode;
+    int terminated;  /* fmi2GetBooleanStatus(fmi2Terminated); a step hook sets it (TERMINATE) */
     char *name;
     fmi2CallbackFunctions cb;
 } M;
@@ -226,6 +229,8 @@ static void logmsg(M *m, fmi2Status st, const char *cat, const char *fmt, ...) {
 @DEFINES@
 #define S(k) (m->scratch[k])
 #define T (m->time)
+/* in a step hook: the FMU reached time `at` (its fmi2LastSuccessfulTime) and asks to end the simulation */
+#define TERMINATE(at) do { m->time = (at); m->terminated = 1; calc(m); return fmi2Discard; } while (0)
 #define FAIL(...) do { logmsg(m, fmi2Error, "logStatusError", __VA_ARGS__); return fmi2Error; } while (0)
 
 @PRELUDE@
@@ -359,7 +364,7 @@ fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v) { return fmi2Discard; }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v) { *v = ((M *)c)->time; return fmi2OK; }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v) { return fmi2Discard; }
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) { *v = fmi2False; return fmi2OK; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) { *v = s == fmi2Terminated && ((M *)c)->terminated; return fmi2OK; }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v) { return fmi2Discard; }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]) { return fmi2Error; }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]) { return fmi2Error; }

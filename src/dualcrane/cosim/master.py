@@ -72,8 +72,11 @@ flag of `dualcrane.cosim.interrupt` (SIGINT/SIGTERM inside ``stop_on_signals``) 
 with an `Interrupted` error; on an FMU error the run stops too.  Either way every row
 computed is kept and ``result.error`` says what happened (``exit_code`` 1 for an FMU error
 while stepping, 130/143 for a signal).  An FMU whose ``fmi2DoStep`` returns fmi2Discard
-with ``fmi2Terminated`` true ends the run normally at the last communication point (FMI
-2.0: the slave asks to end the simulation), which ``result.info["note"]`` says.
+with ``fmi2Terminated`` true ends the run normally (FMI 2.0: the slave asks to end the
+simulation), which ``result.info["note"]`` says: when its fmi2LastSuccessfulTime is the
+step's end t + h, the other FMUs take their step too and the row at t + h is the last (as
+fmpy records it), else the last row is the step's start t (a row in the middle of a step
+would mix times; fmpy, with one FMU, records it at the FMU's last successful time).
 
 Parameter changes during a run (issue 15)
 -----------------------------------------
@@ -960,13 +963,24 @@ class Master:
                 if k == n:
                     break
                 t_c = ctypes.c_double(t)
+                done = None  # FMUs that ended the simulation (fmi2Terminated) and reached t + h
                 for fn, c, inst in steppers:
                     st = fn(c, t_c, h_c, true_c)
                     if st > 1:
                         if st == 2 and inst.terminated():
+                            if _reached(inst, t0 + (k + 1) * step):
+                                done = (done or []) + [inst]  # the others still step to t + h
+                                continue
                             ended = f"{inst.name} ended the simulation at t = {t:.9g} s (fmi2Discard, fmi2Terminated)"
                             break
                         inst.fail("fmi2DoStep", st, t)
+                if done and not ended:
+                    # FMI 2.0 4.2.3: an FMU that reports fmi2LastSuccessfulTime = t + h has computed
+                    # the step; its row is kept, as fmpy keeps it (Reference-FMUs Stair: 46 rows)
+                    t = t0 + (k + 1) * step
+                    self._last_row(t, plan, done)
+                    add(t)
+                    ended = f"{done[0].name} ended the simulation at t = {t:.9g} s (fmi2Discard, fmi2Terminated)"
                 if ended:
                     partial = 0.0
                     break
@@ -1019,6 +1033,15 @@ class Master:
             info["schedule"] = list(self.applied_schedule)  # (t applied, instance.variable, value, origin)
         return Result(cols, error, info)
 
+    def _last_row(self, t, plan, ended):
+        """The connections at t after ``ended`` FMUs asked to end the simulation there: every
+        variable read, no input set into those (FMI 2.0 allows only getters after fmi2Discard),
+        no scheduled change; the others get their inputs at t as at every step."""
+        skip = {inst.name for inst in ended}
+        for reads, sets in plan.levels:
+            self._do_reads(reads, plan, t)
+            self._do_sets([s for s in sets if s[5].name not in skip], plan, t)
+
     # --- compatibility helpers (host-emulating test subclasses use them) ----------------
     def _recorders(self, record):
         """[(instance, [value references], [variables])] of the Real outputs (or of
@@ -1050,6 +1073,17 @@ class Master:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _reached(inst, t_next: float) -> bool:
+    """Whether an FMU that ended the simulation in a step reached its end t_next:
+    fmi2GetRealStatus(fmi2LastSuccessfulTime) (FMI 2.0 co-simulation) within 1e-9 relative."""
+    value = ctypes.c_double(math.nan)
+    try:
+        st = inst.f["fmi2GetRealStatus"](inst.c, 2, ctypes.byref(value))  # 2: fmi2LastSuccessfulTime
+    except Exception:  # noqa: BLE001 - an FMU without it: not reached
+        return False
+    return st <= 1 and abs(value.value - t_next) <= 1e-9 * max(1.0, abs(t_next))
 
 
 class _Recorder:
