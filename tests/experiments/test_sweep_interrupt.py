@@ -53,6 +53,7 @@ def test_workers_stop_and_the_keeping_task_returns_what_it_computed(tmp_path):
         os.kill(os.getpid(), sig)  # to this process only, as `kill PID` does: it must reach the workers
 
     threading.Thread(target=send_when_started, daemon=True).start()
+    handler_before = signal.getsignal(signal.SIGINT)  # SIG_IGN under a non-interactive shell's `&`
     t0 = time.monotonic()
     with pytest.raises(TasksInterrupted) as info:
         Scheduler("processes", 2).run(_task, tasks, on_result=lambda i, t, r: arrived.append((i, r)))
@@ -65,4 +66,5 @@ def test_workers_stop_and_the_keeping_task_returns_what_it_computed(tmp_path):
     assert not (tmp_path / "later.started").exists()  # never started
     assert (tmp_path / "ignores.caught").exists()  # stopped by the signal sent again
     assert took < 30  # the 60 s task was stopped, not waited for
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handlers came back
+    assert signal.getsignal(signal.SIGINT) is handler_before  # the handlers came back
+    assert interrupt.requested() == 0  # and the flag went with the block: the next run is not stopped

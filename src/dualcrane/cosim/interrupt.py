@@ -120,7 +120,8 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """Within the block, SIGINT/SIGTERM set the stop flag instead of raising or killing;
     the previous handlers come back afterwards.  Outside the main thread (where Python
     cannot install handlers) the block runs unchanged.  Inside another block (or in a
-    worker, `worker_init`) nothing changes: the flag keeps a signal that came before."""
+    worker, `worker_init`) nothing changes: the flag keeps a signal that came before.  The
+    outermost block clears the flag when it ends."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -142,3 +143,6 @@ def stop_on_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        # the flag belongs to this block: what it stopped has said so (Interrupted,
+        # TasksInterrupted); left set, it would stop the next run of this process at once
+        clear()
