@@ -261,3 +261,71 @@ def validate(path_or_bytes, kind: str) -> list[str]:
     if schema.validate(doc):
         return []
     return [f"line {e.line}: {e.message}" for e in schema.error_log]
+
+
+# --- reading: OSP functions (OspSystemStructure.xml <Functions>) ------------------------------
+
+def function_connections(path, functions_el, signal_connections, system) -> list:
+    """The `ssp.Connection`s that an OspSystemStructure's LinearTransformation functions make.
+
+    libcosim computes a LinearTransformation as out = offset + factor * in
+    (cosim/function/linear_transformation.cpp) in the same transfer as the variable
+    connections, after every step (fixed_step_algorithm calculate_and_transfer), so a
+    function fed by one variable (``<Signal function="f" name="in"/>``) and feeding another
+    (``name="out"``) is a Real connection from the one to the other with the function's
+    factor and offset: ``transformed`` (instead of a unit conversion; our master gives
+    x * factor + offset, the same float).  libcosim connects exactly one variable to each
+    signal (osp_config_parser.cpp connect_linear_transformation_functions: the first
+    SignalConnection found; a missing one is its error), so a function whose in or out has
+    no or several connections is refused rather than run otherwise than libcosim runs it;
+    so are other functions (Sum, VectorSum), signal names other than in/out and unknown
+    function names, each with its line."""
+    functions = {}
+    for el in (functions_el if functions_el is not None else []):
+        if not isinstance(el.tag, str):
+            continue
+        where = ssp._where(path, el)
+        name = el.get("name")
+        if ssp._local(el) != "LinearTransformation":
+            raise ssp.SystemFileError(f"{where}: OSP function {ssp._local(el)} {name!r} is not supported "
+                                      "(LinearTransformation is)")
+        if not name:
+            raise ssp.SystemFileError(f"{where}: a LinearTransformation needs a name")
+        if name in functions:
+            raise ssp.SystemFileError(f"{where}: function name {name!r} is used twice")
+        try:
+            factor, offset = float(el.get("factor", "1")), float(el.get("offset", "0"))
+        except ValueError:
+            raise ssp.SystemFileError(f"{where}: LinearTransformation {name!r}: factor {el.get('factor')!r} / "
+                                      f"offset {el.get('offset')!r} is not a number") from None
+        functions[name] = {"factor": factor, "offset": offset, "where": where, "in": [], "out": []}
+    for c in signal_connections:
+        where = ssp._where(path, c)
+        ends = [e for e in c if isinstance(e.tag, str)]
+        var = [e for e in ends if ssp._local(e) == "Variable"]
+        sig = [e for e in ends if ssp._local(e) == "Signal"]
+        if len(var) != 1 or len(sig) != 1 or len(ends) != 2:
+            raise ssp.SystemFileError(f"{where}: a SignalConnection needs one Variable and one Signal")
+        v, s = var[0], sig[0]
+        if v.get("simulator") not in system.components:
+            raise ssp.SystemFileError(f"{ssp._where(path, v)}: simulator {v.get('simulator')!r} is not in Simulators")
+        fn = functions.get(s.get("function"))
+        if fn is None:
+            raise ssp.SystemFileError(f"{ssp._where(path, s)}: function {s.get('function')!r} is not in Functions")
+        if s.get("name") not in ("in", "out"):
+            raise ssp.SystemFileError(f"{ssp._where(path, s)}: LinearTransformation {s.get('function')!r} has no "
+                                      f"signal {s.get('name')!r} (it has in and out)")
+        fn[s.get("name")].append((v.get("simulator"), v.get("name"), where))
+    out = []
+    for name, fn in functions.items():
+        for sig, what in (("in", "input"), ("out", "output")):
+            if len(fn[sig]) != 1:
+                lines = ", ".join(w for *_, w in fn[sig]) or "none"
+                raise ssp.SystemFileError(f"{fn['where']}: LinearTransformation {name!r} needs one {what} connection "
+                                          f"(signal {sig!r}), it has {len(fn[sig])} ({lines}); libcosim connects "
+                                          "one (use one function per destination)")
+        src_sim, src_var, _ = fn["in"][0]
+        for dst_sim, dst_var, where in fn["out"]:
+            out.append(ssp.Connection(src_sim, src_var, dst_sim, dst_var, factor=fn["factor"], offset=fn["offset"],
+                                      origin=f"{where} (LinearTransformation {name!r})", transformed=True))
+    return out

@@ -37,9 +37,10 @@ file:
   with the FMU's DefaultExperiment as the system's;
 * an ``OspSystemStructure.xml`` (libcosim's format, version 0.1): Simulators (one step
   for all), InitialValues, VariableConnections (either variable first: the output is
-  found from the FMUs), StartTime, EndTime, BaseStepSize; functions, signal and
-  variable-group connections, other algorithms than fixedStep and per-simulator step
-  sizes are refused with their line.
+  found from the FMUs), StartTime, EndTime, BaseStepSize, LinearTransformation functions
+  with their SignalConnections (`dualcrane.cosim.osp.function_connections`); other
+  functions, variable-group connections, other algorithms than fixedStep and
+  per-simulator step sizes are refused with their line.
 
 Component sources are paths relative to the file, or ``file:`` URIs; other schemes
 (``proxyfmu://``, ``http://``, ...) are kept as written and refused by the master by name.
@@ -698,7 +699,8 @@ def load_osp(path) -> System:
         except (TypeError, ValueError):
             raise SystemFileError(f"{_where(path, el)}: {what} {el.text!r} is not a number") from None
 
-    sims = None
+    sims = functions = None
+    signals = []  # SignalConnections (to and from functions)
     for el in root:
         if not isinstance(el.tag, str):
             continue
@@ -717,10 +719,7 @@ def load_osp(path) -> System:
         elif ln == "Connections":
             pass
         elif ln == "Functions":
-            if len([c for c in el if isinstance(c.tag, str)]):
-                first = next(c for c in el if isinstance(c.tag, str))
-                raise SystemFileError(f"{_where(path, first)}: OSP function {_local(first)} "
-                                      f"{first.get('name')!r} is not supported")
+            functions = el  # LinearTransformation: `dualcrane.cosim.osp.function_connections`
         else:
             raise SystemFileError(f"{_where(path, el)}: {ln} is not supported")
     if sims is None:
@@ -759,6 +758,9 @@ def load_osp(path) -> System:
         if not isinstance(c.tag, str):
             continue
         where = _where(path, c)
+        if _local(c) == "SignalConnection":
+            signals.append(c)
+            continue
         if _local(c) != "VariableConnection":
             raise SystemFileError(f"{where}: {_local(c)} is not supported (VariableConnection is)")
         ends = [v for v in c if isinstance(v.tag, str) and _local(v) == "Variable"]
@@ -773,4 +775,7 @@ def load_osp(path) -> System:
         explicit = a.get("causality") == "output" or b.get("causality") == "input"
         system.connections.append(Connection(a.get("simulator"), a.get("name"), b.get("simulator"), b.get("name"),
                                              origin=where, unordered=not explicit))
+    if functions is not None or signals:
+        from dualcrane.cosim import osp
+        system.connections += osp.function_connections(path, functions, signals, system)
     return system
