@@ -824,7 +824,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     pp = sub.add_parser("paper", help="reproduce Tables 2, 4 and 5 and write the validation report",
                         description="Run all of Table 2 (1000 s each) and every run of Table 4 (100 s each) on the "
-                                    "reference model in worker processes and write report.md and report.json.")
+                                    "reference model in worker processes and write report.md and report.json (with --engine "
+                                    "fmpy: through the FMUs, report_fmu.md and report_fmu.json; ~90 s on 2 cores with "
+                                    "the native FMUs).")
     pp.add_argument("--out", default="validation", help="output folder (default validation/)")
     _scheduler_option(pp)
     pp.add_argument("--runs", help="comma-separated subset of Table 4 runs (default all)")

@@ -606,18 +606,21 @@ def combined_section(report: dict, cmp: dict) -> list:
 
 
 def write_report(report: dict, out_dir) -> tuple:
-    """Write report.json (our values) and report.md (paper, ours, relative error)."""
+    """Write report.json (our values) and report.md (paper, ours, relative error); on the
+    FMUs (engine fmpy) report_fmu.json and report_fmu.md, as `dualcrane lab` names its own,
+    so the two reports live side by side in validation/."""
     import json
     from pathlib import Path
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    stem = "report" if report.get("engine", "reference") == "reference" else "report_fmu"
     cmp = compare_report(report)
     clean = {"table2": [{k: v for k, v in r.items() if k != "wall_time_s"} for r in report["table2"]],
              "runs": {n: {k: v for k, v in r.items() if k != "wall_time_s"} for n, r in report["runs"].items()},
              "runs_inertial": {n: {k: v for k, v in r.items() if k != "wall_time_s"}
                                for n, r in report.get("runs_inertial", {}).items()},
              "calibration": report.get("calibration", {})}
-    (out / "report.json").write_text(json.dumps(clean, indent=1, sort_keys=False) + "\n")
+    (out / f"{stem}.json").write_text(json.dumps(clean, indent=1, sort_keys=False) + "\n")
     engine = report.get("engine", "reference")
     how = ("the monolithic reference (closed loop: Radau, rtol 1e-11; open loop: DOP853, rtol 1e-10)" if engine == "reference" else
            "the FMU co-simulation (shipped systems and parameter sets, our fmpy master, h = 0.01 s)")
@@ -672,5 +675,5 @@ def write_report(report: dict, out_dir) -> tuple:
     notes = Path(__file__).with_name("paper_notes.md")
     if notes.exists():
         L += [notes.read_text()]
-    (out / "report.md").write_text("\n".join(L) + "\n")
-    return out / "report.md", out / "report.json"
+    (out / f"{stem}.md").write_text("\n".join(L) + "\n")
+    return out / f"{stem}.md", out / f"{stem}.json"
