@@ -329,9 +329,10 @@ def cmd_paper(args) -> int:
     return 0
 
 
-def _lab_fmpy_run(results_dir):
-    """labmodel.table6's runner for the FMUs: the shipped systems/lab_model set (control off:
-    open_loop with the same set), each run's columns written to results_dir if given."""
+def _lab_fmpy_run(results_dir, flavor: str = "native"):
+    """labmodel.table6's runner for the FMUs of ``flavor``: the shipped systems/lab_model set
+    (control off: open_loop with the same set), each run's columns written to results_dir if
+    given."""
     from types import SimpleNamespace
 
     from dualcrane.core.results import FROM_CSV
@@ -341,7 +342,7 @@ def _lab_fmpy_run(results_dir):
     def run(sc):
         control = "on" if sc.control == "ik" else "off"
         label = sc.name if control == "on" else f"{sc.name}_off"
-        case = RunRequest(label, scenario=sc.name, control=control, engine="fmpy")
+        case = RunRequest(label, scenario=sc.name, control=control, engine="fmpy", flavor=flavor)
         res, _ = run_one(case)
         if results_dir is not None:
             from dualcrane.experiments.record import build_record, write_record
@@ -361,7 +362,7 @@ def cmd_lab(args) -> int:
     prog = Progress("lab", enabled=not args.quiet)
     t0 = time.perf_counter()
     if args.engine == "fmpy":
-        table = labmodel.table6(run=_lab_fmpy_run(results), progress=prog, engine="fmpy")
+        table = labmodel.table6(run=_lab_fmpy_run(results, args.flavor), progress=prog, engine="fmpy")
         stem = "report_lab_fmu"
     else:
         if results is not None:
@@ -583,10 +584,10 @@ def _prebuild(system_loc, flavor: str) -> None:
     ensure_fmus(flavor, log=print)
 
 
-def _ensure_fmus(system_loc, fmu_dir: Path, what: str) -> None:
+def _ensure_fmus(system_loc, fmu_dir: Path, what: str, flavor: str = "native") -> None:
     """Find every FMU of a system as the master does (beside the system, then ``fmu_dir``:
-    `cosim.master.find_fmu`), building dualcrane's own into ``fmu_dir`` when one of them is
-    missing (as `dualcrane run` does); another missing FMU is an error naming it."""
+    `cosim.master.find_fmu`), building dualcrane's own of ``flavor`` into ``fmu_dir`` when one
+    of them is missing (as `dualcrane run` does); another missing FMU is an error naming it."""
     from dualcrane.cosim import ssp
     from dualcrane.cosim.master import OWN_FMUS, find_fmu
     try:
@@ -599,18 +600,21 @@ def _ensure_fmus(system_loc, fmu_dir: Path, what: str) -> None:
         ssp.release(system)
     if any(Path(c.source or "").name in OWN_FMUS for c in missing.values()):
         from dualcrane.experiments.runner import build_own_fmus
-        print(f"building dualcrane's FMUs into {fmu_dir}")
-        build_own_fmus(fmu_dir)
+        print(f"building dualcrane's {flavor} FMUs into {fmu_dir}")
+        build_own_fmus(fmu_dir, flavor)
     other = [f"{n} ({c.source})" for n, c in missing.items() if Path(c.source or "").name not in OWN_FMUS]
     if other:
         raise UsageError(f"{system_loc}: FMUs not found beside the system nor in {fmu_dir}: {', '.join(other)}")
 
 
 def cmd_ssp(args) -> int:
-    from dualcrane.cosim.master import default_fmu_dir
     from dualcrane.cosim.ssp_package import package_ssp
-    fmu_dir = Path(args.fmus) if args.fmus else default_fmu_dir()
-    _ensure_fmus(args.system, fmu_dir, "ssp")
+    from dualcrane.experiments.runner import fmu_dir as flavor_dir
+    from dualcrane.experiments.runner import refresh_stale_fmus
+    if not args.fmus:
+        refresh_stale_fmus(args.flavor, log=print)  # as `dualcrane run` does: never pack a stale build
+    fmu_dir = Path(args.fmus) if args.fmus else flavor_dir(args.flavor)
+    _ensure_fmus(args.system, fmu_dir, "ssp", args.flavor)
     sets = list(args.parameters or [])
     tag = "_" + Path(sets[-1]).name if sets else ""
     out = Path(args.out or f"build/{Path(args.system).resolve().name}{tag}.ssp")
@@ -720,13 +724,14 @@ def _algorithm_option(p) -> None:
                         "step; runs any loop); gauss-seidel is the old name of ordered")
 
 
-def flavor_option(p) -> None:
-    """--flavor of the commands that run dualcrane's FMUs (run, sweep, compare, operability)."""
+def flavor_option(p, note: str = "") -> None:
+    """--flavor of the commands that run or pack dualcrane's FMUs (run, sweep, compare,
+    operability, lab, ssp); ``note`` is appended to the help."""
     p.add_argument("--flavor", choices=("native", "python"), default="native",
                    help="which build of dualcrane's FMUs runs: native (default: C binaries, no Python at run time; "
                         "built for this machine into build/fmus-native if missing) or python (the pythonfmu adapters "
                         "over the Python core, build/fmus); $DUALCRANE_NATIVE_FMU_DIR and $DUALCRANE_FMU_DIR move "
-                        "them; FMUs beside a system are used whatever the flavour")
+                        "them; FMUs beside a system are used whatever the flavour" + note)
 
 
 def _jobs_option(p, what: str = "") -> None:
@@ -847,6 +852,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scheduler_option(lb)
     lb.add_argument("--results", help="folder for each run's CSV (payload motion with the hexapod leg strokes; "
                                       "fmpy engine)")
+    flavor_option(lb, " (with --engine fmpy)")
     lb.add_argument("--out", default="validation", help="report folder (default validation/)")
     _quiet_option(lb)
     lb.set_defaults(func=cmd_lab)
@@ -922,7 +928,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "in order (default: the system's default run)")
     sp.add_argument("--set", action="append", metavar="INSTANCE.VAR=VALUE",
                     help="override one value (repeatable; rig.NAME and pose.NAME too)")
-    sp.add_argument("--fmus", help="folder with the built FMUs (default build/fmus; dualcrane's own built if missing)")
+    sp.add_argument("--fmus", help="folder with the built FMUs (default: the --flavor's build folder, build/fmus-native "
+                                   "or build/fmus; dualcrane's own built if missing)")
+    flavor_option(sp, "; the archive holds that flavour's FMUs (native: this machine's platform when built here, "
+                      "`dualcrane build-fmus --flavor native` for all three)")
     sp.add_argument("--out", help="archive path (default build/<system>[_<set>].ssp)")
     sp.set_defaults(func=cmd_ssp)
 
@@ -954,7 +963,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--version", default=None, help="override the version stamp")
     b.add_argument("--flavor", choices=("python", "native", "both"), default="python",
                    help="python: pythonfmu adapters over the Python core (needs Python at run time); native: C "
-                        "binaries for linux64, win64 and darwin64, no Python at run time; both (default python)")
+                        "binaries for linux64, win64 and darwin64, no Python at run time; both. Default python, "
+                        "although run/sweep/ssp default to native: build-fmus PATH builds a user's Python "
+                        "controller variants, which have no C sources to build natively, and the rebuild hints "
+                        "of the Python FMUs' stale stamps say plain `dualcrane build-fmus`; run builds the native "
+                        "FMUs it needs by itself")
     b.add_argument("--native-out", default=None, help="folder of the native FMUs (default: OUT-native)")
     b.add_argument("--targets", default="linux64,win64,darwin64",
                    help="native platforms, comma separated (default linux64,win64,darwin64)")
