@@ -1,6 +1,7 @@
 """`dualcrane sweep` bounds a case's step count as `dualcrane run` does (#12 "time grid and
 limits"): more than 10^7 steps is refused before the first step with run's message, unless
---force (RunRequest.max_steps, passed by the runner to the master)."""
+--force (RunRequest.max_steps, passed by the runner to the master); `run` on the C++ hosts
+too."""
 
 import csv
 import importlib
@@ -8,6 +9,8 @@ import importlib
 import pytest
 from dualcrane.cosim.master import check_time_grid
 
+from .conftest import libcosim_or_skip
+from .test_bad_input import cli as run_cli
 from .test_time_grid import CLOCK
 
 cli = importlib.import_module("dualcrane.cli.main")  # the module (dualcrane.cli's attribute main is the function)
@@ -41,3 +44,13 @@ def test_force_runs_the_case(make_system, tmp_path, monkeypatch):
     assert code == 0 and rows[0]["completed"] == "True", rows[0]
     data = list(csv.DictReader(open(rows[0]["csv"])))
     assert len(data) == 11 and data[-1]["c.steps"] == "10"
+
+
+def test_run_on_libcosim_is_bounded_too(make_system, tmp_path):
+    libcosim_or_skip()
+    d = make_system("clock_force_lc", {"c": CLOCK})
+    code, stdout, err = run_cli(["run", d, "--engine", "libcosim", "--stop-time", "11", "--step", "1e-6", "--plots",
+                                 "none", "--quiet", "--out", tmp_path])
+    assert code == 2, stdout + err
+    assert "11000000 steps (11 s at 1e-06 s) are more than 1e+07: give --force to run them" in err
+    assert "Traceback" not in err

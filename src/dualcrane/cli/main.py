@@ -236,6 +236,7 @@ def _run(args) -> int:
             options = dict(output=csv, keep=keep, max_steps=None if args.force else MAX_STEPS, end="partial")
         elif case.engine in HOSTS:
             options = dict(output=csv)
+            case.max_steps = None if args.force else MAX_STEPS  # checked before the host loads anything
         try:
             res, m = run_one(case, progress=prog if case.engine == "fmpy" else _stop_on(prog),
                              log=_run_log, **options)
