@@ -117,7 +117,9 @@ class ActuatorChannel:
     @fmuvars.guarded
     def do_step(self, current_time, step_size):
         # a NaN/inf input is an error of the importer: fmi2Error naming the input and the time
-        fmuvars.check_finite_inputs(self, ("rate_command", "rate_command_dot"), time=current_time)
+        if not (math.isfinite(self.rate_command) and math.isfinite(self.rate_command_dot)):
+            # the check names them (it costs a dict of every variable: only when one is bad)
+            fmuvars.check_finite_inputs(self, ("rate_command", "rate_command_dot"), time=current_time)
         try:
             self._act.step(self.rate_command, step_size, t=current_time, u_dot=self.rate_command_dot)
         except NonFiniteInputError as exc:  # e.g. a non-finite step size

@@ -157,6 +157,17 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                    "from two luffing jibs on a moving ship; inertial frame, z down")
     author = "dualcrane"
     STATE_ATTRS = ("_t", "_sim", "_u0", "_h", "_fresh")
+    #: bumped whenever the feedthrough outputs may have changed: any public attribute set
+    #: (every input and parameter: `__setattr__`), initialization, a doStep, a state restored;
+    #: the getters of one communication point share one `_outputs` (its memo) without
+    #: rebuilding and comparing the cache key of the inputs, state and parameters.
+    _version = 0
+    _memo = (-1, None)
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+        if name[0] != "_":
+            object.__setattr__(self, "_version", self._version + 1)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -308,6 +319,14 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
                 "constraint_residual": sim.constraint_residual}[name]
 
     def _outputs(self):
+        version = self._version
+        if self._memo[0] == version:
+            return self._memo[1]
+        out = self._outputs_now()
+        self._memo = (version, out)
+        return out
+
+    def _outputs_now(self):
         if self._sim is not None:
             params, y, u, engaged = self._sim.params, self._sim.y, self._effective_inputs(), self._sim.engaged
         else:
@@ -377,13 +396,16 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
         sim.initial_engagement(*_unpack(u))
         self._sim = sim
         self._u0, self._fresh = None, set()
+        self._version += 1
 
     @fmuvars.guarded
     def do_step(self, current_time, step_size):
         u = self._actual_inputs()  # the values set before doStep(t, h) = the inputs at t
         # NaN/inf inputs and a slack cable end the step with fmi2Error (the model is not
         # valid any more); the state stays that of the step's start (restore or reset)
-        fmuvars.check_finite_inputs(self, INPUTS, time=current_time)
+        if not math.isfinite(sum(u)):  # the check names them (it costs a dict of every variable)
+            fmuvars.check_finite_inputs(self, INPUTS, time=current_time)
+        self._version += 1  # also when the step fails part way
         try:
             self._sim.step(current_time, step_size, *_unpack(u))
         except SlackCableError as exc:
@@ -395,9 +417,11 @@ class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
             return fmuvars.discard(self, f"step rejected: {exc}", time=current_time)
         self._u0, self._h, self._fresh = u, float(step_size), set()
         self._t = current_time + step_size
+        self._version += 1
         return True
 
     def fmu_set_state(self, state):
         super().fmu_set_state(state)
+        self._version += 1
         self._cache = (None, None)
         self._init_cache = (None, None)

@@ -12,6 +12,8 @@ W_11..W_44 (tunable: a changed W is re-checked when next used), W_scheme, row3, 
 exact condition number ``cond`` as a diagnostic output.
 """
 
+import operator
+
 import numpy as np
 
 from dualcrane.fmu import runtime as fmuvars
@@ -58,6 +60,8 @@ class IKController(ControllerBase):
     def __init__(self, **kwargs):
         self._ctrl = None         # core IKController once initialized (W follows the W_ij parameters)
         self._pre = (None, None)  # the controller for outputs read before exitInitializationMode
+        self._w_getter = operator.attrgetter(*W_NAMES)
+        self._w_seen = None       # the W_ij values _ctrl was last checked against
         super().__init__(**kwargs)
 
     # --- the controller -------------------------------------------------------------------
@@ -83,12 +87,15 @@ class IKController(ControllerBase):
                 self._pre = (key, self._new_controller(geom, W))
             return self._pre[1]
         ctrl = self._ctrl
-        W = self._W()
-        if not np.array_equal(W, ctrl.W):  # a tunable W entry changed: re-check SPD
-            try:
-                ctrl.set_weighting(W)
-            except WeightingError as exc:
-                raise WeightingError(self._w_text(exc)) from None
+        w = self._w_getter(self)  # the 16 entries as set: one C call, no 4x4 array per call
+        if w != self._w_seen:  # a tunable W entry was set: re-check SPD if it changed
+            W = np.array([float(v) for v in w]).reshape(4, 4)
+            if not np.array_equal(W, ctrl.W):
+                try:
+                    ctrl.set_weighting(W)
+                except WeightingError as exc:
+                    raise WeightingError(self._w_text(exc)) from None
+            self._w_seen = w
         return ctrl
 
     def commands(self, u):
@@ -113,6 +120,7 @@ class IKController(ControllerBase):
         if self.W_scheme != "custom":  # the scheme pre-fills W_11..W_44 (they stay tunable)
             for name, value in zip(W_NAMES, core_ik.weighting_matrix(self.W_scheme, geom).ravel()):
                 setattr(self, name, float(value))
+        self._w_seen = None
         try:
             self._ctrl = self._new_controller(geom, self._W())
         except WeightingError as exc:
@@ -122,7 +130,9 @@ class IKController(ControllerBase):
 
     def uninitialize(self):
         self._ctrl = None
+        self._w_seen = None
 
     def fmu_set_state(self, state):
         super().fmu_set_state(state)
         self._pre = (None, None)
+        self._w_seen = None

@@ -296,6 +296,16 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
     PASSIVE = False
     RATE_LIMITS = True
     _BASE_STATE = ("_t", "_initialized", "_ref", "_fresh", "_u_step", "_h")
+    #: bumped whenever what the outputs depend on may have changed: any public attribute set
+    #: (every input and parameter, by the host or by a test: `__setattr__`), a doStep, a state
+    #: restored (`_forget`).  The getters of one communication point then share one
+    #: evaluation without rebuilding and comparing its key (`_evaluate`'s memo).
+    _version = 0
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+        if name[0] != "_":
+            object.__setattr__(self, "_version", self._version + 1)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -392,6 +402,9 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
         self._fresh.add(name)
 
     def _forget(self):
+        self._version += 1
+        self._memo = (-1, None)
+        self._dmemo = (-1, None)
         self._cache = (None, None)
         self._dcache = (None, None)
         self._reported = None
@@ -491,7 +504,13 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
     def _evaluate(self, values=None):
         """(outputs, error message or None) for the inputs (default: at the current
         communication point), recomputed only when an input, a parameter or the pose changed."""
-        values = self._effective() if values is None else values
+        if values is None:  # the getters' call: one evaluation per version of the inputs
+            version = self._version
+            if self._memo[0] == version:
+                return self._memo[1]
+            out = self._evaluate(self._effective())
+            self._memo = (version, out)
+            return out
         key = self._key(values)
         if self._cache[0] != key:
             try:
@@ -508,6 +527,9 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
     def _evaluate_derivatives(self):
         """(derivative outputs, error message or None), cached like `_evaluate`; NaN
         whenever the outputs themselves are not computable."""
+        version = self._version
+        if self._dmemo[0] == version:
+            return self._dmemo[1]
         values = self._effective()
         key = self._key(values)
         if self._dcache[0] != key:
@@ -524,6 +546,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
                     fmuvars.report(self, f"derivative outputs not computable, they are NaN: {text}",
                                    status="warning", time=self._t)
             self._dcache = (key, value)
+        self._dmemo = (version, self._dcache[1])
         return self._dcache[1]
 
     # --- FMI callbacks --------------------------------------------------------------------
@@ -577,7 +600,8 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
             self._t = current_time + step_size
             return True
         values = self._actual_inputs()  # the values set before doStep(t, h) = the inputs at t
-        fmuvars.check_finite_inputs(self, ALL_INPUTS, time=current_time)  # NaN/inf: fmi2Error
+        if not math.isfinite(sum(values)):  # the check names them (it costs a dict of every variable)
+            fmuvars.check_finite_inputs(self, ALL_INPUTS, time=current_time)  # NaN/inf: fmi2Error
         for spec in self._extra:
             if spec["tunable"] and spec["check"] is not None:
                 value = getattr(self, spec["name"])
@@ -588,7 +612,8 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
                 if not ok:
                     return fmuvars.discard(self, f"tunable parameter '{spec['name']}' = {value!r} is invalid: must "
                                                  f"be {spec['requirement']}; step not taken", time=current_time)
-        _, err = self._evaluate(values)  # the map of the inputs at t
+        # the map of the inputs at t: what the getters saw, unless a prediction was pending
+        _, err = self._evaluate(None if self._u_step is None or self.PASSIVE else values)
         if err is not None:  # e.g. W tuned to a non-SPD matrix: the master may repair and retry
             return fmuvars.discard(self, f"{err}; step not taken", time=current_time)
         if self._ref is not None:  # the reference pose moves with the commanded rates (held over the step)
@@ -597,6 +622,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
         if self.predict_outputs:
             self._u_step, self._h, self._fresh = values, float(step_size), set()
         self._t = current_time + step_size
+        self._version += 1
         return True
 
     # --- FMU state ------------------------------------------------------------------------
