@@ -7,6 +7,7 @@ rows, each case's CSV bytes, its run record)."""
 import json
 import os
 import pickle
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -47,10 +48,13 @@ def _same_outputs(a_rows, b_rows, a_dir: Path, b_dir: Path) -> None:
     assert "Jp follows mp" in a_rows[0]["notes"]  # the reader's notes are the client's
 
 
-def test_travelling_cases_carry_no_checkout_path_and_run_as_on_processes(fmu_dir, tmp_path):
+def test_travelling_cases_carry_no_checkout_path_and_run_as_on_processes(fmu_dir, tmp_path, monkeypatch):
     """Cheap (reference engine, in this process): the tasks a Dask worker gets name no file
     of the checkout or the FMU folder, and running them from their archives gives what the
     cases give on local processes."""
+    worker_tmp = tmp_path / "worker_tmp"  # the worker's temp folder: its archive cache
+    worker_tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(worker_tmp))
     a = sweep.run_sweep(_cases(tmp_path / "a", "reference", "python"), tmp_path / "a.csv", jobs=1)
     cases = _cases(tmp_path / "b", "reference", "python")
     tasks, archives, names = sweep.travelling_tasks(cases)
@@ -65,6 +69,9 @@ def test_travelling_cases_carry_no_checkout_path_and_run_as_on_processes(fmu_dir
         sweep._finish_travelled(case, n, row)
         b.append(row)
     _same_outputs(a, b, tmp_path / "a", tmp_path / "b")
+    # the two archives (in the cache under their sha256), nothing else left behind
+    assert sorted(p.name for p in worker_tmp.iterdir()) == sorted(
+        f"dualcrane-case-{t['sha256'][:16]}.ssp" for t in tasks)
 
 
 def test_cases_sharing_an_archive_get_it_once_per_worker(fmu_dir, tmp_path):
@@ -75,7 +82,8 @@ def test_cases_sharing_an_archive_get_it_once_per_worker(fmu_dir, tmp_path):
     assert {t["sha256"] for t in tasks} == set(archives)
 
 
-def test_a_case_that_cannot_be_packaged_fails_in_its_row(fmu_dir, tmp_path):
+def test_a_case_that_cannot_be_packaged_fails_in_its_row(fmu_dir, tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     bad = RunRequest("bad", system=str(OPEN_LOOP), overrides=["plant.nonesuch=1"], engine="reference", flavor="python")
     tasks, archives, _ = sweep.travelling_tasks([bad])
     row = sweep.run_travelled_case(tasks[0], archives)
