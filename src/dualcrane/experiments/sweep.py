@@ -3,6 +3,10 @@
 A case is a label plus what `dualcrane run` would be given (system, parameter set,
 overrides, engine).  Cases run in parallel; a case that fails is reported in its row
 (``error``) and the others finish.  Metrics are in SI units (see `dualcrane.core.metrics`).
+On local processes the cases name their systems and files by path; on a Dask scheduler
+(local:N, tcp://) each travels as a self-contained .ssp archive (`travelling_tasks`), so
+the workers need only the package, and the CSVs of ``--results`` come back to be written
+here.
 """
 
 from __future__ import annotations
