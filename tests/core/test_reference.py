@@ -29,3 +29,21 @@ def test_output_grid_has_no_drift():
 def test_bad_scenario_names_the_field(field, value):
     with pytest.raises(ParameterError, match=field):
         Scenario(**{field: value})
+
+
+def test_results_do_not_depend_on_the_blas_thread_count():
+    """Radau's LU factorizations round differently with 1 and 2 OpenBLAS threads (measured:
+    Run06, 5 s, J_l 4e-12 relative apart); the engine pins one thread while it integrates,
+    so a run repeats bit for bit on any machine and in any scheduler's workers."""
+    from threadpoolctl import threadpool_limits
+
+    from dualcrane.engine import reference
+    from dualcrane.experiments.paper import run_scenario
+    sc = run_scenario("Run06", duration=5.0)
+    runs = []
+    for n in (1, 2):
+        with threadpool_limits(limits=n, user_api="blas"):
+            runs.append(reference.simulate(sc))
+    assert all(r.ok for r in runs)
+    for k in ("payload_x", "payload_z", "payload_theta", "F1", "Lh1", "beta1"):
+        assert np.array_equal(runs[0][k], runs[1][k]), k

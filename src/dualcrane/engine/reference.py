@@ -51,6 +51,7 @@ import time as _time
 import numpy as np
 from scipy.integrate import DOP853, Radau
 from scipy.optimize import brentq
+from threadpoolctl import threadpool_limits
 
 from dualcrane.core import plant
 from dualcrane.core.actuators import FAULT_TIME_TOL, scale_to_rate_limits
@@ -319,6 +320,12 @@ def simulate(sc: Scenario, *, rtol: float | None = None, atol=None, crane_fn=Non
     `CLOSED_LOOP_RTOL`; `OPEN_LOOP_INTEGRATOR`, `RTOL`); tests pass another integrator as an
     independent path.
     """
+    with threadpool_limits(limits=1, user_api="blas"):  # the same rounding on any machine (pyproject.toml)
+        return _simulate(sc, rtol=rtol, atol=atol, crane_fn=crane_fn, progress=progress, project=project,
+                         integrator=integrator)
+
+
+def _simulate(sc, *, rtol, atol, crane_fn, progress, project, integrator) -> Result:
     model = build_model(sc, crane_fn)
     rtol = model.rtol if rtol is None else rtol
     integrator = model.integrator if integrator is None else integrator
