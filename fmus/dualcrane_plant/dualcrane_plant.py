@@ -38,6 +38,7 @@ from dualcrane.core.geometry import CraneGeometry  # noqa: E402
 from dualcrane.core.statics import equilibrium_pose  # noqa: E402
 from dualcrane.core.configurator import configure  # noqa: E402
 from dualcrane.core.motion.sinusoids import ShipState  # noqa: E402
+from dualcrane.fmu.controller import BatchedReals  # noqa: E402
 
 #: A given initial pose (start_in_equilibrium = false) must fit the cables this well, m.
 POSE_TOLERANCE = 1e-6
@@ -150,7 +151,7 @@ def _pack(ship, crane):
     return tuple(getattr(ship, f) for _, f, _, _ in SHIP_INPUTS) + tuple(crane)
 
 
-class DualCranePlant(fmuvars.FmuStateMixin, Fmi2Slave):
+class DualCranePlant(BatchedReals, fmuvars.FmuStateMixin, Fmi2Slave):
     """Planar dual-crane payload plant: a rigid payload on two inextensible hoist cables."""
 
     description = ("dualcrane payload plant (Chapter II): rigid payload on two inextensible hoist cables "

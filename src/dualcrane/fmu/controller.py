@@ -275,7 +275,39 @@ def _at(values: tuple, pose, tau: float, sensing: str):
     return tuple(v[n] for n in ALL_INPUTS), moved
 
 
-class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
+class BatchedReals:
+    """fmi2GetReal/fmi2SetReal of a pythonfmu slave without pythonfmu's per-variable type
+    check (put it before ``Fmi2Slave`` in the bases): the Real getters and setters by value
+    reference, collected once; a reference that is not a Real variable falls back to
+    pythonfmu's loop, which raises its TypeError.  A master reads every output each step, so
+    this loop runs for each of them (the Python-flavour speed of issue #11)."""
+
+    _real_access = None
+
+    def _reals(self):
+        if self._real_access is None:
+            from pythonfmu.variables import Real
+            reals = {vr: v for vr, v in self.vars.items() if isinstance(v, Real)}
+            self._real_access = ({vr: v.getter for vr, v in reals.items()},
+                                 {vr: v.setter for vr, v in reals.items() if v.setter is not None})
+        return self._real_access
+
+    def get_real(self, vrs):
+        getters = self._reals()[0]
+        try:
+            return [float(getters[vr]()) for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        setters = self._reals()[1]
+        if not all(vr in setters for vr in vrs):
+            return super().set_real(vrs, values)
+        for vr, value in zip(vrs, values):
+            setters[vr](value)
+
+
+class ControllerBase(BatchedReals, fmuvars.FmuStateMixin, Fmi2Slave):
     """A crane controller with the IKController interface; override :meth:`commands`.
 
     Class attributes a variant may set (all optional): ``description`` (the FMU's),
@@ -405,6 +437,7 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
         self._version += 1
         self._memo = (-1, None)
         self._dmemo = (-1, None)
+        self._ememo = (-1, None)
         self._cache = (None, None)
         self._dcache = (None, None)
         self._reported = None
@@ -418,6 +451,13 @@ class ControllerBase(fmuvars.FmuStateMixin, Fmi2Slave):
         """All inputs at the current communication point: as last set, or -- with
         predict_outputs after a doStep -- an input not set since then extrapolated from the
         step's start values over the step (PREDICTION)."""
+        if self._ememo[0] == self._version:  # outputs and derivatives read at one point
+            return self._ememo[1]
+        out = self._effective_now()
+        self._ememo = (self._version, out)
+        return out
+
+    def _effective_now(self):
         actual = self._actual_inputs()
         if self.PASSIVE or self._u_step is None or len(self._fresh) == len(ALL_INPUTS):
             return actual
