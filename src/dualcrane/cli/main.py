@@ -514,7 +514,10 @@ def cmd_sweep(args) -> int:
     sched = _scheduler(args)
     before = tempfiles.registered()
     _prebuild(args.system, args.flavor)
-    print(f"sweep: {len(cases)} cases on {args.jobs} worker processes, {args.engine} engine"
+    where = (f"{sched.workers} local worker processes" if sched.kind == "processes" else
+             f"a Dask LocalCluster of {sched.workers} workers" if sched.kind == "local" else
+             f"the Dask cluster at {sched}")
+    print(f"sweep: {len(cases)} cases on {where}, {args.engine} engine"
           + (f", {args.flavor} FMUs" if args.engine != "reference" else ""))
     prog = Progress("sweep", enabled=not args.quiet)
     from dualcrane.experiments.scheduler import TasksInterrupted
