@@ -388,3 +388,22 @@ def test_a_study_leaves_no_temporary_files(fmu_dir, tmp_path, monkeypatch):
     s = op.run_study(study, tmp_path / "out", scheduler=parse_scheduler("processes:1"), fmu_dir=fmu_dir)
     assert [c["completed"] for c in s["cells"]] == [1]
     assert sorted(p.name for p in tmp.iterdir()) == []
+
+
+def test_a_case_over_the_step_bound_is_refused_unless_forced(fmu_dir, tmp_path, capsys):
+    """`dualcrane run`'s bound of 10^7 steps, per case (here a bound of 50 against a 1 s case
+    at 0.01 s: 100 steps, so nothing steps); --force (max_steps None) runs it; the command
+    line refuses a study whose --duration / --step is over the bound before it starts."""
+    from dualcrane.cli.main import main
+    capped = _study(tmp_path, hs=[1.0], tp=[10.0], seeds=[1], duration=1.0, step=0.01, max_steps=50)
+    op.run_study(capped, tmp_path / "c", scheduler=parse_scheduler("processes:1"), fmu_dir=fmu_dir)
+    (row,) = op.read_cases(tmp_path / "c" / "cases.csv").values()
+    assert "100 steps" in row["error"] and "--force" in row["error"] and not row["completed"]
+    forced = _study(tmp_path, hs=[1.0], tp=[10.0], seeds=[1], duration=1.0, step=0.01, max_steps=None)
+    op.run_study(forced, tmp_path / "f", scheduler=parse_scheduler("processes:1"), fmu_dir=fmu_dir)
+    (row,) = op.read_cases(tmp_path / "f" / "cases.csv").values()
+    assert row["completed"] and not row["error"]
+    assert main(["operability", "--scenario", SEA, "--hs", "1", "--tp", "10", "--duration", "2e5", "--step", "0.01",
+                 "--criterion", "excursion_max<=0.05", "--out", str(tmp_path / "o")]) == 2
+    assert "2e+07 steps per case, more than 1e+07: give --force" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

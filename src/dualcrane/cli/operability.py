@@ -68,6 +68,8 @@ def add_parser(sub, common_scheduler) -> None:
     from dualcrane.cli.main import flavor_option
     flavor_option(p)
     p.add_argument("--step", type=float, default=None, help="communication step, s (default: the scenario's)")
+    p.add_argument("--force", action="store_true", help="run cases of more than 1e+07 steps (each is refused "
+                                                        "before it steps otherwise, as dualcrane run does)")
     p.add_argument("--out", default="results/operability", help="output folder (default results/operability)")
     p.add_argument("--no-case-csv", action="store_true", help="do not write each case's time series")
     p.add_argument("--resume", action="store_true", help="skip the cases already in OUT/cases.csv")
@@ -179,7 +181,11 @@ def cmd_operability(args) -> int:
     study = op.Study(hs=hs, tp=tp, seeds=list(range(1, args.seeds + 1)), duration=args.duration,
                      controllers=controllers, criteria=criteria, statistic=statistic, spectrum=args.spectrum,
                      gamma=args.gamma, engine=args.engine, step=args.step, scatter=scatter, heading=args.heading,
-                     rao_file=str(Path(args.rao).resolve()) if args.rao else None, overrides=list(args.overrides))
+                     rao_file=str(Path(args.rao).resolve()) if args.rao else None, overrides=list(args.overrides),
+                     max_steps=None if args.force else 10**7)
+    if args.step is not None and study.max_steps is not None and args.duration / args.step > study.max_steps:
+        fail(f"--duration {args.duration:g} s at --step {args.step:g} s is {args.duration / args.step:.3g} steps per "
+             f"case, more than {study.max_steps:.0e}: give --force to run them")
     try:
         raos = op.check_study(study)  # e.g. a heading the table lacks: refused before anything runs
     except (ValueError, OSError) as exc:

@@ -218,6 +218,8 @@ class Study:
     heading: float | None = None
     rao_file: str | None = None
     overrides: list = field(default_factory=list)
+    #: a case of more steps is refused before it steps (`dualcrane run`'s bound); None: no bound (--force)
+    max_steps: int | None = 10**7
 
     def cases(self) -> list[dict]:
         out = []
@@ -399,7 +401,7 @@ def run_case_task(task: dict, archives: dict | None = None) -> dict:
         archive = cached_archive(task["sha256"], lambda: archives[task["sha256"]] if archives is not None
                                  else task["archive"], task.get("study", ""))
         req = RunRequest(task["label"], system=str(archive), engine=task["engine"], stop_time=task["duration"],
-                         step=task["step"], overrides=list(task["overrides"]))
+                         step=task["step"], overrides=list(task["overrides"]), max_steps=task.get("max_steps"))
         # SIGINT/SIGTERM stop the run at its next step with its rows (reason "interrupted, ..."):
         # they are written like any case's, and `run_study(resume=True)` runs the case again
         with interrupt.stop_on_signals():
@@ -500,7 +502,8 @@ def run_study(study: Study, out_dir, *, scheduler, fmu_dir=None, resume: bool = 
                      f"ship.spectrum={study.spectrum}", f"ship.gamma={study.gamma!r}"]
         Lb1, Lb2, Lp = geoms[c["controller"]][0]
         tasks.append({**c, "sha256": sha, "study": token, "engine": study.engine, "duration": float(study.duration),
-                      "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp})
+                      "step": study.step, "overrides": overrides, "Lb1": Lb1, "Lb2": Lb2, "Lp": Lp,
+                      "max_steps": study.max_steps})
     new = not cases_csv.exists()
     fields = CASE_FIELDS
     if not new:  # resuming: append in the columns the file has (an older study may lack some)
