@@ -20,9 +20,10 @@ from dualcrane.fmu import interface
 from dualcrane.core.actuators import (DEFAULT_BANDWIDTH, DEFAULT_DAMPING, DEFAULT_FAULT_FACTOR,
                                       DEFAULT_POSITION_LIMIT_TIME, Actuator)
 from dualcrane.core.errors import DualCraneError, NonFiniteInputError
+from dualcrane.fmu.controller import BatchedReals  # fmi2Get/SetReal without pythonfmu's type checks
 
 
-class ActuatorChannel:
+class ActuatorChannel(BatchedReals):
     """Mixin with the variables and callbacks of one actuator channel.
 
     Subclasses set ``QUANTITY`` (what the position is) and the three SI units."""
