@@ -304,27 +304,35 @@ def compare_value(paper, ours):
 
 # --- reproduction of the tables -----------------------------------------------------------
 
-def _metrics(sc: Scenario, engine: str):
+def _fmpy_request(sc: Scenario):
+    """The FMU run of a scenario: the shipped system and parameter set of the same name."""
+    from dualcrane.experiments.request import RunRequest
+    # a Table 4 run gets its protocol's frame explicitly: the reproduction does not depend
+    # on what the shipped set binds (today the same: paper_scenario = run_scenario)
+    over = [f"plant.ship_translation_frame={sc.ship_translation_frame}"] if sc.control == "ik" else []
+    return RunRequest(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step, overrides=over)
+
+
+def _metrics(sc: Scenario, engine: str, request=None):
     """(metrics, error, wall time) of a scenario on the reference core or through the FMUs
-    (the shipped system and parameter set of the same name)."""
+    (`_fmpy_request`; ``request``: that request as it travelled to a Dask worker, or the
+    text of why it could not be packaged, `map_travelling`)."""
     if engine == "reference":
         from dualcrane.engine.reference import simulate
         res = simulate(sc)
         return (res.metrics() if res.error is None else None), res.error, res.info["wall_time_s"]
     from dualcrane.experiments.runner import run_one
-    from dualcrane.experiments.request import RunRequest
-    # a Table 4 run gets its protocol's frame explicitly: the reproduction does not depend
-    # on what the shipped set binds (today the same: paper_scenario = run_scenario)
-    over = [f"plant.ship_translation_frame={sc.ship_translation_frame}"] if sc.control == "ik" else []
-    res, m = run_one(RunRequest(sc.name, scenario=sc.name, engine="fmpy", step=sc.output_step, overrides=over))
+    if isinstance(request, str):
+        return None, request, None
+    res, m = run_one(request or _fmpy_request(sc))
     return (m if res.error is None else None), res.error, res.info.get("wall_time_s")
 
 
-def reproduce_table2_row(row, engine: str = "reference") -> dict:
-    """Run one Table 2 row; returns our values (table units)."""
+def reproduce_table2_row(row, engine: str = "reference", request=None) -> dict:
+    """Run one Table 2 row; returns our values (table units).  ``request``: `_metrics`'."""
     T_F, rho = row[0], row[1]
     sc = table2_scenario(T_F, rho)
-    m, err, wall = _metrics(sc, engine)
+    m, err, wall = _metrics(sc, engine, request)
     out = {"T_F": T_F, "rho_deg": rho}
     if err is not None:
         out["error"] = str(err)
@@ -334,11 +342,13 @@ def reproduce_table2_row(row, engine: str = "reference") -> dict:
     return out
 
 
-def reproduce_run(name: str, engine: str = "reference", ship_translation_frame: str | None = None) -> dict:
+def reproduce_run(name: str, engine: str = "reference", ship_translation_frame: str | None = None,
+                  request=None) -> dict:
     """Run one Table 4 run (control on) under the reproduction's protocol (`paper_scenario`),
-    or under the given ship_translation_frame; our values in table units, with the frame."""
+    or under the given ship_translation_frame; our values in table units, with the frame.
+    ``request``: `_metrics`'."""
     sc = paper_scenario(name, ship_translation_frame=ship_translation_frame)
-    m, err, wall = _metrics(sc, engine)
+    m, err, wall = _metrics(sc, engine, request)
     if err is not None:
         return {"error": str(err), "ship_translation_frame": sc.ship_translation_frame}
     out = run_values(m)
@@ -379,16 +389,72 @@ def paper_table2_row(T_F: float, rho: float) -> dict:
     raise KeyError(f"no Table 2 row for T_F={T_F}, rho={rho}")
 
 
-def _task(task):
+def _task_scenario(task) -> Scenario:
+    """The scenario a `_task` runs."""
+    kind, key = task[:2]
+    if kind == "table2":
+        return table2_scenario(key[0], key[1])
+    return paper_scenario(key, ship_translation_frame="inertial" if kind == "run_inertial" else None)
+
+
+def _task(task, request=None):
     """("table2", row[, engine]), ("run", name[, engine]) (the reproduction's protocol) or
-    ("run_inertial", name[, engine]) (a run under the consistent convention)."""
+    ("run_inertial", name[, engine]) (a run under the consistent convention).  ``request``:
+    its FMU run as it travelled to a Dask worker (`map_travelling`)."""
     kind, key = task[:2]
     engine = task[2] if len(task) > 2 else "reference"
     if kind == "table2":
-        return task, reproduce_table2_row(key, engine)
+        return task, reproduce_table2_row(key, engine, request)
     if kind == "run_inertial":
-        return task, reproduce_run(key, engine, ship_translation_frame="inertial")
-    return task, reproduce_run(key, engine)
+        return task, reproduce_run(key, engine, ship_translation_frame="inertial", request=request)
+    return task, reproduce_run(key, engine, request=request)
+
+
+def _travelled(item, archives):
+    """On a Dask worker: ``fn(task, request)`` with the request run from its archive
+    (`dualcrane.experiments.sweep.run_travelled_case`), or with the text of why it could not
+    be packaged."""
+    import functools
+
+    from dualcrane.experiments.sweep import run_travelled_case
+    fn, task, travelling = item
+    if "row" in travelling:
+        return fn(task, travelling["row"]["error"])
+    return run_travelled_case({**travelling, "run": functools.partial(fn, task)}, archives)
+
+
+def map_travelling(fn, tasks, requests, scheduler, progress=None) -> list:
+    """``[fn(task, request) for task, request in zip(tasks, requests)]`` on a Dask scheduler
+    (local:N, tcp://) whose workers need only the package (#14): each request travels as
+    `sweep`'s cases do (`dualcrane.experiments.sweep.travelling_tasks`: its system, sets and
+    overrides packaged here as one self-contained .ssp, an archive several tasks share sent
+    to every worker once) and ``fn`` gets it with its ``system`` the worker's copy of the
+    archive; a request that could not be packaged gives ``fn`` the text of why instead.
+    ``progress(done, total, task)`` after each task."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from dualcrane.experiments import sweep
+    from dualcrane.experiments.operability import CACHE_PREFIX
+    tasks = list(tasks)
+    travelling, archives, _ = sweep.travelling_tasks(list(requests))
+    token = os.urandom(4).hex()  # names these archives' files on the workers (cached_archive)
+    items = [(fn, task, {**t, "token": token}) for task, t in zip(tasks, travelling)]
+    count = [0]
+
+    def arrived(i, item, result):
+        count[0] += 1
+        if progress:
+            progress(count[0], len(tasks), tasks[i])
+    try:
+        return scheduler.run(_travelled, items, on_result=arrived, shared=archives)
+    finally:  # this machine's copies of the archives (a LocalCluster's workers)
+        for p in Path(tempfile.gettempdir()).glob(f"{CACHE_PREFIX}{token}-*.ssp"):
+            try:
+                p.unlink()
+            except OSError:
+                pass
 
 
 def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference",
@@ -398,15 +464,22 @@ def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine:
 
     ``runs`` are reproduced under the paper's protocol (`paper_scenario`); those where the
     ship-translation convention matters (`frame_matters`) also under "inertial"
-    (``report["runs_inertial"]``)."""
+    (``report["runs_inertial"]``).  On a Dask scheduler the FMU runs (``engine`` fmpy)
+    travel with their FMUs and parameter files (`map_travelling`)."""
     from dualcrane.experiments.parallel import map_tasks
+    from dualcrane.experiments.scheduler import Scheduler, parse_scheduler
 
     rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]
     names = list(runs) if runs is not None else list(pd.TABLE4)
     twins = [n for n in names if frame_matters(n)]
     tasks = ([("run", n, engine) for n in names] + [("run_inertial", n, engine) for n in twins]
              + [("table2", r, engine) for r in rows])
-    results = dict(map_tasks(_task, tasks, jobs, progress, scheduler=scheduler))
+    sched = scheduler if isinstance(scheduler, Scheduler) else parse_scheduler(scheduler, jobs)
+    if engine == "fmpy" and sched.kind != "processes":
+        requests = [_fmpy_request(_task_scenario(t)) for t in tasks]
+        results = dict(map_travelling(_task, tasks, requests, sched, progress))
+    else:
+        results = dict(map_tasks(_task, tasks, jobs, progress, scheduler=sched))
     report = {"engine": engine, "table2": [], "runs": {}, "runs_inertial": {}, "calibration": {}}
     for r in rows:
         report["table2"].append(results[("table2", r, engine)])

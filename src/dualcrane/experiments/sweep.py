@@ -235,7 +235,8 @@ def run_travelled_case(task: dict, archives: dict) -> dict:
     ``archives[task['sha256']]`` (`Scheduler.run`'s ``shared``), written once per worker machine to its temp folder
     (`dualcrane.experiments.operability.cached_archive`); a case with a CSV writes it to a
     temp file whose bytes, with its record, go back in the row (``travelled``) for the
-    client to write (`_finish_travelled`)."""
+    client to write (`_finish_travelled`).  ``task['run']``, if given: what is run instead
+    of `run_case`, on the case whose ``system`` is the archive; its answer is returned."""
     import dataclasses
     import os
     import shutil
@@ -250,6 +251,8 @@ def run_travelled_case(task: dict, archives: dict) -> dict:
     try:
         archive = cached_archive(task["sha256"], lambda: task["archive"] if "archive" in task
                                  else archives[task["sha256"]], task.get("token", ""))
+        if "run" in task:  # another study's function of the request (paper, accuracy: `paper.map_travelling`)
+            return task["run"](dataclasses.replace(task["case"], system=str(archive)))
         case = dataclasses.replace(task["case"], system=str(archive),
                                    output=os.path.join(tmp, "case.csv") if tmp else None)
         travelled = {"notes": task["notes"]}
