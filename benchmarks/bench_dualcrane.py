@@ -31,7 +31,8 @@ reports the median wall time of each and its ratio to the section's first varian
       modelDescriptions as ours, built from fmus/_native's glue and a generated C model that
       binds every variable to a struct field and does nothing in doStep: the per-step cost
       of the co-simulation loop itself (set-up excluded);
-    - our master on the Python flavour (``--skip-python`` leaves it out: about 13 s a run).
+    - our master on the Python flavour (``--skip-python`` leaves it out: about 5 s a run;
+      ``--python-before DIR`` adds the Python FMUs in DIR, e.g. of an older commit, side by side).
   CPU is the process's (all threads), set-up (loading the FMUs) included unless said.
   The issue's targets are printed next to the ratios for reference; nothing is asserted.
 """
@@ -366,6 +367,9 @@ def run37(env, repeat: int) -> None:
                                                                                   metrics=False))
     if not env.skip_python:
         variants["our master, Python FMUs"] = lambda: _in_worker(dict(master, fmu_dir=str(env.python_fmus())))
+        if env.python_before is not None:  # e.g. FMUs built from an older commit: before/after in one run
+            variants["our master, Python FMUs of --python-before"] = \
+                lambda: _in_worker(dict(master, fmu_dir=str(env.python_before)))
     load0 = os.getloadavg()
     results = {k: [] for k in variants}
     for _ in range(repeat):
@@ -422,6 +426,10 @@ def run37(env, repeat: int) -> None:
         py = med("our master, Python FMUs", "cpu")
         print(f"    Python flavour: {py:.2f} s CPU, {py / ours:.0f}x the native flavour; {py / 13.4:.2f} x the "
               f"issue's 13.4 s (measured then, not here) [{TARGETS['python']}]")
+        if "our master, Python FMUs of --python-before" in results:
+            old = med("our master, Python FMUs of --python-before", "cpu")
+            print(f"    Python flavour / the --python-before FMUs ({env.python_before}): {py / old:.2f} "
+                  f"({py:.2f} s against {old:.2f} s CPU)")
 
 
 def _floor_sample(c_floor, exe, params) -> dict:
@@ -446,6 +454,7 @@ class Env:
             self._native = sibling if (sibling / "DualCranePlant.fmu").exists() else None
         self.cc = args.cc
         self.skip_python = args.skip_python
+        self.python_before = Path(args.python_before) if args.python_before else None
 
     def python_fmus(self) -> Path:
         if self._python is None:
@@ -491,7 +500,10 @@ def main(argv=None) -> int:
                                           "them into a temporary folder)")
     ap.add_argument("--cc", default="auto", choices=("auto", "cc", "zig"),
                     help="compiler of the C floor (default auto: zig's cc if installed, the FMUs' toolchain)")
-    ap.add_argument("--skip-python", action="store_true", help="run37: leave out the Python flavour (about 13 s a run)")
+    ap.add_argument("--skip-python", action="store_true", help="run37: leave out the Python flavour (about 5 s a run)")
+    ap.add_argument("--python-before", metavar="DIR",
+                    help="run37: also our master on the Python-flavour FMUs in DIR (e.g. built by `dualcrane "
+                         "build-fmus` at an older commit), interleaved with this tree's: their ratio side by side")
     args = ap.parse_args(argv)
     env = Env(args)
     try:

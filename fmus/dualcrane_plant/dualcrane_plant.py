@@ -228,7 +228,9 @@ class DualCranePlant(BatchedReals, fmuvars.FmuStateMixin, Fmi2Slave):
 
     # --- inputs --------------------------------------------------------------------------
     def _set_input(self, name, value):
-        setattr(self, name, value)
+        d = self.__dict__  # a plain attribute: past __setattr__, the version bumped here
+        d[name] = value
+        d["_version"] = self._version + 1
         self._fresh.add(name)
 
     def _actual_inputs(self):

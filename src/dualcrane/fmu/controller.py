@@ -301,10 +301,11 @@ class BatchedReals:
 
     def set_real(self, vrs, values):
         setters = self._reals()[1]
-        if not all(vr in setters for vr in vrs):
+        try:
+            for vr, value in zip(vrs, values):
+                setters[vr](value)
+        except KeyError:  # pythonfmu's loop sets the same values again and raises at the bad one
             return super().set_real(vrs, values)
-        for vr, value in zip(vrs, values):
-            setters[vr](value)
 
 
 class ControllerBase(BatchedReals, fmuvars.FmuStateMixin, Fmi2Slave):
@@ -430,7 +431,9 @@ class ControllerBase(BatchedReals, fmuvars.FmuStateMixin, Fmi2Slave):
 
     # --- inputs, caching --------------------------------------------------------------------
     def _set_input(self, name, value):
-        setattr(self, name, value)
+        d = self.__dict__  # a plain attribute: past __setattr__, the version bumped here
+        d[name] = value
+        d["_version"] = self._version + 1
         self._fresh.add(name)
 
     def _forget(self):
