@@ -69,3 +69,30 @@ def test_paper_fmpy_on_a_local_cluster_without_the_checkout_equals_processes(fmu
     assert "error" not in a["runs"]["Run07"]
     assert values(a) == values(b)
     assert os.listdir(empty) == []  # the worker wrote nothing in its cwd
+
+
+@pytest.mark.slow
+def test_accuracy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch):
+    """`dualcrane accuracy` of Run07 at h = 0.02 s (its reference run too reads the shipped
+    set, so it travels as well): local processes and a LocalCluster with the checkout
+    hidden give the same report bit for bit (the wall times aside)."""
+    from dualcrane.experiments import accuracy
+    own = accuracy._request
+    monkeypatch.setattr(accuracy, "_request", lambda task: dataclasses.replace(own(task), flavor="python"))
+    a = accuracy.measure(runs=("Run07",), steps=(0.02,), jobs=1)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    packed = sweep.travelling_tasks
+
+    def then_hide_the_checkout(cases):
+        out = packed(cases)
+        for var in ("DUALCRANE_SYSTEMS", "DUALCRANE_FMU_DIR", "DUALCRANE_NATIVE_FMU_DIR"):
+            monkeypatch.setenv(var, str(empty))
+        monkeypatch.chdir(empty)
+        return out
+    monkeypatch.setattr(sweep, "travelling_tasks", then_hide_the_checkout)
+    b = accuracy.measure(runs=("Run07",), steps=(0.02,), scheduler="local:1")
+    for r in (a, b):
+        r["runs"]["Run07"]["0.02"].pop("wall_time_s")
+    assert "error" not in a["runs"]["Run07"]["0.02"]
+    assert a == b

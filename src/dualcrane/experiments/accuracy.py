@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 from dualcrane.experiments.parallel import map_tasks
+from dualcrane.experiments.scheduler import Scheduler, parse_scheduler
 
 RUNS = ("Run07", "Run21J", "Run24J")
 STEPS = (0.02, 0.01, 0.005, 0.001)
@@ -29,12 +30,22 @@ _NEEDED = ("time", "payload_x", "payload_z", "payload_theta", "beta1_dot", "beta
            "power", "F1", "F2", "tau1", "tau2")
 
 
-def _task(task):
-    from dualcrane.core.results import FROM_CSV
-    from dualcrane.experiments.runner import run_one
+def _request(task):
+    """The run of a task: the shipped system and parameter set of the run's name."""
     from dualcrane.experiments.request import RunRequest
     run, engine, h, algorithm = task
-    res, m = run_one(RunRequest(run, scenario=run, engine=engine, step=h, algorithm=algorithm))
+    return RunRequest(run, scenario=run, engine=engine, step=h, algorithm=algorithm)
+
+
+def _task(task, request=None):
+    """``request``: the task's run as it travelled to a Dask worker, or the text of why it
+    could not be packaged (`dualcrane.experiments.paper.map_travelling`)."""
+    from dualcrane.core.results import FROM_CSV
+    from dualcrane.experiments.runner import run_one
+    run, engine, h, algorithm = task
+    if isinstance(request, str):
+        return task, ({"error": request}, None)
+    res, m = run_one(request or _request(task))
     if res.error is not None:
         return task, ({"error": str(res.error)}, None)
     if engine == "reference":
@@ -80,7 +91,12 @@ def measure(runs=RUNS, steps=STEPS, jobs: int = 2, algorithm: str = "ordered", p
             raise ValueError(f"step {h} is not a multiple of the reference sampling {REFERENCE_SAMPLE} s")
     tasks = ([(r, "reference", REFERENCE_SAMPLE, algorithm) for r in runs]
              + [(r, "fmpy", h, algorithm) for r in runs for h in steps])
-    out = dict(map_tasks(_task, tasks, jobs, progress, scheduler=scheduler))
+    sched = scheduler if isinstance(scheduler, Scheduler) else parse_scheduler(scheduler, jobs)
+    if sched.kind == "processes":
+        out = dict(map_tasks(_task, tasks, jobs, progress, scheduler=sched))
+    else:  # the runs (reference ones too: they read the shipped sets) travel with their files (#14)
+        from dualcrane.experiments.paper import map_travelling
+        out = dict(map_travelling(_task, tasks, [_request(t) for t in tasks], sched, progress))
     flavors = sorted({str(cs.get("flavor")) for (r, engine, h, a), (cs, _) in out.items()
                       if engine == "fmpy" and cs.get("flavor")})
     report = {"algorithm": algorithm, "reference": reference_integrator(), "flavor": ", ".join(flavors) or None,
