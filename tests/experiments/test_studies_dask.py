@@ -96,3 +96,31 @@ def test_accuracy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_d
         r["runs"]["Run07"]["0.02"].pop("wall_time_s")
     assert "error" not in a["runs"]["Run07"]["0.02"]
     assert a == b
+
+
+@pytest.mark.slow
+def test_lab_fmpy_on_a_local_cluster_without_the_checkout_equals_the_cli_runner(fmu_dir, tmp_path, monkeypatch):
+    """One Table 6 case (both controls) through the FMUs: the CLI's in-process runner
+    (`dualcrane lab --engine fmpy` today) and a LocalCluster with the checkout hidden
+    (`labmodel.table6(engine="fmpy", scheduler=...)`) give the same table bit for bit."""
+    from dualcrane.cli.main import _lab_fmpy_run
+    from dualcrane.experiments import labmodel
+    monkeypatch.setattr(labmodel, "CASES", labmodel.CASES[:1])
+    a = labmodel.table6(run=_lab_fmpy_run(None, "python"), engine="fmpy")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    packed = sweep.travelling_tasks
+
+    def then_hide_the_checkout(cases):
+        out = packed(cases)
+        for var in ("DUALCRANE_SYSTEMS", "DUALCRANE_FMU_DIR", "DUALCRANE_NATIVE_FMU_DIR"):
+            monkeypatch.setenv(var, str(empty))
+        monkeypatch.chdir(empty)
+        return out
+    monkeypatch.setattr(sweep, "travelling_tasks", then_hide_the_checkout)
+    b = labmodel.table6(engine="fmpy", flavor="python", scheduler="local:1")
+    for r in (a, b):
+        r.pop("wall_time_s")
+    row = a["cases"][labmodel.CASES[0]]
+    assert "error" not in row["controlled"] and row["controlled"]["simulated_mm"] > 0
+    assert a == b

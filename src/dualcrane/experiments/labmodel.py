@@ -337,7 +337,34 @@ def _task(item):
     return item, reference_run(sc)
 
 
-def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference", scheduler=None) -> dict:
+def fmpy_request(sc: Scenario, flavor: str = "native"):
+    """The FMU run of a Table 6 case: the shipped systems/lab_model set of its name (control
+    off: open_loop with the same set), as `dualcrane lab --engine fmpy` runs it."""
+    from dualcrane.experiments.request import RunRequest
+    control = "on" if sc.control == "ik" else "off"
+    label = sc.name if control == "on" else f"{sc.name}_off"
+    return RunRequest(label, scenario=sc.name, control=control, engine="fmpy", flavor=flavor)
+
+
+def _fmpy_task(item, request):
+    """On a Dask worker: a case's FMU run from its archive (`fmpy_request`, travelled:
+    `dualcrane.experiments.paper.map_travelling`; a text: why it could not be packaged),
+    as metrics like `_as_metrics` makes of the CLI runner's result."""
+    from types import SimpleNamespace
+
+    from dualcrane.core.results import FROM_CSV
+    from dualcrane.experiments.runner import run_one
+    case, control = item
+    sc = lab_scenario(case, control)
+    if isinstance(request, str):
+        return item, {"J_l_theta": None, "error": request}
+    res, _ = run_one(request)
+    return item, _as_metrics(SimpleNamespace(columns={FROM_CSV.get(k, k): v for k, v in res.columns.items()},
+                                             error=res.error), sc)
+
+
+def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference", scheduler=None,
+           flavor: str = "native") -> dict:
     """Run the ten Table 6 cases (5 cases x uncontrolled / IK) at lab scale and compare.
 
     run(scenario) -> metrics dict in SI units with ``J_l_theta`` computed with
@@ -353,7 +380,16 @@ def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference", sc
     items = [(case, control) for case in CASES for control in CONTROLS]
     results = {}
     wall0 = _time.perf_counter()
-    if run is None and (jobs > 1 or scheduler):
+    from dualcrane.experiments.scheduler import Scheduler, parse_scheduler
+    sched = scheduler if isinstance(scheduler, Scheduler) or not scheduler else parse_scheduler(scheduler, jobs)
+    if run is None and engine == "fmpy":  # on a Dask scheduler: the runs travel with their files (#14)
+        if sched is None or sched.kind == "processes":
+            raise ValueError("table6(engine='fmpy') without a runner is for a Dask scheduler (local:N, tcp://); "
+                             "on local processes give run= (the CLI's runner)")
+        from dualcrane.experiments.paper import map_travelling
+        results = dict(map_travelling(_fmpy_task, items, [fmpy_request(lab_scenario(*i), flavor) for i in items],
+                                      sched, progress and (lambda i, n, item: progress(i, n, f"{item[0]} ({item[1]})"))))
+    elif run is None and (jobs > 1 or scheduler):
         from dualcrane.experiments.parallel import map_tasks
         results = dict(map_tasks(_task, items, jobs, progress and (
             lambda i, n, item: progress(i, n, f"{item[0]} ({item[1]})")), scheduler=scheduler))
