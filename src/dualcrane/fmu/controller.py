@@ -577,7 +577,7 @@ class ControllerBase(BatchedReals, fmuvars.FmuStateMixin, Fmi2Slave):
         key = self._key(values)
         if self._dcache[0] != key:
             try:
-                _, err = self._evaluate(values)
+                _, err = self._evaluate()  # the same effective inputs: the getters' memo, no second key
                 if err is not None:
                     raise _NotComputable(err)
                 value = (self._compute_derivatives(values), None)
