@@ -66,3 +66,26 @@ def test_build_fmus_defaults_to_python_and_says_why():
     sub = next(a for a in p._subparsers._group_actions[0].choices.values() if a.prog.endswith("build-fmus"))
     text = next(a.help for a in sub._actions if a.dest == "flavor")
     assert "Default python" in text and "user's Python" in text
+
+
+@pytest.mark.parametrize("scheduler, dask", [("processes", False), ("local:2", True), ("tcp://h:1", True)])
+def test_lab_fmpy_on_dask_sends_the_flavour_with_the_scheduler(monkeypatch, tmp_path, scheduler, dask):
+    from dualcrane.experiments import labmodel
+    calls = []
+    monkeypatch.setattr(labmodel, "table6", lambda **kw: calls.append(kw) or {"cases": {}})
+    monkeypatch.setattr(labmodel, "write_report", lambda table, md, js: (md, js))
+    args = cli.build_parser().parse_args(["lab", "--engine", "fmpy", "--flavor", "python", "--scheduler", scheduler,
+                                          "--out", str(tmp_path), "--quiet"])
+    args.func(args)
+    (kw,) = calls
+    if dask:
+        assert kw["flavor"] == "python" and kw["scheduler"].kind != "processes" and "run" not in kw
+    else:
+        assert callable(kw["run"]) and "scheduler" not in kw
+
+
+def test_lab_results_on_dask_is_refused(tmp_path):
+    args = cli.build_parser().parse_args(["lab", "--engine", "fmpy", "--scheduler", "local:1", "--results",
+                                          str(tmp_path / "r"), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--results needs --scheduler processes"):
+        args.func(args)

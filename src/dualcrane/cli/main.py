@@ -363,7 +363,14 @@ def cmd_lab(args) -> int:
     prog = Progress("lab", enabled=not args.quiet)
     t0 = time.perf_counter()
     if args.engine == "fmpy":
-        table = labmodel.table6(run=_lab_fmpy_run(results, args.flavor), progress=prog, engine="fmpy")
+        sched = _scheduler(args)
+        if sched.kind != "processes":  # Dask: the runs travel with their files (#14)
+            if results is not None:
+                raise SystemExit("dualcrane lab: --results needs --scheduler processes (on a Dask scheduler the "
+                                 "runs' CSVs are not sent back yet)")
+            table = labmodel.table6(progress=prog, engine="fmpy", flavor=args.flavor, scheduler=sched)
+        else:  # in this process, one run after the other (as before)
+            table = labmodel.table6(run=_lab_fmpy_run(results, args.flavor), progress=prog, engine="fmpy")
         stem = "report_lab_fmu"
     else:
         if results is not None:
