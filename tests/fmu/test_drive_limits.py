@@ -21,6 +21,10 @@ Tolerances:
   (0.75 x the order 2, as there).  Measured: 4.1e-3 m at h = 0.01 s, 2.0e-3 m at 0.005 s
   (ratio 2.008).
 * ``HOLD_ATOL = 1e-12``: a stuck luff drive in a closed-loop run (measured: exactly 0).
+* ``REF_RATE_RTOL = 3e-9``: the reference engine's rate limit is a continuous-time band on
+  the command (`Drive.govern`) that the adaptive integrator resolves to its tolerance;
+  measured 1.5e-9 over the limit on the closed loop's Radau (rtol 1e-11).  The FMUs clip
+  the rate exactly (1e-15).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ COSIM_CLOSED_LOOP = 6.5e-4
 COSIM_ZOH = 2e-2
 ZOH_ORDER = 1.5
 HOLD_ATOL = 1e-12
+REF_RATE_RTOL = 3e-9
 
 #: actuator parameter sets around the shipped operating points (luff 45 deg, hoist 19 m)
 #: with every limit and fault, alone and together
@@ -196,7 +201,7 @@ def test_fmu_engine_agrees_with_the_reference_on_a_fault(fmu_dir):
     for h in (0.01, 0.005):
         fmu, ref = _both_engines(ov, 3.0, h)
         assert fmu.error is None and ref.ok and ref.info["breakpoints"] == [1.5]
-        for r, rtol in ((fmu, 1e-15), (ref, 1e-9)):
+        for r, rtol in ((fmu, 1e-15), (ref, REF_RATE_RTOL)):
             t, beta1 = np.asarray(r.columns["time"]), np.asarray(r.columns["luff1.position"])
             assert np.max(np.abs(beta1[t >= 1.5] - beta1[t >= 1.5][0])) <= HOLD_ATOL, r.info.get("engine")
             assert np.max(np.abs(r.columns["hoist2.rate"])) <= 0.05 * (1 + rtol)
