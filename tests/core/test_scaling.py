@@ -29,6 +29,10 @@ Tolerances (measured on x86-64 with the numpy/scipy of pyproject):
   4.7e-10 m (2.7x, 3.2x).  Before the reference projected the state at a breakpoint (the
   stuck drive's rate jump left the payload off its velocity constraint for the first step
   of the segment): 4.8e-6 and 6.9e-7 m.
+* ``RATE_AT_LIMIT_RTOL = 1e-10``: in the same runs the rate-limited drives reach their limit
+  and stay on it; the reference's limit is a continuous band on the command, resolved to
+  the integrator's tolerance (Radau, rtol 1e-11): measured up to 2.8e-11 over the limit (the
+  value moves with the LU's rounding, e.g. 1 or 2 BLAS threads).
 """
 
 import math
@@ -58,6 +62,7 @@ RUN_TOL = 1e-6
 RUN_PAYLOAD_TOL = 1e-11
 DRIVE_RUN_TOL = 6e-8
 DRIVE_PAYLOAD_TOL = 1.5e-9
+RATE_AT_LIMIT_RTOL = 1e-10
 
 #: (M, L, T) exponents of the SI symbols the units below are written in; rad = m/m
 SI_SYMBOLS = {"1": (0, 0, 0), "rad": (0, 0, 0), "kg": (1, 0, 0), "m": (0, 1, 0), "s": (0, 0, 1),
@@ -284,6 +289,6 @@ def test_short_closed_loop_run_with_drive_limits_and_faults_obeys_the_scaling_la
         assert np.max(np.abs(run["beta1_dot"][~stuck])) > 0.0
         # the limits bind and hold: rates at their limit to 1e-12 relative (measured 0 and 9.9e-13), hoist1
         # within 1.7e-8 relative of position_min (it approaches it exponentially, position_limit_time 0.1 s)
-        assert np.max(np.abs(run["beta2_dot"])) == pytest.approx(s.drives[1].rate_limit, rel=1e-11)
-        assert np.max(np.abs(run["Lh2_dot"])) == pytest.approx(s.drives[3].rate_limit, rel=1e-11)
+        assert np.max(np.abs(run["beta2_dot"])) == pytest.approx(s.drives[1].rate_limit, rel=RATE_AT_LIMIT_RTOL)
+        assert np.max(np.abs(run["Lh2_dot"])) == pytest.approx(s.drives[3].rate_limit, rel=RATE_AT_LIMIT_RTOL)
         assert np.min(run["Lh1"]) == pytest.approx(s.drives[2].position_min, rel=5e-8)

@@ -9,8 +9,9 @@ Default suite: SHORT s, where the limits first bind at 9.95 s (measured, both en
 
 * no drive rate exceeds its limit: the actuator FMUs to AT_LIMIT_RTOL [measured 2.2e-16 =
   1 ulp, luff2; by 12 s the others stay 17-44 % below theirs], the reference engine's
-  integrated rates to REF_RATE_RTOL [5.4e-14 (Limits_rate), 2.6e-14 (unaware); Radau rtol
-  1e-11];
+  integrated rates to REF_RATE_RTOL [a continuous band resolved to the integrator's
+  tolerance, Radau rtol 1e-11: measured 5.4e-14 (Limits_rate), 2.6e-14 (unaware) with two
+  BLAS threads, 4.4e-12 with the one the engine now pins: it moves with the LU's rounding];
 * Limits_rate: compensation_factor < 1 from 9.95 s [4.0 % of the samples, min 0.976], then
   the tightest command exactly at its limit (AT_LIMIT_RTOL); == 1 wherever every command is
   below its limit; the drives see commands within their limits;
@@ -36,7 +37,7 @@ DRIVES = ("luff1", "luff2", "hoist1", "hoist2")
 CHANNELS = ("beta1", "beta2", "Lh1", "Lh2")
 R = np.array(paper.LIMITS_RATES)
 AT_LIMIT_RTOL = 4.5e-16
-REF_RATE_RTOL = 2e-13
+REF_RATE_RTOL = 1e-11
 K_ATOL = 1e-5
 POSE_ATOL = 2e-4
 J_RTOL = 3e-3
