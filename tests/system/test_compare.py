@@ -109,8 +109,9 @@ def test_swap_controller_writes_a_runnable_copy(fmu_dir, tmp_path):
     assert rec["fmus"]["ik"]["file"] == str((tmp_path / "sys" / "resources" / "MyHold.fmu").resolve())
     rows = list(csv.DictReader(open(tmp_path / "mine.csv")))
     assert len(rows) == 201 and all(float(r["ik.beta1_dot_cmd"]) == 0.0 for r in rows)
-    # `dualcrane ssp` finds the FMUs as run does: the variant beside the copy, the others in the build folder
-    _cli(["ssp", str(tmp_path / "sys"), "--out", str(tmp_path / "sys.ssp")], tmp_path, fmu_dir)
+    # `dualcrane ssp` finds the FMUs as run does: the variant beside the copy, the others in the (python
+    # flavour's, like fmu_dir) build folder
+    _cli(["ssp", str(tmp_path / "sys"), "--flavor", "python", "--out", str(tmp_path / "sys.ssp")], tmp_path, fmu_dir)
     with zipfile.ZipFile(tmp_path / "sys.ssp") as zf:
         assert zf.read("resources/MyHold.fmu") == mine.read_bytes()
         assert zf.read("resources/DualCranePlant.fmu") == (fmu_dir / "DualCranePlant.fmu").read_bytes()
