@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from dualcrane.experiments import paper, sweep
+from dualcrane.experiments import paper
 from dualcrane.experiments.scheduler import Scheduler
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -44,23 +44,14 @@ def test_paper_fmpy_tasks_carry_no_checkout_path(fmu_dir, tmp_path, monkeypatch)
 
 
 @pytest.mark.slow
-def test_paper_fmpy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch):
+def test_paper_fmpy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch,
+        hide_checkout_after_packaging):
     """Run07 through the FMUs on local processes and on a LocalCluster whose worker starts
     after the runs are packaged with an empty DUALCRANE_SYSTEMS, no FMU folders and its cwd
     elsewhere: the same values bit for bit (the wall times aside)."""
+    empty = hide_checkout_after_packaging  # hidden once the cases are packaged
     _python_flavor(monkeypatch)
     a = paper.run_paper(jobs=1, runs=["Run07"], table2_rows=[], engine="fmpy")
-    empty = tmp_path / "empty"
-    empty.mkdir()
-    packed = sweep.travelling_tasks
-
-    def then_hide_the_checkout(cases):
-        out = packed(cases)
-        for var in ("DUALCRANE_SYSTEMS", "DUALCRANE_FMU_DIR", "DUALCRANE_NATIVE_FMU_DIR"):
-            monkeypatch.setenv(var, str(empty))
-        monkeypatch.chdir(empty)
-        return out
-    monkeypatch.setattr(sweep, "travelling_tasks", then_hide_the_checkout)
     b = paper.run_paper(runs=["Run07"], table2_rows=[], engine="fmpy", scheduler="local:1")
 
     def values(report):
@@ -72,7 +63,8 @@ def test_paper_fmpy_on_a_local_cluster_without_the_checkout_equals_processes(fmu
 
 
 @pytest.mark.slow
-def test_accuracy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch):
+def test_accuracy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch,
+        hide_checkout_after_packaging):
     """`dualcrane accuracy` of Run07 at h = 0.02 s (its reference run too reads the shipped
     set, so it travels as well): local processes and a LocalCluster with the checkout
     hidden give the same report bit for bit (the wall times aside)."""
@@ -80,17 +72,6 @@ def test_accuracy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_d
     own = accuracy._request
     monkeypatch.setattr(accuracy, "_request", lambda task: dataclasses.replace(own(task), flavor="python"))
     a = accuracy.measure(runs=("Run07",), steps=(0.02,), jobs=1)
-    empty = tmp_path / "empty"
-    empty.mkdir()
-    packed = sweep.travelling_tasks
-
-    def then_hide_the_checkout(cases):
-        out = packed(cases)
-        for var in ("DUALCRANE_SYSTEMS", "DUALCRANE_FMU_DIR", "DUALCRANE_NATIVE_FMU_DIR"):
-            monkeypatch.setenv(var, str(empty))
-        monkeypatch.chdir(empty)
-        return out
-    monkeypatch.setattr(sweep, "travelling_tasks", then_hide_the_checkout)
     b = accuracy.measure(runs=("Run07",), steps=(0.02,), scheduler="local:1")
     for r in (a, b):
         r["runs"]["Run07"]["0.02"].pop("wall_time_s")
@@ -99,7 +80,8 @@ def test_accuracy_on_a_local_cluster_without_the_checkout_equals_processes(fmu_d
 
 
 @pytest.mark.slow
-def test_lab_fmpy_on_a_local_cluster_without_the_checkout_equals_the_cli_runner(fmu_dir, tmp_path, monkeypatch):
+def test_lab_fmpy_on_a_local_cluster_without_the_checkout_equals_the_cli_runner(fmu_dir, tmp_path, monkeypatch,
+        hide_checkout_after_packaging):
     """One Table 6 case (both controls) through the FMUs: the CLI's in-process runner
     (`dualcrane lab --engine fmpy` today) and a LocalCluster with the checkout hidden
     (`labmodel.table6(engine="fmpy", scheduler=...)`) give the same table bit for bit."""
@@ -107,17 +89,6 @@ def test_lab_fmpy_on_a_local_cluster_without_the_checkout_equals_the_cli_runner(
     from dualcrane.experiments import labmodel
     monkeypatch.setattr(labmodel, "CASES", labmodel.CASES[:1])
     a = labmodel.table6(run=_lab_fmpy_run(None, "python"), engine="fmpy")
-    empty = tmp_path / "empty"
-    empty.mkdir()
-    packed = sweep.travelling_tasks
-
-    def then_hide_the_checkout(cases):
-        out = packed(cases)
-        for var in ("DUALCRANE_SYSTEMS", "DUALCRANE_FMU_DIR", "DUALCRANE_NATIVE_FMU_DIR"):
-            monkeypatch.setenv(var, str(empty))
-        monkeypatch.chdir(empty)
-        return out
-    monkeypatch.setattr(sweep, "travelling_tasks", then_hide_the_checkout)
     b = labmodel.table6(engine="fmpy", flavor="python", scheduler="local:1")
     for r in (a, b):
         r.pop("wall_time_s")

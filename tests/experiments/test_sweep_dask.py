@@ -91,22 +91,13 @@ def test_a_case_that_cannot_be_packaged_fails_in_its_row(fmu_dir, tmp_path, monk
 
 
 @pytest.mark.slow
-def test_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch):
+def test_local_cluster_without_the_checkout_equals_processes(fmu_dir, tmp_path, monkeypatch,
+        hide_checkout_after_packaging):
     """The same 2-case sweep (fmpy engine) on local processes and on a LocalCluster whose
     worker starts after the cases are packaged with an empty DUALCRANE_SYSTEMS, no FMU
     folders and its cwd elsewhere: identical summaries, CSVs and records."""
+    empty = hide_checkout_after_packaging  # hidden once the cases are packaged
     a = sweep.run_sweep(_cases(tmp_path / "a", "fmpy", "python"), tmp_path / "a.csv", jobs=1)
-    empty = tmp_path / "empty"
-    empty.mkdir()
-    packed = sweep.travelling_tasks
-
-    def then_hide_the_checkout(cases):
-        out = packed(cases)
-        for var in ("DUALCRANE_SYSTEMS", "DUALCRANE_FMU_DIR", "DUALCRANE_NATIVE_FMU_DIR"):
-            monkeypatch.setenv(var, str(empty))
-        monkeypatch.chdir(empty)
-        return out
-    monkeypatch.setattr(sweep, "travelling_tasks", then_hide_the_checkout)
     b = sweep.run_sweep(_cases(tmp_path / "b", "fmpy", "python"), tmp_path / "b.csv", scheduler="local:1")
     _same_outputs(a, b, tmp_path / "a", tmp_path / "b")
     assert os.listdir(empty) == []  # the worker wrote nothing in its cwd
