@@ -248,6 +248,16 @@ def limit_text(v: float, unit: str, per: str = "") -> str:
     return text if f == 1.0 else f"{text} ({v:.4g} {unit}{per})"
 
 
+def band(kind: str, v, unit: str, who: str = "") -> tuple:
+    """(the band's two lines in plot units, its legend text) of a drive's "position" limits
+    ``v`` = (min, max) or its "rate" limit ``v`` (SI, ``unit`` rad or m)."""
+    f, shown = PLOT_UNIT[unit]
+    if kind == "position":
+        ys = (f * v[0], f * v[1])
+        return ys, f"position limits [{ys[0]:.6g}, {ys[1]:.6g}] {shown}{who}"
+    return (-f * v, f * v), f"rate limit \u00b1{limit_text(v, unit, '/s')}{who}"
+
+
 def _set_ylim(ax, lines, data_lo, data_hi):
     """y limits of the data, widened to the band lines within one data span of it; returns
     the lines left off the scale."""
@@ -351,12 +361,7 @@ def fault_axes(runs: dict, faults=(), ramps=(), bands=None, title: str | None = 
             lines, texts = [], []
             for kind in kinds:
                 for v, who in band_list(b, kind):
-                    if kind == "position":
-                        ys = (f * v[0], f * v[1])
-                        text = f"position limits [{ys[0]:.6g}, {ys[1]:.6g}] {shown}{who}"
-                    else:
-                        ys = (-f * v, f * v)
-                        text = f"rate limit \u00b1{limit_text(v, unit, '/s')}{who}"
+                    ys, text = band(kind, v, unit, who)
                     for y in ys:
                         ax.axhline(y, color="k", ls="--", lw=0.9)
                     lines += ys

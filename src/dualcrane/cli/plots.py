@@ -227,26 +227,20 @@ def _draw_bands(ax, bands) -> None:
     L_h_dot; deg and m): dashed lines at the position and rate limits near the data, named
     in the panel's legend (one entry for the drives that share a limit); a limit far outside
     the data is named in the panel, not drawn."""
-    from dualcrane.cli.fault_plots import CHANNEL, PLOT_UNIT, _set_ylim, limit_text
+    from dualcrane.cli.fault_plots import CHANNEL, _set_ylim, band
     panels = {("rad", "position"): ax[0, 0], ("rad", "rate"): ax[0, 1], ("m", "position"): ax[1, 0],
               ("m", "rate"): ax[1, 1]}
     # per panel: {the limit's text: (its lines [(y, colour)], the drives that have it)}
     found = {id(a): {} for a in panels.values()}
     for d, b in bands.items():
         base, unit = CHANNEL[d]
-        f, shown = PLOT_UNIT[unit]
         for kind in ("position", "rate"):
             a = panels[(unit, kind)]
             name = base if kind == "position" else f"{base}_dot"
             # in the colour of the channel's (first run's) line: a panel holds both cranes' channels
             colour = next((ln.get_color() for ln in a.get_lines() if str(ln.get_label()).startswith(f"{name} (")), "k")
             for v, who in b.get(kind, []):
-                if kind == "position":
-                    ys = (f * v[0], f * v[1])
-                    text = f"position limits [{ys[0]:.6g}, {ys[1]:.6g}] {shown}{who}"
-                else:
-                    ys = (-f * v, f * v)
-                    text = f"rate limit \u00b1{limit_text(v, unit, '/s')}{who}"
+                ys, text = band(kind, v, unit, who)
                 lines, drives = found[id(a)].setdefault(text, ([], []))
                 lines += [(y, colour) for y in ys]
                 drives.append(d)
