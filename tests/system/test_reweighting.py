@@ -138,3 +138,9 @@ def test_the_c_hosts_set_the_schedule_between_steps_as_our_master(host):
         assert np.max(np.abs(ours[col] - theirs[col])) <= HOST_ATOL, col
     # and the change mattered: without it the host's run is the fault run
     assert J(theirs, 3.5, 6.0) < REWEIGHT_RATIO * J(mod.simulate_system(system, **{**opts, "schedule": ()}), 3.5, 6.0)
+    # a change due after the stop time changes nothing (libcosim returned no rows for it)
+    short = {**opts, "stop_time": 1.0}
+    a, b = mod.simulate_system(system, **short), mod.simulate_system(system, **{**short, "schedule": ()})
+    assert a.ok and len(a["time"]) == 101, a.error
+    for col in opts["record"]:
+        assert np.array_equal(a[col], b[col]), col

@@ -150,6 +150,8 @@ def _child(spec: dict) -> dict:
         if not ex.add_manipulator(man):
             fail("adding the override manipulator")
         for j in sorted(due):
+            if (j - 1) * step_used_ns >= stop_ns:
+                break  # due after the last step: it changes no row (simulate_until beyond the stop would fail)
             if j - 1 > 0 and not ex.simulate_until((j - 1) * step_used_ns):
                 break  # the error is read below, as for the run's end
             for idx, ref, value in due[j]:
