@@ -32,3 +32,16 @@ def full_reproduction():
     return _compute([r[:2] for r in TABLE2], list(TABLE4))
 
 
+def assert_engines_agree(fmpy, reference, k_atol, pose_atol, j_rtol) -> tuple:
+    """A limited run on the FMUs and on the reference engine, each (result, metrics): the
+    same time grid, ik.compensation_factor within ``k_atol``, the payload pose within
+    ``pose_atol`` (m, rad) and J_L+theta within ``j_rtol`` relative.  Returns (dk, dpose)."""
+    import numpy as np
+    (a, ma), (b, mb) = fmpy, reference
+    assert np.array_equal(a["time"], b["time"])
+    dk = np.max(np.abs(np.asarray(a["ik.compensation_factor"]) - np.asarray(b["ik.compensation_factor"])))
+    dp = {c: float(np.max(np.abs(np.asarray(a[c]) - np.asarray(b[c]))))
+          for c in ("plant.payload_x", "plant.payload_z", "plant.payload_theta")}
+    assert dk <= k_atol and max(dp.values()) <= pose_atol, (dk, dp)
+    assert abs(ma["J_l_theta"] - mb["J_l_theta"]) <= j_rtol * mb["J_l_theta"], (ma["J_l_theta"], mb["J_l_theta"])
+    return dk, dp

@@ -29,6 +29,8 @@ import pytest
 from dualcrane.experiments.request import RunRequest
 from dualcrane.experiments.runner import run_one
 
+from .conftest import assert_engines_agree
+
 ACTUATORS = {"beta1": "luff1", "beta2": "luff2", "Lh1": "hoist1", "Lh2": "hoist2"}
 LIMITS = {"beta1": 0.04, "beta2": 0.05, "Lh1": 1.2, "Lh2": 1.2}  # rad/s, rad/s, m/s, m/s
 OVERRIDES = ([f"ik.rate_limit_{ch}={v!r}" for ch, v in LIMITS.items()]
@@ -77,14 +79,7 @@ def test_the_commanded_rates_stay_within_the_limits(short, engine):
 
 
 def agree(runs):
-    (a, ma), (b, mb) = runs["fmpy"], runs["reference"]
-    assert np.array_equal(a["time"], b["time"])
-    dk = np.max(np.abs(np.asarray(a["ik.compensation_factor"]) - np.asarray(b["ik.compensation_factor"])))
-    dp = {c: float(np.max(np.abs(np.asarray(a[c]) - np.asarray(b[c]))))
-          for c in ("plant.payload_x", "plant.payload_z", "plant.payload_theta")}
-    assert dk <= K_ATOL and max(dp.values()) <= POSE_ATOL, (dk, dp)
-    assert abs(ma["J_l_theta"] - mb["J_l_theta"]) <= J_RTOL * mb["J_l_theta"], (ma["J_l_theta"], mb["J_l_theta"])
-    return dk, dp
+    return assert_engines_agree(runs["fmpy"], runs["reference"], K_ATOL, POSE_ATOL, J_RTOL)
 
 
 def test_the_engines_agree_on_the_limited_run(short):

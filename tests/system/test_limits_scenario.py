@@ -33,6 +33,8 @@ from dualcrane.experiments import paper
 from dualcrane.experiments.request import RunRequest
 from dualcrane.experiments.runner import run_one
 
+from .conftest import assert_engines_agree
+
 DRIVES = ("luff1", "luff2", "hoist1", "hoist2")
 CHANNELS = ("beta1", "beta2", "Lh1", "Lh2")
 R = np.array(paper.LIMITS_RATES)
@@ -103,13 +105,7 @@ def test_the_ik_that_does_not_know_them_leaves_the_clipping_to_the_drives(short)
 
 
 def agree(runs, name):
-    (a, ma), (b, mb) = runs[name, "fmpy"], runs[name, "reference"]
-    assert np.array_equal(a["time"], b["time"])
-    dk = np.max(np.abs(np.asarray(a["ik.compensation_factor"]) - np.asarray(b["ik.compensation_factor"])))
-    dp = {c: float(np.max(np.abs(np.asarray(a[c]) - np.asarray(b[c]))))
-          for c in ("plant.payload_x", "plant.payload_z", "plant.payload_theta")}
-    assert dk <= K_ATOL and max(dp.values()) <= POSE_ATOL, (dk, dp)
-    assert abs(ma["J_l_theta"] - mb["J_l_theta"]) <= J_RTOL * mb["J_l_theta"], (ma["J_l_theta"], mb["J_l_theta"])
+    assert_engines_agree(runs[name, "fmpy"], runs[name, "reference"], K_ATOL, POSE_ATOL, J_RTOL)
 
 
 @pytest.mark.parametrize("name", NAMES)
