@@ -59,8 +59,6 @@ def run(case: RunRequest, progress=None, log=None, **options):
 def _run_on_host(case: RunRequest, log=None, output=None):
     """run_one's steps for a C++ host: the same resolution (the one reader, its notes and
     the run's info), the host's run of the flattened archive, the same metrics."""
-    from pathlib import Path
-
     from dualcrane.core.metrics import all_metrics
     from dualcrane.core.results import FROM_CSV
     from dualcrane.cosim import ecos_host, libcosim_host, ssp
@@ -70,14 +68,7 @@ def _run_on_host(case: RunRequest, log=None, output=None):
     why = host.available()
     if why is not None:
         raise runner.RunError(f"--engine {case.engine}: {why}")
-    if case.scenario:
-        system_dir, own_sets = runner.scenario_parameter_sets(case.scenario, case.control)
-        parameter_sets = list(own_sets) + list(case.parameters)
-    else:
-        if not case.system:
-            raise runner.RunError("give a scenario name or a system")
-        system_dir, parameter_sets = Path(case.system), list(case.parameters)
-        own_sets = parameter_sets
+    system_dir, parameter_sets, own_sets = runner.request_sets(case)
     system = ssp.load_system(system_dir)
     try:
         stop = runner.stop_time(case, system, own_sets)

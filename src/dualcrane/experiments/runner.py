@@ -163,6 +163,19 @@ def resolve(name: str, control: str = "on"):
     return system, params
 
 
+def request_sets(case) -> tuple:
+    """(system folder, parameter sets in order, the run's own sets) of a run request: a
+    shipped scenario's run folder (`scenario_parameter_sets`) then the request's sets, or
+    the request's system with its sets (the own sets then are those); the own sets are where
+    the run's stop time, step and schedule are read from."""
+    if case.scenario:
+        system_dir, own_sets = scenario_parameter_sets(case.scenario, case.control)
+        return system_dir, list(own_sets) + list(case.parameters), own_sets
+    if not case.system:
+        raise RunError("give a scenario name or a system")
+    return Path(case.system), list(case.parameters), list(case.parameters)
+
+
 def scenario_parameter_sets(name: str, control: str = "on"):
     """(system folder, parameter folders in order) of a shipped run: its run folder, after
     the shared folder of its own system when it runs on another one (a closed-loop run with
@@ -581,16 +594,8 @@ def run_one(case, progress=None, log=None, schedule=None, **master_options):
     from dualcrane.core.metrics import MetricSums, all_metrics
     overrides = list(case.overrides)
     sums = None  # MetricSums of a run that keeps no series
-    if case.scenario:
-        system_dir, own_sets = scenario_parameter_sets(case.scenario, case.control)
-        parameter_sets = own_sets + list(case.parameters)
-        system = ssp.load_system(system_dir)
-    else:
-        if not case.system:
-            raise RunError("give a scenario name or a system")
-        system_dir, parameter_sets = Path(case.system), list(case.parameters)
-        own_sets = parameter_sets
-        system = ssp.load_system(system_dir)
+    system_dir, parameter_sets, own_sets = request_sets(case)
+    system = ssp.load_system(system_dir)
     stop = stop_time(case, system, own_sets)
     step = step_size(case, system, own_sets)
     if log is not None:

@@ -175,14 +175,7 @@ def travelling_tasks(cases: list[RunRequest]) -> tuple[list[dict], dict, list[di
         for i, case in enumerate(cases):
             names.append({})
             try:
-                if case.scenario:
-                    system_dir, own = runner.scenario_parameter_sets(case.scenario, case.control)
-                    psets = list(own) + list(case.parameters)
-                else:
-                    if not case.system:
-                        raise runner.RunError("give a scenario name or a system")
-                    system_dir, psets = Path(case.system), list(case.parameters)
-                    own = psets
+                system_dir, psets, own = runner.request_sets(case)
                 flavor = runner.check_flavor(case.flavor)
                 fdir = runner.fmu_dir(flavor)
                 system = ssp.load_system(system_dir)
