@@ -406,4 +406,8 @@ def test_a_case_over_the_step_bound_is_refused_unless_forced(fmu_dir, tmp_path, 
     assert main(["operability", "--scenario", SEA, "--hs", "1", "--tp", "10", "--duration", "2e5", "--step", "0.01",
                  "--criterion", "excursion_max<=0.05", "--out", str(tmp_path / "o")]) == 2
     assert "2e+07 steps per case, more than 1e+07: give --force" in capsys.readouterr().err
+    for bad in ("0", "-0.01", "nan"):  # a step that makes no grid: one message, no traceback
+        assert main(["operability", "--scenario", SEA, "--hs", "1", "--tp", "10", "--duration", "10", "--step", bad,
+                     "--criterion", "excursion_max<=0.05", "--out", str(tmp_path / "o")]) == 2
+        assert f"--step {float(bad)}: must be finite and > 0 s" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()

@@ -147,6 +147,8 @@ def cmd_operability(args) -> int:
         fail(f"--seeds {args.seeds}: at least 1")
     if not (math.isfinite(args.duration) and args.duration > 0):
         fail(f"--duration {args.duration}: must be finite and > 0 s")
+    if args.step is not None and not (math.isfinite(args.step) and args.step > 0):
+        fail(f"--step {args.step}: must be finite and > 0 s")
     try:
         criteria = [op.parse_criterion(c) for c in (args.criterion or ["excursion_max<=0.1"])]
         statistic = op.parse_statistic(args.statistic)
