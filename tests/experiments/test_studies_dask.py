@@ -1,6 +1,6 @@
 """`dualcrane paper --engine fmpy` on a Dask scheduler (#14): its FMU runs travel as
 `sweep`'s cases do (one self-contained .ssp per system, sets and overrides,
-`paper.map_travelling`), so a worker needs only the package, not our checkout.
+`parallel.map_travelling`), so a worker needs only the package, not our checkout.
 Reference: the same runs on local processes, today's path, bit for bit."""
 
 import dataclasses

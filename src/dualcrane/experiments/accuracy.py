@@ -39,7 +39,7 @@ def _request(task):
 
 def _task(task, request=None):
     """``request``: the task's run as it travelled to a Dask worker, or the text of why it
-    could not be packaged (`dualcrane.experiments.paper.map_travelling`)."""
+    could not be packaged (`dualcrane.experiments.parallel.map_travelling`)."""
     from dualcrane.core.results import FROM_CSV
     from dualcrane.experiments.runner import run_one
     run, engine, h, algorithm = task
@@ -95,7 +95,7 @@ def measure(runs=RUNS, steps=STEPS, jobs: int = 2, algorithm: str = "ordered", p
     if sched.kind == "processes":
         out = dict(map_tasks(_task, tasks, jobs, progress, scheduler=sched))
     else:  # the runs (reference ones too: they read the shipped sets) travel with their files (#14)
-        from dualcrane.experiments.paper import map_travelling
+        from dualcrane.experiments.parallel import map_travelling
         out = dict(map_travelling(_task, tasks, [_request(t) for t in tasks], sched, progress))
     flavors = sorted({str(cs.get("flavor")) for (r, engine, h, a), (cs, _) in out.items()
                       if engine == "fmpy" and cs.get("flavor")})

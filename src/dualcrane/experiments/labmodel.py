@@ -348,7 +348,7 @@ def fmpy_request(sc: Scenario, flavor: str = "native"):
 
 def _fmpy_task(item, request):
     """On a Dask worker: a case's FMU run from its archive (`fmpy_request`, travelled:
-    `dualcrane.experiments.paper.map_travelling`; a text: why it could not be packaged),
+    `dualcrane.experiments.parallel.map_travelling`; a text: why it could not be packaged),
     as metrics like `_as_metrics` makes of the CLI runner's result."""
     from types import SimpleNamespace
 
@@ -386,7 +386,7 @@ def table6(run=None, progress=None, jobs: int = 1, engine: str = "reference", sc
         if sched is None or sched.kind == "processes":
             raise ValueError("table6(engine='fmpy') without a runner is for a Dask scheduler (local:N, tcp://); "
                              "on local processes give run= (the CLI's runner)")
-        from dualcrane.experiments.paper import map_travelling
+        from dualcrane.experiments.parallel import map_travelling
         results = dict(map_travelling(_fmpy_task, items, [fmpy_request(lab_scenario(*i), flavor) for i in items],
                                       sched, progress and (lambda i, n, item: progress(i, n, f"{item[0]} ({item[1]})"))))
     elif run is None and (jobs > 1 or scheduler):

@@ -316,7 +316,7 @@ def _fmpy_request(sc: Scenario):
 def _metrics(sc: Scenario, engine: str, request=None):
     """(metrics, error, wall time) of a scenario on the reference core or through the FMUs
     (`_fmpy_request`; ``request``: that request as it travelled to a Dask worker, or the
-    text of why it could not be packaged, `map_travelling`)."""
+    text of why it could not be packaged, `dualcrane.experiments.parallel.map_travelling`)."""
     if engine == "reference":
         from dualcrane.engine.reference import simulate
         res = simulate(sc)
@@ -400,7 +400,7 @@ def _task_scenario(task) -> Scenario:
 def _task(task, request=None):
     """("table2", row[, engine]), ("run", name[, engine]) (the reproduction's protocol) or
     ("run_inertial", name[, engine]) (a run under the consistent convention).  ``request``:
-    its FMU run as it travelled to a Dask worker (`map_travelling`)."""
+    its FMU run as it travelled to a Dask worker (`dualcrane.experiments.parallel.map_travelling`)."""
     kind, key = task[:2]
     engine = task[2] if len(task) > 2 else "reference"
     if kind == "table2":
@@ -408,53 +408,6 @@ def _task(task, request=None):
     if kind == "run_inertial":
         return task, reproduce_run(key, engine, ship_translation_frame="inertial", request=request)
     return task, reproduce_run(key, engine, request=request)
-
-
-def _travelled(item, archives):
-    """On a Dask worker: ``fn(task, request)`` with the request run from its archive
-    (`dualcrane.experiments.sweep.run_travelled_case`), or with the text of why it could not
-    be packaged."""
-    import functools
-
-    from dualcrane.experiments.sweep import run_travelled_case
-    fn, task, travelling = item
-    if "row" in travelling:
-        return fn(task, travelling["row"]["error"])
-    return run_travelled_case({**travelling, "run": functools.partial(fn, task)}, archives)
-
-
-def map_travelling(fn, tasks, requests, scheduler, progress=None) -> list:
-    """``[fn(task, request) for task, request in zip(tasks, requests)]`` on a Dask scheduler
-    (local:N, tcp://) whose workers need only the package (#14): each request travels as
-    `sweep`'s cases do (`dualcrane.experiments.sweep.travelling_tasks`: its system, sets and
-    overrides packaged here as one self-contained .ssp, an archive several tasks share sent
-    to every worker once) and ``fn`` gets it with its ``system`` the worker's copy of the
-    archive; a request that could not be packaged gives ``fn`` the text of why instead.
-    ``progress(done, total, task)`` after each task."""
-    import os
-    import tempfile
-    from pathlib import Path
-
-    from dualcrane.experiments import sweep
-    from dualcrane.experiments.operability import CACHE_PREFIX
-    tasks = list(tasks)
-    travelling, archives, _ = sweep.travelling_tasks(list(requests))
-    token = os.urandom(4).hex()  # names these archives' files on the workers (cached_archive)
-    items = [(fn, task, {**t, "token": token}) for task, t in zip(tasks, travelling)]
-    count = [0]
-
-    def arrived(i, item, result):
-        count[0] += 1
-        if progress:
-            progress(count[0], len(tasks), tasks[i])
-    try:
-        return scheduler.run(_travelled, items, on_result=arrived, shared=archives)
-    finally:  # this machine's copies of the archives (a LocalCluster's workers)
-        for p in Path(tempfile.gettempdir()).glob(f"{CACHE_PREFIX}{token}-*.ssp"):
-            try:
-                p.unlink()
-            except OSError:
-                pass
 
 
 def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine: str = "reference",
@@ -465,8 +418,8 @@ def run_paper(jobs: int = 2, runs=None, table2_rows=None, progress=None, engine:
     ``runs`` are reproduced under the paper's protocol (`paper_scenario`); those where the
     ship-translation convention matters (`frame_matters`) also under "inertial"
     (``report["runs_inertial"]``).  On a Dask scheduler the FMU runs (``engine`` fmpy)
-    travel with their FMUs and parameter files (`map_travelling`)."""
-    from dualcrane.experiments.parallel import map_tasks
+    travel with their FMUs and parameter files (`dualcrane.experiments.parallel.map_travelling`)."""
+    from dualcrane.experiments.parallel import map_tasks, map_travelling
     from dualcrane.experiments.scheduler import Scheduler, parse_scheduler
 
     rows = list(table2_rows) if table2_rows is not None else [r[:2] for r in pd.TABLE2]

@@ -244,7 +244,7 @@ def run_travelled_case(task: dict, archives: dict) -> dict:
     try:
         archive = cached_archive(task["sha256"], lambda: task["archive"] if "archive" in task
                                  else archives[task["sha256"]], task.get("token", ""))
-        if "run" in task:  # another study's function of the request (paper, accuracy: `paper.map_travelling`)
+        if "run" in task:  # another study's function of the request (paper, accuracy, lab: `parallel.map_travelling`)
             return task["run"](dataclasses.replace(task["case"], system=str(archive)))
         case = dataclasses.replace(task["case"], system=str(archive),
                                    output=os.path.join(tmp, "case.csv") if tmp else None)
